@@ -1,0 +1,110 @@
+"""What every steering function shares: the error type, input checks, the abstract contract.
+
+Frames and units: a pose is ``(x, y, theta)`` in metres and radians in the world
+frame, ``theta`` wrapped to [-pi, pi).  Many poses are a float64 array (N, 3).
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from steering.path import Path
+
+TWO_PI = 2.0 * math.pi
+
+
+class SteeringError(ValueError):
+    """Invalid input to a steering function or kinematic model (a ValueError)."""
+
+
+def wrap_angle(theta: float) -> float:
+    """``theta`` wrapped to [-pi, pi) (radians)."""
+    return (theta + math.pi) % TWO_PI - math.pi
+
+
+def wrap_angles(theta: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`wrap_angle`."""
+    return np.mod(theta + math.pi, TWO_PI) - math.pi
+
+
+def positive(value: float, name: str) -> float:
+    """``value`` as a float, or SteeringError unless it is finite and > 0."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise SteeringError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise SteeringError(f"{name} must be finite and > 0, got {value!r}")
+    return v
+
+
+def as_pose(q, name: str = "pose") -> tuple[float, float, float]:
+    """``q`` as a tuple (x, y, theta) with theta wrapped; SteeringError if it is not 3 finite numbers."""
+    try:
+        x, y, th = (float(v) for v in q)
+    except (TypeError, ValueError):
+        raise SteeringError(f"{name} must be 3 numbers (x, y, theta), got {q!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th)):
+        raise SteeringError(f"{name} must be finite, got {q!r}")
+    return (x, y, wrap_angle(th))
+
+
+def as_poses(q, name: str = "poses") -> np.ndarray:
+    """``q`` as a float64 (N, 3) array with theta wrapped; a single pose becomes (1, 3)."""
+    try:
+        a = np.asarray(q, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise SteeringError(f"{name} must be an (N, 3) array of poses") from None
+    if a.ndim == 1:
+        a = a.reshape(1, -1)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise SteeringError(f"{name} must have shape (N, 3), got {np.shape(q)}")
+    if not np.isfinite(a).all():
+        bad = int(np.argwhere(~np.isfinite(a))[0, 0])
+        raise SteeringError(f"{name}[{bad}] is not finite: {a[bad].tolist()}")
+    out = a.copy()
+    out[:, 2] = wrap_angles(out[:, 2])
+    return out
+
+
+def pose_pairs(q0, q1) -> tuple[np.ndarray, np.ndarray]:
+    """Two pose arrays broadcast to a common (N, 3) shape (one side may be a single pose)."""
+    a, b = as_poses(q0, "Q0"), as_poses(q1, "Q1")
+    if len(a) != len(b):
+        if len(a) == 1:
+            a = np.broadcast_to(a, b.shape)
+        elif len(b) == 1:
+            b = np.broadcast_to(b, a.shape)
+        else:
+            raise SteeringError(f"Q0 and Q1 must have the same length, got {len(a)} and {len(b)}")
+    return np.ascontiguousarray(a), np.ascontiguousarray(b)
+
+
+class SteeringFunction(ABC):
+    """The exact obstacle-free optimal motion between two poses, for one robot model.
+
+    ``cost`` is what the model minimises: length (m) for the cars, time (s) for
+    the diff drive and omni robots.
+    """
+
+    #: whether cost(a, b) == cost(b, a) for every pair
+    symmetric: bool = True
+    #: short model name, as the CLI and the HTTP API spell it
+    name: str = ""
+
+    @abstractmethod
+    def path(self, q0, q1) -> "Path":
+        """The optimal path from pose ``q0`` to pose ``q1``."""
+
+    def distance(self, q0, q1) -> float:
+        """The cost of :meth:`path` alone."""
+        return float(self.distance_many(as_poses(q0, "q0"), as_poses(q1, "q1"))[0])
+
+    @abstractmethod
+    def distance_many(self, Q0, Q1) -> np.ndarray:
+        """(N,) costs for (N, 3) arrays of start and goal poses (one side may be a single pose)."""
