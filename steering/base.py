@@ -23,13 +23,17 @@ class SteeringError(ValueError):
 
 
 def wrap_angle(theta: float) -> float:
-    """``theta`` wrapped to [-pi, pi) (radians)."""
+    """``theta`` wrapped to [-pi, pi) (radians); an angle already in range is returned as it is."""
+    if -math.pi <= theta < math.pi:
+        return theta
     return (theta + math.pi) % TWO_PI - math.pi
 
 
 def wrap_angles(theta: np.ndarray) -> np.ndarray:
     """Vectorised :func:`wrap_angle`."""
-    return np.mod(theta + math.pi, TWO_PI) - math.pi
+    theta = np.asarray(theta, dtype=np.float64)
+    inside = (theta >= -math.pi) & (theta < math.pi)
+    return np.where(inside, theta, np.mod(theta + math.pi, TWO_PI) - math.pi)
 
 
 def positive(value: float, name: str) -> float:

@@ -93,10 +93,10 @@ def _best(x: float, y: float, phi: float):
     return best, w[best], cost
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def _distance_many(q0: np.ndarray, q1: np.ndarray, r: float) -> np.ndarray:
     out = np.empty(q0.shape[0])
-    for i in range(q0.shape[0]):
+    for i in numba.prange(q0.shape[0]):
         x, y, phi = to_local(q0[i, 0], q0[i, 1], q0[i, 2], q1[i, 0], q1[i, 1], q1[i, 2], r)
         out[i] = _best(x, y, phi)[2] * r
     return out
