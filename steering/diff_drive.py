@@ -60,11 +60,14 @@ def dd_unit(x: float, y: float, phi: float, spin: np.ndarray, val: np.ndarray) -
         spin[2], val[2] = False, by * math.tan(HALF_PI - phi) - bx
     else:
         n = 4
-        ts = math.acos(1.0 - by)
+        # theta* = acos(1 - Y), Y / sin(theta*) and Y tan(pi/2 - theta*) in forms that stay
+        # exact as Y goes to 0 (a tiny sideways offset), where acos and the quotients lose it
+        ts = 2.0 * math.asin(math.sqrt(0.5 * by))
+        q = math.sqrt(by / (2.0 - by))
         spin[0], val[0] = True, 0.5 * (ts - phi)
-        spin[1], val[1] = False, -by / math.sin(ts)
+        spin[1], val[1] = False, -q
         spin[2], val[2] = True, -0.5 * ts
-        spin[3], val[3] = False, by * math.tan(HALF_PI - ts) - bx
+        spin[3], val[3] = False, (1.0 - by) * q - bx
     for i in range(n):
         if (spin[i] and mirror) or (not spin[i] and neg):
             val[i] = -val[i]
@@ -93,7 +96,8 @@ def _distance_many(q0: np.ndarray, q1: np.ndarray, two_b: float, omega_max: floa
         n = dd_unit(x, y, phi, spin, val)
         t = 0.0
         for k in range(n):
-            t += abs(val[k])
+            if abs(val[k]) > ZERO_TIME:  # as path() drops them
+                t += abs(val[k])
         out[i] = t * 2.0 / omega_max
     return out
 

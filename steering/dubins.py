@@ -45,24 +45,27 @@ def dubins_words(x: float, y: float, phi: float) -> np.ndarray:
         return out
     sa, ca, sb, cb = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
     cab = math.cos(a - b)
+    # 2 - 2 cos(a - b), without the cancellation that would lose d^2 for tiny d
+    h = math.sin(0.5 * (a - b))
+    k = 4.0 * h * h
     # LSL
-    p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sa - sb)
+    p2 = d * d + k + 2.0 * d * (sa - sb)
     if p2 >= 0.0:
         g = math.atan2(cb - ca, d + sa - sb)
         out[0, 0], out[0, 1], out[0, 2] = _arc(g - a), math.sqrt(p2), _arc(b - g)
     # RSR
-    p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sb - sa)
+    p2 = d * d + k + 2.0 * d * (sb - sa)
     if p2 >= 0.0:
         g = math.atan2(ca - cb, d - sa + sb)
         out[1, 0], out[1, 1], out[1, 2] = _arc(a - g), math.sqrt(p2), _arc(g - b)
     # LSR
-    p2 = -2.0 + d * d + 2.0 * cab + 2.0 * d * (sa + sb)
+    p2 = d * d - k + 2.0 * d * (sa + sb)
     if p2 >= 0.0:
         p = math.sqrt(p2)
         g = math.atan2(-ca - cb, d + sa + sb) - math.atan2(-2.0, p)
         out[2, 0], out[2, 1], out[2, 2] = _arc(g - a), p, _arc(g - b)
     # RSL
-    p2 = d * d - 2.0 + 2.0 * cab - 2.0 * d * (sa + sb)
+    p2 = d * d - k - 2.0 * d * (sa + sb)
     if p2 >= 0.0:
         p = math.sqrt(p2)
         g = math.atan2(ca + cb, d - sa - sb) - math.atan2(2.0, p)

@@ -1,6 +1,7 @@
 """The steering contract (DESIGN.md), for every model: properties that hold for any pair of poses."""
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -25,7 +26,7 @@ pose = st.tuples(coord, coord, angle)
 
 
 @pytest.mark.parametrize("name", MODELS)
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=int(os.environ.get("WHEELPLAN_EXAMPLES", "150")), deadline=None)
 @given(q0=pose, q1=pose, step=st.floats(0.01, 0.5))
 def test_path_contract(name, q0, q1, step):
     sf = MODELS[name]
