@@ -19,3 +19,14 @@ def pose_error(a, b) -> float:
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261214)
+
+
+def ompl_distances(space, q0, q1) -> np.ndarray:
+    """OMPL's own space.distance for each pair of (N, 3) poses, called one at a time."""
+    a, b = space.allocState(), space.allocState()
+    out = np.empty(len(q0))
+    for i, (p, q) in enumerate(zip(q0, q1)):
+        a.setX(p[0]); a.setY(p[1]); a.setYaw(p[2])
+        b.setX(q[0]); b.setY(q[1]); b.setYaw(q[2])
+        out[i] = space.distance(a, b)
+    return out

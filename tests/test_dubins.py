@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from ompl import base as ob
 
-from conftest import pose_error, random_poses
+from conftest import ompl_distances, random_poses
 from steering import Dubins
 
 TAU = 2 * math.pi
@@ -79,20 +79,10 @@ def test_equals_exhaustive_six_word_construction(rng, r):
     assert np.abs(got - ref).max() < 1e-9
 
 
-def _ompl_distances(space, q0, q1):
-    a, b = space.allocState(), space.allocState()
-    out = np.empty(len(q0))
-    for i, (p, q) in enumerate(zip(q0, q1)):
-        a.setX(p[0]); a.setY(p[1]); a.setYaw(p[2])
-        b.setX(q[0]); b.setY(q[1]); b.setYaw(q[2])
-        out[i] = space.distance(a, b)
-    return out
-
-
 @pytest.mark.parametrize("r", [1.0, 0.5])
 def test_equals_ompl(rng, r):
     q0, q1 = random_poses(rng, 10000), random_poses(rng, 10000)
-    ompl = _ompl_distances(ob.DubinsStateSpace(r, False), q0, q1)
+    ompl = ompl_distances(ob.DubinsStateSpace(r, False), q0, q1)
     assert np.abs(Dubins(r).distance_many(q0, q1) - ompl).max() < 1e-6
 
 

@@ -6,26 +6,19 @@ import numpy as np
 import pytest
 from ompl import base as ob
 
-from conftest import pose_error, random_poses
+from conftest import ompl_distances, pose_error, random_poses
 from steering import ReedsShepp
 
 
-def ompl_distances(r, q0, q1):
-    space = ob.ReedsSheppStateSpace(r)
-    a, b = space.allocState(), space.allocState()
-    out = np.empty(len(q0))
-    for i, (p, q) in enumerate(zip(q0, q1)):
-        a.setX(p[0]); a.setY(p[1]); a.setYaw(p[2])
-        b.setX(q[0]); b.setY(q[1]); b.setYaw(q[2])
-        out[i] = space.distance(a, b)
-    return out
+def rs_ompl(r, q0, q1):
+    return ompl_distances(ob.ReedsSheppStateSpace(r), q0, q1)
 
 
 @pytest.mark.parametrize("r,extent", [(1.0, 5.0), (0.5, 3.0), (2.0, 1.0)])
 def test_equals_ompl_on_random_pairs(rng, r, extent):
     q0, q1 = random_poses(rng, 10000, extent), random_poses(rng, 10000, extent)
     got = ReedsShepp(r).distance_many(q0, q1)
-    assert np.abs(got - ompl_distances(r, q0, q1)).max() < 1e-9
+    assert np.abs(got - rs_ompl(r, q0, q1)).max() < 1e-9
 
 
 def degenerate_pairs():
@@ -46,13 +39,13 @@ def test_equals_ompl_on_degenerate_cases(r):
     q0, q1 = degenerate_pairs()
     q1[:, :2] *= r
     got = ReedsShepp(r).distance_many(q0, q1)
-    assert np.abs(got - ompl_distances(r, q0, q1)).max() < 1e-9
+    assert np.abs(got - rs_ompl(r, q0, q1)).max() < 1e-9
     # also away from the origin, rotated
     start = np.array([3.0, -2.0, 1.1])
     c, s = math.cos(start[2]), math.sin(start[2])
     w1 = np.column_stack([start[0] + c * q1[:, 0] - s * q1[:, 1], start[1] + s * q1[:, 0] + c * q1[:, 1], q1[:, 2] + start[2]])
     w0 = np.tile(start, (len(q1), 1))
-    assert np.abs(ReedsShepp(r).distance_many(w0, w1) - ompl_distances(r, w0, w1)).max() < 1e-9
+    assert np.abs(ReedsShepp(r).distance_many(w0, w1) - rs_ompl(r, w0, w1)).max() < 1e-9
 
 
 def test_simple_cases_by_hand():
@@ -67,7 +60,7 @@ def test_simple_cases_by_hand():
 def test_paths_reach_goal_and_cost_is_ompl(rng):
     rs = ReedsShepp(0.8)
     q0, q1 = random_poses(rng, 1000), random_poses(rng, 1000)
-    ref = ompl_distances(0.8, q0, q1)
+    ref = rs_ompl(0.8, q0, q1)
     words = set()
     for a, b, d in zip(q0, q1, ref):
         p = rs.path(a, b)
