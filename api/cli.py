@@ -104,7 +104,7 @@ def cmd_demo(args) -> int:
     best = dd.path((0, 0, 0), goal)
     lfr = math.pi / 16 + math.hypot(goal[0], goal[1]) + 15 * math.pi / 16
     print("Modern Robotics, Figure 13.17: a diff drive with v_max = omega_max = 1")
-    print(f"from (0, 0, 0) to (x, y, theta) = (1.924, 0.383, -7 pi/8)")
+    print("from (0, 0, 0) to (x, y, theta) = (1.924, 0.383, -7 pi/8)")
     print(f"  LFR (spin to face the goal, drive, spin): {lfr:.3f} s")
     print("time-optimal, by the exact decision procedure:")
     print(_describe(best))

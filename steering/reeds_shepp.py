@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from steering.base import SteeringError, pose_pairs, positive
-from steering.car import CarSteering, to_local
+from steering.car import ZERO_LENGTH, CarSteering, to_local
 from steering.dubins import KAPPA as DUBINS_KAPPA
 from steering.dubins import dubins_words
 from steering.path import Path
@@ -161,7 +161,7 @@ def _cost(lengths: np.ndarray, n: int, reverse_penalty: float, cusp_cost: float)
             c += l
         else:
             c -= reverse_penalty * l
-        if abs(l) > 1e-12:
+        if abs(l) > ZERO_LENGTH:  # as the path drops it
             if last != 0.0 and (l > 0.0) != (last > 0.0):
                 c += cusp_cost
             last = l

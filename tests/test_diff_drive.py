@@ -81,7 +81,7 @@ def brute_force_time(goal, v, w):
     grid = np.linspace(-TAU, TAU, 4001)
     h = grid[1] - grid[0]
     for k in (-1, 0, 1):
-        for fam in (lambda a: tsts(a, gp + k * TAU), lambda a: stst(a, k)):
+        for fam in (lambda a, k=k: tsts(a, gp + k * TAU), lambda a, k=k: stst(a, k)):
             vals = np.array([fam(a) for a in grid])
             for i in np.argsort(vals)[:6]:
                 best = min(best, vals[i], _golden(fam, grid[i] - h, grid[i] + h))
