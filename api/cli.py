@@ -157,10 +157,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = make_parser().parse_args(join_negative_values(argv))
-        return {"demo": cmd_demo, "steer": cmd_steer}[args.command](args)
+        status = {"demo": cmd_demo, "steer": cmd_steer}[args.command](args)
+        sys.stdout.flush()  # here, so that a closed pipe is caught below and not at exit
+        return status
     except (UsageError, SteeringError) as e:
         print(f"wheelplan: error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # the reader (| head) went away: not an error of ours, and no traceback at exit
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

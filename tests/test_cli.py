@@ -48,3 +48,12 @@ def test_bad_input_is_one_line_and_exit_2(args, needle):
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr
+
+
+def test_closed_pipe_is_not_a_traceback():
+    exe = shutil.which("wheelplan")
+    cmd = [exe] if exe else [sys.executable, "-m", "api.cli"]
+    p = subprocess.Popen(cmd + ["demo"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()  # the reader is gone before the demo writes a byte (its imports alone take longer)
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 0 and "Traceback" not in err
