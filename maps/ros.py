@@ -1,0 +1,95 @@
+"""ROS map_server maps: a YAML file naming an image (PGM or PNG) and how to read it."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import yaml
+from PIL import Image, UnidentifiedImageError
+
+from maps.errors import MapFormatError
+from maps.grid import MAX_CELLS, Map, check_cells
+
+
+def _number(doc: dict, key: str, path: str, default=None) -> float:
+    if key not in doc:
+        if default is None:
+            raise MapFormatError(f"{path}: no '{key}' field")
+        return default
+    try:
+        v = float(doc[key])
+    except (TypeError, ValueError):
+        raise MapFormatError(f"{path}: '{key}' must be a number, got {doc[key]!r}") from None
+    if not math.isfinite(v):
+        raise MapFormatError(f"{path}: '{key}' must be finite, got {doc[key]!r}")
+    return v
+
+
+def read_image(path: str, max_cells: int = MAX_CELLS) -> np.ndarray:
+    """(H, W) uint8 grey levels of an image file, first row = top; colour channels are averaged as map_server does."""
+    if not os.path.isfile(path):
+        raise MapFormatError(f"{path}: no such image file")
+    try:
+        with Image.open(path) as im:
+            check_cells(im.height, im.width, path, max_cells)
+            im.load()
+            if im.mode in ("L", "P", "1", "I", "I;16"):
+                a = np.asarray(im.convert("L"))
+            else:
+                rgb = np.asarray(im.convert("RGB"), dtype=np.float64)
+                a = np.round(rgb.mean(axis=2)).astype(np.uint8)
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as e:
+        raise MapFormatError(f"{path}: not a readable image ({e})") from None
+    return a
+
+
+def load_ros(path: str, unknown: str = "blocked", max_cells: int = MAX_CELLS) -> Map:
+    """A map_server YAML map.  ``unknown``: 'blocked' (default) or 'free' for cells between the thresholds."""
+    try:
+        with open(path) as f:
+            doc = yaml.safe_load(f)
+    except OSError as e:
+        raise MapFormatError(f"{path}: cannot read ({e.strerror})") from None
+    except yaml.YAMLError as e:
+        raise MapFormatError(f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
+    if not isinstance(doc, dict):
+        raise MapFormatError(f"{path}: expected a YAML mapping with image, resolution and origin")
+    if "image" not in doc:
+        raise MapFormatError(f"{path}: no 'image' field")
+    res = _number(doc, "resolution", path)
+    if res <= 0:
+        raise MapFormatError(f"{path}: 'resolution' must be > 0, got {doc['resolution']!r}")
+    origin = doc.get("origin")
+    if not isinstance(origin, (list, tuple)) or len(origin) != 3:
+        raise MapFormatError(f"{path}: 'origin' must be [x, y, yaw], got {origin!r}")
+    try:
+        ox, oy, oyaw = (float(v) for v in origin)
+    except (TypeError, ValueError):
+        raise MapFormatError(f"{path}: 'origin' must be three numbers, got {origin!r}") from None
+    if oyaw != 0.0:
+        raise MapFormatError(f"{path}: an origin yaw of {oyaw} is not supported (only 0)")
+    occ_t = _number(doc, "occupied_thresh", path, 0.65)
+    free_t = _number(doc, "free_thresh", path, 0.196)
+    if not (0.0 <= free_t < occ_t <= 1.0):
+        raise MapFormatError(f"{path}: thresholds must satisfy 0 <= free_thresh < occupied_thresh <= 1, "
+                             f"got free_thresh={free_t}, occupied_thresh={occ_t}")
+    mode = str(doc.get("mode", "trinary"))
+    if mode not in ("trinary", "scale", "raw"):
+        raise MapFormatError(f"{path}: 'mode' must be trinary, scale or raw, got {mode!r}")
+    if unknown not in ("blocked", "free"):
+        raise MapFormatError(f"unknown= must be 'blocked' or 'free', got {unknown!r}")
+    negate = bool(int(_number(doc, "negate", path, 0)))
+    image = os.path.join(os.path.dirname(os.path.abspath(path)), str(doc["image"]))
+    grey = read_image(image, max_cells).astype(np.float64)
+    if mode == "raw":
+        occ, unk = grey >= 100 * occ_t, grey > 100
+        occ &= ~unk
+    else:
+        p = grey / 255.0 if negate else (255.0 - grey) / 255.0
+        # the thresholds as ../shared/data/README states them (p >= occupied, p <= free)
+        occ = p >= occ_t
+        unk = ~occ & ~(p <= free_t)
+    occupied = np.flipud(occ | unk) if unknown == "blocked" else np.flipud(occ)
+    return Map(np.ascontiguousarray(occupied), res, (ox, oy), np.ascontiguousarray(np.flipud(unk)), path)
