@@ -1,8 +1,9 @@
-"""The world: map formats and occupancy grids (collision checking comes next)."""
+"""The world: map formats, footprints and collision checking."""
 
+from maps.convert import grid_to_polygons, rasterize, rectangles
 from maps.errors import MapFormatError
-from maps.grid import Map
 from maps.load import load
+from maps.map import Map
 from maps.movingai import Scenario, load_scen
 
-__all__ = ["Map", "MapFormatError", "Scenario", "load", "load_scen"]
+__all__ = ["Map", "MapFormatError", "Scenario", "grid_to_polygons", "load", "load_scen", "rasterize", "rectangles"]

@@ -1,27 +1,55 @@
-"""maps.load: one entry point that picks the reader from the file."""
+"""maps.load: one entry point that picks the reader from the file's extension."""
 
 from __future__ import annotations
 
+import inspect
 import os
 
 from maps.errors import MapFormatError
-from maps.grid import MAX_CELLS, Map
+from maps.image import load_image
+from maps.map import Map
 from maps.movingai import load_movingai
+from maps.polygons import load_geojson, load_svg, load_wkt
 from maps.ros import load_ros
 
+READERS = {
+    ".yaml": load_ros, ".yml": load_ros,
+    ".map": load_movingai,
+    ".geojson": load_geojson, ".json": load_geojson,
+    ".wkt": load_wkt,
+    ".svg": load_svg,
+    ".png": load_image, ".pgm": load_image, ".jpg": load_image, ".jpeg": load_image, ".bmp": load_image,
+}
 
-def load(path: str, *, unknown: str = "blocked", cell_size: float = 1.0, max_cells: int = MAX_CELLS) -> Map:
-    """Read a map file: ROS map_server ``.yaml`` (+ PGM/PNG) or MovingAI ``.map``.
 
-    unknown: 'blocked' or 'free', for ROS cells between the thresholds.
-    cell_size: metres per MovingAI cell.  max_cells: refuse larger grids.
+def options_of(path: str) -> list[str]:
+    """The keyword options the reader of ``path`` takes."""
+    reader = READERS.get(os.path.splitext(path)[1].lower())
+    return [] if reader is None else [p for p in inspect.signature(reader).parameters if p != "path"]
+
+
+def load(path, **options) -> Map:
+    """Read a map file, choosing the format by extension.
+
+    ROS map_server ``.yaml`` (unknown='blocked'|'free', max_cells); MovingAI
+    ``.map`` (cell_size m, max_cells); ``.geojson``/``.json``, ``.wkt``, ``.svg``
+    polygons (scale, bounds); plain images ``.png``/``.pgm``/``.jpg`` (resolution
+    m/pixel, threshold, origin, max_cells).  An option the format does not take
+    is an error, so a typo is not silently ignored.
     """
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower()
-    if ext in (".yaml", ".yml"):
-        return load_ros(path, unknown=unknown, max_cells=max_cells)
-    if ext == ".map":
-        return load_movingai(path, cell_size=cell_size, max_cells=max_cells)
-    if not os.path.exists(path):
+    reader = READERS.get(ext)
+    if reader is None:
+        if not os.path.exists(path):
+            raise MapFormatError(f"{path}: no such file")
+        raise MapFormatError(f"{path}: unknown map format {ext or '(no extension)'!r}; "
+                             f"expected one of {', '.join(sorted(READERS))}")
+    if not os.path.isfile(path):
         raise MapFormatError(f"{path}: no such file")
-    raise MapFormatError(f"{path}: unknown map format {ext or '(no extension)'!r}; expected .yaml or .map")
+    allowed = options_of(path)
+    extra = sorted(set(options) - set(allowed))
+    if extra:
+        raise MapFormatError(f"{path}: option(s) {', '.join(extra)} do not apply to {ext} maps "
+                             f"(they take {', '.join(allowed) or 'none'})")
+    return reader(path, **options)

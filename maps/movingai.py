@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from maps.errors import MapFormatError
-from maps.grid import MAX_CELLS, Map, check_cells
+from maps.map import MAX_CELLS, Map, check_cells
 
 PASSABLE = frozenset(".G")
 BLOCKED = frozenset("@OTSW")
@@ -60,7 +60,7 @@ def load_movingai(path: str, cell_size: float = 1.0, max_cells: int = MAX_CELLS)
         if bad:
             raise MapFormatError(f"{path}:{i + 2 + k}: unknown cell character(s) {''.join(sorted(bad))!r}")
         grid[k] = [c not in PASSABLE for c in r]
-    return Map(np.ascontiguousarray(np.flipud(grid)), float(cell_size), (0.0, 0.0), None, path)
+    return Map.from_grid(np.flipud(grid), float(cell_size), (0.0, 0.0), None, path)
 
 
 @dataclass(frozen=True)

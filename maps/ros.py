@@ -10,7 +10,7 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 
 from maps.errors import MapFormatError
-from maps.grid import MAX_CELLS, Map, check_cells
+from maps.map import MAX_CELLS, Map, check_cells
 
 
 def _number(doc: dict, key: str, path: str, default=None) -> float:
@@ -92,4 +92,4 @@ def load_ros(path: str, unknown: str = "blocked", max_cells: int = MAX_CELLS) ->
         occ = p >= occ_t
         unk = ~occ & ~(p <= free_t)
     occupied = np.flipud(occ | unk) if unknown == "blocked" else np.flipud(occ)
-    return Map(np.ascontiguousarray(occupied), res, (ox, oy), np.ascontiguousarray(np.flipud(unk)), path)
+    return Map.from_grid(occupied, res, (ox, oy), np.ascontiguousarray(np.flipud(unk)), path)

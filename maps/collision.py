@@ -1,0 +1,320 @@
+"""Collision checking of a footprint in a map with FCL (python-fcl): poses, and steering paths exactly.
+
+The world is extruded to prisms of height 1 m about z = 0: grid maps as merged
+rectangles (fcl.Box), polygon maps as triangles (fcl.Convex), both cut into
+tiles of at most 2 m, and walls outside the bounds, so leaving the map is a
+collision.  The footprint is an
+fcl.Cylinder or convex prisms.
+
+A steering segment is one constant body twist, and so one FCL motion: a
+translation when it does not turn, else a screw about the fixed vertical axis
+(an arc, a spin in place, an omni twist).  Known FCL behaviour shapes the
+calls: a screw with zero rotation gives wrong times of contact (so a straight
+is a translation), a turn of more than pi is taken the short way round (so
+turns are split into quarter turns), GST_LIBCCD misses contacts (GST_INDEP is
+used), BVH models under conservative advancement crash (only primitives and
+convex prisms are used), and there is no continuous broad phase (candidates
+come from the swept segment's bounding box).
+
+On grid maps a distance field gives a conservative certificate first: a
+segment whose every sample stays farther from all obstacles than the footprint
+can reach between samples is free without asking FCL.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+import shapely
+
+from maps.convert import rectangles
+from maps.errors import MapFormatError
+from maps.footprint import Footprint
+from maps.gridcheck import build_masks, pack_pieces, poses_free, span_certified_free
+from maps.map import Map
+from steering import Path
+from steering.base import as_pose, as_poses
+from steering.twist import twist_pose, twist_poses
+
+_Z = 1.0  # prism height (m)
+#: largest rotation of one FCL screw motion (rad)
+MAX_TURN = 0.5 * math.pi
+#: FCL's time-of-contact tolerance, as a fraction of one motion
+TOC_ERR = 1e-6
+#: longest distance (m) the footprint's fastest point moves in one FCL query
+SPAN = 0.25
+#: largest side (m) of one obstacle primitive: FCL's conservative advancement misses contacts
+#: far from the centre of large boxes (measured: 16 of 200 approaches missed on a 20 m box, 0 on 2 m)
+TILE = 2.0
+#: thickness of the walls around the bounds (m), more than a span
+WALL = 1.0
+
+
+def _tiles(x0: float, y0: float, x1: float, y1: float):
+    """The rectangle cut into tiles of at most TILE x TILE."""
+    nx, ny = max(1, math.ceil((x1 - x0) / TILE - 1e-9)), max(1, math.ceil((y1 - y0) / TILE - 1e-9))
+    xs, ys = np.linspace(x0, x1, nx + 1), np.linspace(y0, y1, ny + 1)
+    return [(xs[i], ys[j], xs[i + 1], ys[j + 1]) for i in range(nx) for j in range(ny)]
+
+
+def _transform(x: float, y: float, th: float) -> fcl.Transform:
+    h = 0.5 * th
+    return fcl.Transform(np.array([math.cos(h), 0.0, 0.0, math.sin(h)]), np.array([x, y, 0.0]))
+
+
+def _prism(points: np.ndarray) -> fcl.Convex:
+    """A convex prism over a counter-clockwise convex polygon (K, 2)."""
+    n = len(points)
+    verts = np.vstack([np.column_stack([points, np.full(n, -_Z / 2)]), np.column_stack([points, np.full(n, _Z / 2)])])
+    faces = [n, *range(n - 1, -1, -1), n, *range(n, 2 * n)]
+    for i in range(n):
+        j = (i + 1) % n
+        faces += [4, i, j, n + j, n + i]
+    return fcl.Convex(verts, n + 2, faces)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """The first contact along a path: segment index, fraction of that segment's duration, pose (x, y, theta)."""
+
+    segment: int
+    fraction: float
+    pose: tuple[float, float, float]
+
+
+class CollisionWorld:
+    """A map and a footprint, ready for collision queries (poses in metres and radians, world frame)."""
+
+    def __init__(self, map: Map, footprint: Footprint):
+        self.map = map
+        self.footprint = footprint
+        self._ccd = fcl.ContinuousCollisionRequest(num_max_iterations=200, toc_err=TOC_ERR,
+                                                   ccd_motion_type=fcl.CCDMotionType.CCDM_SCREW,
+                                                   gjk_solver_type=fcl.GJKSolverType.GST_INDEP,
+                                                   ccd_solver_type=fcl.CCDSolverType.CCDC_CONSERVATIVE_ADVANCEMENT)
+        self._ccd_trans = fcl.ContinuousCollisionRequest(num_max_iterations=200, toc_err=TOC_ERR,
+                                                         ccd_motion_type=fcl.CCDMotionType.CCDM_TRANS,
+                                                         gjk_solver_type=fcl.GJKSolverType.GST_INDEP,
+                                                         ccd_solver_type=fcl.CCDSolverType.CCDC_CONSERVATIVE_ADVANCEMENT)
+        self._creq = fcl.CollisionRequest(gjk_solver_type=fcl.GJKSolverType.GST_INDEP)
+        self._build_obstacles()
+        if footprint.radius is not None:
+            geoms = [fcl.Cylinder(footprint.radius, _Z)]
+        else:
+            geoms = [_prism(p) for p in footprint.pieces]
+        self._robot = [fcl.CollisionObject(g, fcl.Transform()) for g in geoms]
+        self._reach = footprint.circumscribed_radius
+        self._bounds = np.array(map.bounds, dtype=np.float64)
+        self._shapes = None
+        self._field = None
+        if map.is_grid and not map.polygons:
+            self._masks, self._mcounts = build_masks(footprint, map.resolution)
+            self._pieces, self._counts = pack_pieces(footprint)
+            self._field = clearance_field(map)
+
+    # -- the world in FCL ------------------------------------------------------------------------
+
+    def _build_obstacles(self):
+        m = self.map
+        geoms, boxes = [], []
+
+        def add_box(x0, y0, x1, y1):
+            for bx0, by0, bx1, by1 in _tiles(x0, y0, x1, y1):
+                geoms.append((fcl.Box(bx1 - bx0, by1 - by0, _Z), ((bx0 + bx1) / 2, (by0 + by1) / 2)))
+                boxes.append((bx0, by0, bx1, by1))
+
+        if m.is_grid:
+            for r in rectangles(m):
+                add_box(*r)
+        for poly in m.polygons:
+            for tile in _tiles(*poly.bounds):
+                part = poly.intersection(shapely.box(*tile))
+                for piece in getattr(part, "geoms", [part]):
+                    if piece.geom_type != "Polygon" or piece.area <= 0:
+                        continue
+                    for t in shapely.constrained_delaunay_triangles(piece).geoms:
+                        if t.area > 0:
+                            pts = np.asarray(shapely.geometry.polygon.orient(t).exterior.coords)[:-1]
+                            geoms.append((_prism(pts), (0.0, 0.0)))
+                            boxes.append(t.bounds)
+        # walls outside the bounds; a motion that starts inside cannot cross one unseen
+        xmin, ymin, xmax, ymax = m.bounds
+        t = WALL
+        for wall in [(xmin - t, ymin - t, xmin, ymax + t), (xmax, ymin - t, xmax + t, ymax + t),
+                     (xmin, ymin - t, xmax, ymin), (xmin, ymax, xmax, ymax + t)]:
+            add_box(*wall)
+        self._obstacles = [fcl.CollisionObject(g, fcl.Transform(np.array([cx, cy, 0.0]))) for g, (cx, cy) in geoms]
+        self._boxes = np.array(boxes, dtype=np.float64).reshape(-1, 4)
+        self._manager = fcl.DynamicAABBTreeCollisionManager()
+        self._manager.registerObjects(self._obstacles)
+        self._manager.setup()
+
+    # -- poses -----------------------------------------------------------------------------------
+
+    def _inside(self, pose) -> bool:
+        x, y, th = pose
+        xmin, ymin, xmax, ymax = self.map.bounds
+        if self.footprint.radius is not None:
+            r = self.footprint.radius
+            return xmin <= x - r and x + r <= xmax and ymin <= y - r and y + r <= ymax
+        c, s = math.cos(th), math.sin(th)
+        for piece in self.footprint.pieces:
+            px, py = x + c * piece[:, 0] - s * piece[:, 1], y + s * piece[:, 0] + c * piece[:, 1]
+            if px.min() < xmin or px.max() > xmax or py.min() < ymin or py.max() > ymax:
+                return False
+        return True
+
+    def _fcl_free(self, pose) -> bool:
+        if not self._inside(pose):
+            return False
+        tf = _transform(*pose)
+        for obj in self._robot:
+            obj.setTransform(tf)
+            data = fcl.CollisionData(self._creq, fcl.CollisionResult())
+            self._manager.collide(obj, data, fcl.defaultCollisionCallback)
+            if data.result.is_collision:
+                return False
+        return True
+
+    def is_free(self, pose) -> bool:
+        """Whether the footprint at ``pose`` overlaps no obstacle and stays inside the bounds."""
+        return bool(self.are_free(np.asarray([as_pose(pose)]))[0])
+
+    def are_free(self, poses) -> np.ndarray:
+        """(N,) bool for (N, 3) poses.  Grid maps use the exact numba check of maps.gridcheck, polygon maps FCL."""
+        q = as_poses(poses)
+        m = self.map
+        if m.is_grid and not m.polygons:
+            return poses_free(q, m.occupied, m.resolution, m.origin[0], m.origin[1], np.array(m.bounds),
+                              self._pieces, self._counts, -1.0 if self.footprint.radius is None else self.footprint.radius,
+                              self._masks, self._mcounts)
+        return np.array([self._fcl_free(p) for p in q], dtype=bool)
+
+    def is_free_fcl(self, pose) -> bool:
+        """:meth:`is_free` by FCL alone, whatever the map (the reference the fast checks are tested against)."""
+        return self._fcl_free(as_pose(pose))
+
+    def clearance(self, pose) -> float:
+        """Distance (m) from the footprint at ``pose`` to the nearest obstacle or the map's edge; 0 in collision.
+
+        Computed with shapely (GEOS), which is exact: FCL's box-box distance was
+        measured 8 mm off at 2.2 m on depot, and its broad-phase distance query
+        sometimes returned a farther obstacle than the nearest.
+        """
+        p = as_pose(pose)
+        if not self._fcl_free(p):
+            return 0.0
+        if self._shapes is None:
+            m = self.map
+            geoms = list(shapely.box(*rectangles(m).T)) if m.is_grid and m.occupied.any() else []
+            geoms += list(m.polygons)
+            self._shapes = shapely.STRtree(np.array(geoms, dtype=object)) if geoms else None
+            self._edge = shapely.box(*m.bounds).exterior
+            if self._shapes is None:
+                self._shapes = False
+        fp = self.footprint.at(p)
+        d = float(shapely.distance(fp, self._edge))
+        if self._shapes is not False:
+            i = self._shapes.nearest(fp)
+            d = min(d, float(shapely.distance(fp, self._shapes.geometries[i])))
+        return d
+
+    # -- paths -----------------------------------------------------------------------------------
+
+    def _pieces_of(self, seg):
+        """(t0, t1) sub-intervals of a segment, each turning at most MAX_TURN."""
+        n = max(1, math.ceil(abs(seg.angle) / MAX_TURN - 1e-12))
+        return [(seg.duration * i / n, seg.duration * (i + 1) / n) for i in range(n)]
+
+    def _certified_free(self, seg, t0, t1) -> bool:
+        """Conservative: the distance field clears the swept footprint of this span (grid maps only)."""
+        if self._field is None:
+            return False
+        m = self.map
+        return span_certified_free(*seg.start, *seg.twist, t0, t1, self._reach, self._field, m.resolution,
+                                   m.origin[0], m.origin[1], self._bounds)
+
+    def _candidates(self, seg, t0, t1) -> np.ndarray:
+        vx, vy, w = seg.twist
+        speed = math.hypot(vx, vy) + abs(w) * self._reach
+        n = 5
+        q = twist_poses(*seg.start, vx, vy, w, np.linspace(t0, t1, n))
+        pad = self._reach + 0.5 * speed * (t1 - t0) / (n - 1) + 1e-6
+        lo, hi = q[:, :2].min(axis=0) - pad, q[:, :2].max(axis=0) + pad
+        b = self._boxes
+        return np.flatnonzero((b[:, 0] <= hi[0]) & (b[:, 2] >= lo[0]) & (b[:, 1] <= hi[1]) & (b[:, 3] >= lo[1]))
+
+    def _piece_contact(self, seg, t0, t1) -> float | None:
+        """Time of first contact in [t0, t1] (s from the segment's start), or None.
+
+        The piece is cut into spans that move the footprint's fastest point at most
+        SPAN metres; spans are taken in order, so the first contact found is the first.
+        """
+        vx, vy, w = seg.twist
+        speed = math.hypot(vx, vy) + abs(w) * self._reach
+        n = max(1, math.ceil(speed * (t1 - t0) / SPAN))
+        for i in range(n):
+            a, b = t0 + (t1 - t0) * i / n, t0 + (t1 - t0) * (i + 1) / n
+            t = self._span_contact(seg, a, b)
+            if t is not None:
+                return t
+        return None
+
+    def _span_contact(self, seg, t0, t1) -> float | None:
+        if self._certified_free(seg, t0, t1):
+            return None
+        cand = self._candidates(seg, t0, t1)
+        if not len(cand):
+            return None
+        p0 = twist_pose(*seg.start, *seg.twist, t0)
+        p1 = twist_pose(*seg.start, *seg.twist, t1)
+        turning = abs(seg.twist[2]) * (t1 - t0) > 1e-12
+        req = self._ccd if turning else self._ccd_trans
+        tf0, tf1 = _transform(*p0), _transform(*p1)
+        best = math.inf
+        for robot in self._robot:
+            for i in cand:
+                robot.setTransform(tf0)
+                res = fcl.ContinuousCollisionResult()
+                fcl.continuousCollide(robot, tf1, self._obstacles[i], self._obstacles[i].getTransform(), req, res)
+                if res.is_collide:
+                    best = min(best, res.time_of_contact)
+                    if best == 0.0:
+                        break
+        return None if best == math.inf else t0 + best * (t1 - t0)
+
+    def first_collision(self, path: Path) -> Contact | None:
+        """The first contact along the path by exact continuous collision, or None if it is free."""
+        if not self._fcl_free(as_pose(path.start)):
+            return Contact(0 if path.segments else -1, 0.0, tuple(path.start))
+        for k, seg in enumerate(path.segments):
+            for t0, t1 in self._pieces_of(seg):
+                t = self._piece_contact(seg, t0, t1)
+                if t is not None:
+                    frac = t / seg.duration if seg.duration > 0 else 0.0
+                    return Contact(k, frac, tuple(twist_pose(*seg.start, *seg.twist, t)))
+        return None
+
+    def path_free(self, path: Path) -> bool:
+        """Whether every segment of the path is collision-free, by exact continuous collision."""
+        return self.first_collision(path) is None
+
+
+def clearance_field(m: Map) -> np.ndarray:
+    """(H, W): per cell, a lower bound (m) on the distance from any of its points to the nearest occupied cell.
+
+    The Euclidean distance transform gives centre-to-centre distances; a point
+    is within half a diagonal of its cell's centre and a cell's points within
+    half a diagonal of the occupied centre, hence the sqrt(2) cells taken off.
+    """
+    from scipy.ndimage import distance_transform_edt
+
+    if not m.occupied.any():
+        return np.full(m.occupied.shape, np.inf)
+    return distance_transform_edt(~m.occupied) * m.resolution - math.sqrt(2.0) * m.resolution
+
+
+__all__ = ["CollisionWorld", "Contact", "MapFormatError"]

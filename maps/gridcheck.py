@@ -1,0 +1,154 @@
+"""Fast exact footprint-vs-grid checks in numba, for grid maps.
+
+A pose collides when the footprint (a circle or convex pieces) overlaps an
+occupied cell square or leaves the bounds.  For each heading bin a mask lists
+the cell offsets the footprint can reach from anywhere in the pose's cell at
+any heading in the bin (the footprint dilated by the cell's half diagonal plus
+how far the bin's rotation moves its farthest point); only occupied cells of the
+mask are tested, each by an exact separating-axis test.  Contacts closer than
+TOUCH (m) count as collisions, so this check errs towards 'collision'.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+import shapely
+
+from steering.twist import twist_pose
+
+TOUCH = 1e-9
+HEADING_BINS = 64
+
+
+def build_masks(footprint, resolution: float, bins: int = HEADING_BINS) -> tuple[np.ndarray, np.ndarray]:
+    """(bins, M, 2) int cell offsets (d_row, d_col) per heading bin, padded, and (bins,) counts."""
+    if footprint.radius is not None:
+        bins = 1
+    half = math.pi / bins
+    e = resolution * math.sqrt(0.5) + footprint.circumscribed_radius * (0.0 if footprint.radius is not None else half) + 1e-9
+    reach = int(math.ceil((footprint.circumscribed_radius + e) / resolution)) + 1
+    dr, dc = np.mgrid[-reach:reach + 1, -reach:reach + 1]
+    dr, dc = dr.ravel(), dc.ravel()
+    boxes = shapely.box(dc * resolution, dr * resolution, (dc + 1) * resolution, (dr + 1) * resolution)
+    masks = []
+    for k in range(bins):
+        th = -math.pi + (k + 0.5) * 2 * half
+        shape = footprint.at((0.5 * resolution, 0.5 * resolution, th)).buffer(e)
+        hit = shapely.intersects(boxes, shape)
+        masks.append(np.column_stack([dr[hit], dc[hit]]))
+    m = max(len(x) for x in masks)
+    out = np.zeros((len(masks), m, 2), dtype=np.int64)
+    counts = np.array([len(x) for x in masks], dtype=np.int64)
+    for k, x in enumerate(masks):
+        out[k, :len(x)] = x
+    return out, counts
+
+
+def pack_pieces(footprint) -> tuple[np.ndarray, np.ndarray]:
+    """(P, V, 2) vertices of the convex pieces (counter-clockwise, padded) and (P,) vertex counts."""
+    if not footprint.pieces:
+        return np.zeros((0, 3, 2)), np.zeros(0, dtype=np.int64)
+    v = max(len(p) for p in footprint.pieces)
+    out = np.zeros((len(footprint.pieces), v, 2))
+    n = np.array([len(p) for p in footprint.pieces], dtype=np.int64)
+    for i, p in enumerate(footprint.pieces):
+        out[i, :len(p)] = p
+    return out, n
+
+
+@numba.njit(cache=True)
+def _poly_hits_box(px, py, n, x0, y0, x1, y1) -> bool:
+    # separating axes: the box's x and y, then the polygon's edge normals
+    if px[:n].max() < x0 - TOUCH or px[:n].min() > x1 + TOUCH or py[:n].max() < y0 - TOUCH or py[:n].min() > y1 + TOUCH:
+        return False
+    for i in range(n):
+        j = (i + 1) % n
+        nx, ny = py[j] - py[i], px[i] - px[j]  # outward normal of a counter-clockwise edge
+        ln = math.hypot(nx, ny)
+        if ln == 0.0:
+            continue
+        nx, ny = nx / ln, ny / ln
+        edge = nx * px[i] + ny * py[i]
+        lo = min(nx * x0 + ny * y0, nx * x1 + ny * y0, nx * x0 + ny * y1, nx * x1 + ny * y1)
+        if lo > edge + TOUCH:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _pose_free(x, y, th, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, radius, masks, mcounts, bins):
+    h, w = occ.shape
+    th = (th + math.pi) % (2.0 * math.pi) - math.pi
+    c, s = math.cos(th), math.sin(th)
+    npieces = pieces.shape[0]
+    px = np.empty((npieces, pieces.shape[1]))
+    py = np.empty((npieces, pieces.shape[1]))
+    if radius > 0.0:
+        if x - radius < bx0 or x + radius > bx1 or y - radius < by0 or y + radius > by1:
+            return False
+    else:
+        for p in range(npieces):
+            for v in range(counts[p]):
+                X = x + c * pieces[p, v, 0] - s * pieces[p, v, 1]
+                Y = y + s * pieces[p, v, 0] + c * pieces[p, v, 1]
+                if X < bx0 or X > bx1 or Y < by0 or Y > by1:
+                    return False
+                px[p, v], py[p, v] = X, Y
+    row = int(math.floor((y - oy) / res))
+    col = int(math.floor((x - ox) / res))
+    k = 0 if bins == 1 else min(int((th + math.pi) / (2.0 * math.pi) * bins), bins - 1)
+    for m in range(mcounts[k]):
+        r, cc = row + masks[k, m, 0], col + masks[k, m, 1]
+        if r < 0 or r >= h or cc < 0 or cc >= w or not occ[r, cc]:
+            continue
+        x0, y0 = ox + cc * res, oy + r * res
+        x1, y1 = x0 + res, y0 + res
+        if radius > 0.0:
+            dx = max(x0 - x, 0.0, x - x1)
+            dy = max(y0 - y, 0.0, y - y1)
+            if dx * dx + dy * dy <= (radius + TOUCH) ** 2:
+                return False
+        else:
+            for p in range(npieces):
+                if _poly_hits_box(px[p], py[p], counts[p], x0, y0, x1, y1):
+                    return False
+    return True
+
+
+@numba.njit(cache=True)
+def poses_free(poses, occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts) -> np.ndarray:
+    """(N,) bool: whether each pose (N, 3) is collision-free."""
+    out = np.empty(poses.shape[0], dtype=np.bool_)
+    bins = masks.shape[0]
+    for i in range(poses.shape[0]):
+        out[i] = _pose_free(poses[i, 0], poses[i, 1], poses[i, 2], occ, res, ox, oy,
+                            bounds[0], bounds[1], bounds[2], bounds[3], pieces, counts, radius, masks, mcounts, bins)
+    return out
+
+
+@numba.njit(cache=True)
+def span_certified_free(x, y, th, vx, vy, w, t0, t1, reach, dist, res, ox, oy, bounds) -> bool:
+    """Conservative: whether the footprint (within ``reach`` m of its reference point) is free all along the
+    body twist (vx, vy, w) from time t0 to t1 after pose (x, y, th).
+
+    ``dist`` holds, per cell, a lower bound on the distance from any point of the cell to the nearest
+    occupied cell.  Samples are spaced so the fastest footprint point moves at most half a cell between
+    them; each must be clear by reach plus half that motion.
+    """
+    speed = math.hypot(vx, vy) + abs(w) * reach
+    n = max(2, int(math.ceil(speed * (t1 - t0) / (0.5 * res))) + 1)
+    need = reach + 0.5 * speed * (t1 - t0) / (n - 1)
+    h, wd = dist.shape
+    for i in range(n):
+        t = t0 + (t1 - t0) * i / (n - 1)
+        px, py, _ = twist_pose(x, y, th, vx, vy, w, t)
+        if min(px - bounds[0], bounds[2] - px, py - bounds[1], bounds[3] - py) <= need:
+            return False
+        r = int(math.floor((py - oy) / res))
+        c = int(math.floor((px - ox) / res))
+        if r < 0 or r >= h or c < 0 or c >= wd or dist[r, c] <= need:
+            return False
+    return True

@@ -1,0 +1,198 @@
+"""Collision checking against independent references: dense shapely sampling of the footprint, and FCL itself."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+import shapely
+
+import maps
+from maps.collision import CollisionWorld
+from maps.footprint import Footprint
+from steering import DiffDrive, Omni, ReedsShepp
+
+SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "maps")
+needs_shared = pytest.mark.skipif(not os.path.isdir(SHARED), reason="../shared/data is not in this clone (developers' workspace only)")
+BOX = Footprint.box(0.6, 0.4)
+
+
+def real_map(name):
+    return {
+        "tb3_sandbox": lambda: maps.load(os.path.join(SHARED, "ros", "tb3_sandbox.yaml")),
+        "depot": lambda: maps.load(os.path.join(SHARED, "ros", "depot.yaml")),
+        "Denver_1_256": lambda: maps.load(os.path.join(SHARED, "movingai", "Denver_1_256.map"), cell_size=0.1),
+        "parking1": lambda: maps.load(os.path.join(SHARED, "polygons", "parking1.svg")),
+    }[name]()
+
+
+class Reference:
+    """The map's obstacles as shapely geometry built here from the raw grid or polygons, and footprint corners by hand."""
+
+    def __init__(self, m, corners):
+        if m.is_grid:
+            r, c = np.nonzero(m.occupied)
+            x0, y0, res = m.origin[0], m.origin[1], m.resolution
+            geoms = shapely.box(x0 + c * res, y0 + r * res, x0 + (c + 1) * res, y0 + (r + 1) * res)
+        else:
+            geoms = np.array(m.polygons, dtype=object)
+        self.tree = shapely.STRtree(geoms)
+        self.geoms = geoms
+        self.bounds = m.bounds
+        self.corners = np.asarray(corners)
+
+    def footprints(self, poses):
+        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+        x = poses[:, 0:1] + c * self.corners[:, 0] - s * self.corners[:, 1]
+        y = poses[:, 1:2] + s * self.corners[:, 0] + c * self.corners[:, 1]
+        return shapely.polygons(np.stack([x, y], axis=-1)), x, y
+
+    def collides(self, poses) -> np.ndarray:
+        polys, x, y = self.footprints(poses)
+        xmin, ymin, xmax, ymax = self.bounds
+        out = (x.min(1) < xmin) | (x.max(1) > xmax) | (y.min(1) < ymin) | (y.max(1) > ymax)
+        hit = self.tree.query(polys, predicate="intersects")
+        out[hit[0]] = True
+        return out
+
+
+def box_corners(length=0.6, width=0.4):
+    return [(-length / 2, -width / 2), (length / 2, -width / 2), (length / 2, width / 2), (-length / 2, width / 2)]
+
+
+def free_poses(world, ref, rng, n):
+    xmin, ymin, xmax, ymax = world.map.bounds
+    out = []
+    while len(out) < n:
+        q = np.column_stack([rng.uniform(xmin, xmax, 4 * n), rng.uniform(ymin, ymax, 4 * n), rng.uniform(-math.pi, math.pi, 4 * n)])
+        out.extend(q[~ref.collides(q)])
+    return np.array(out[:n])
+
+
+def random_path(rng, start):
+    """One segment (arc, straight, spin or twist) of 0.5 - 3 m from a steering function."""
+    kind = rng.integers(4)
+    d = rng.uniform(0.5, 3.0)
+    a = rng.uniform(-math.pi, math.pi)
+    x, y, th = start
+    if kind == 0:  # straight, forward or back
+        s = d * rng.choice([-1, 1])
+        return ReedsShepp(1.0).path(start, (x + s * math.cos(th), y + s * math.sin(th), th))
+    if kind == 1:  # an arc of radius r and length d
+        r = rng.uniform(0.3, 2.0)
+        turn = d / r * rng.choice([-1, 1])
+        turn = math.copysign(min(abs(turn), 1.9 * math.pi), turn)
+        cx, cy = x - math.copysign(r, turn) * math.sin(th), y + math.copysign(r, turn) * math.cos(th)
+        end_th = th + turn
+        end = (cx + math.copysign(r, turn) * math.sin(end_th), cy - math.copysign(r, turn) * math.cos(end_th), end_th)
+        p = ReedsShepp(r).path(start, end)
+        return p
+    if kind == 2:  # spin in place
+        return DiffDrive(0.5, 1.0).path(start, (x, y, th + a))
+    return Omni.four_mecanum(0.05, 0.3, 0.2, 10.0).path(start, (x + d * math.cos(a), y + d * math.sin(a), th + rng.uniform(-2, 2)))
+
+
+def first_sampled_hit(path, ref, reach):
+    """Time (s) of the first footprint sample in collision, sampling every 1 mm of the fastest point's travel."""
+    t0 = 0.0
+    for seg in path.segments:
+        vx, vy, w = seg.twist
+        speed = math.hypot(vx, vy) + abs(w) * reach
+        n = max(2, math.ceil(speed * seg.duration / 0.001) + 1)
+        ts = np.linspace(0.0, seg.duration, n)
+        # exact pose along a constant twist, written out here
+        wt = w * ts
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sx = np.where(np.abs(wt) > 1e-12, np.sin(wt) / np.where(w == 0, 1, w), ts)
+            cx = np.where(np.abs(wt) > 1e-12, (1 - np.cos(wt)) / np.where(w == 0, 1, w), 0.0)
+        dxb, dyb = vx * sx - vy * cx, vy * sx + vx * cx
+        x0, y0, th0 = seg.start
+        q = np.column_stack([x0 + math.cos(th0) * dxb - math.sin(th0) * dyb,
+                             y0 + math.sin(th0) * dxb + math.cos(th0) * dyb, th0 + wt])
+        hit = np.flatnonzero(ref.collides(q))
+        if len(hit):
+            return t0 + ts[hit[0]], speed
+        t0 += seg.duration
+    return None, None
+
+
+@needs_shared
+@pytest.mark.parametrize("name,count", [("depot", 700), ("tb3_sandbox", 500), ("Denver_1_256", 500), ("parking1", 300)])
+def test_exact_path_check_agrees_with_dense_sampling(rng, name, count):
+    m = real_map(name)
+    world = CollisionWorld(m, BOX)
+    ref = Reference(m, box_corners())
+    reach = BOX.circumscribed_radius
+    starts = free_poses(world, ref, rng, count)
+    seen = {"hit": 0, "free": 0}
+    for start in starts:
+        path = random_path(rng, start)
+        contact = world.first_collision(path)
+        t_hit, speed = first_sampled_hit(path, ref, reach)
+        if t_hit is None:
+            seen["free"] += 1
+            if contact is not None:
+                # a grazing contact between samples: it must be real to within a centimetre
+                d = shapely.distance(ref.footprints(np.array([contact.pose]))[0][0], shapely.union_all(ref.geoms[ref.tree.query(
+                    shapely.box(contact.pose[0] - 1, contact.pose[1] - 1, contact.pose[0] + 1, contact.pose[1] + 1))]))
+                xmin, ymin, xmax, ymax = m.bounds
+                assert d < 0.01 or not (xmin + 0.36 < contact.pose[0] < xmax - 0.36 and ymin + 0.36 < contact.pose[1] < ymax - 0.36)
+            continue
+        seen["hit"] += 1
+        assert contact is not None, f"missed collision: {path} from {start.tolist()}"
+        t_contact = sum(s.duration for s in path.segments[:contact.segment]) + contact.fraction * path.segments[contact.segment].duration
+        # never late, and early by less than 1 cm of the fastest point's travel
+        assert t_contact <= t_hit + 1e-9
+        assert (t_hit - t_contact) * speed < 0.01
+    assert seen["hit"] > count // 10 and seen["free"] > count // 10  # both kinds were exercised
+
+
+@needs_shared
+@pytest.mark.parametrize("name", ["depot", "tb3_sandbox", "Denver_1_256", "parking1"])
+def test_pose_checks_agree_with_shapely_and_fcl(rng, name):
+    m = real_map(name)
+    ref = Reference(m, box_corners())
+    world = CollisionWorld(m, BOX)
+    xmin, ymin, xmax, ymax = m.bounds
+    n = 20000 if m.is_grid else 2000
+    q = np.column_stack([rng.uniform(xmin - 1, xmax + 1, n), rng.uniform(ymin - 1, ymax + 1, n), rng.uniform(-4, 4, n)])
+    fast = world.are_free(q)
+    assert np.array_equal(fast, ~ref.collides(q))
+    fcl_free = np.array([world.is_free_fcl(p) for p in q[:3000]])
+    assert not np.any(fast[:3000] & ~fcl_free)  # never free where FCL sees a collision
+    assert np.mean(fast[:3000] == fcl_free) > 0.999
+    assert 0.01 < fast.mean() < 0.99  # both outcomes exercised
+
+
+@needs_shared
+def test_clearance(rng):
+    m = real_map("depot")
+    world = CollisionWorld(m, BOX)
+    ref = Reference(m, box_corners())
+    obst = shapely.union_all(ref.geoms)
+    edge = shapely.box(*m.bounds).exterior
+    for p in free_poses(world, ref, rng, 40):
+        fp = ref.footprints(p[None])[0][0]
+        expect = min(shapely.distance(fp, obst), shapely.distance(fp, edge))
+        assert world.clearance(p) == pytest.approx(expect, abs=1e-9)
+    assert world.clearance((1.0, 1.0, 0.0) if not world.is_free((1.0, 1.0, 0.0)) else (-5.0, 0.0, 0.0)) == 0.0
+
+
+def test_small_world_by_hand():
+    # a 4 x 3 m room with a 1 m block in the middle, 0.1 m cells
+    occ = np.zeros((30, 40), dtype=bool)
+    occ[10:20, 15:25] = True
+    m = maps.Map.from_grid(occ, 0.1)
+    for fp in (BOX, Footprint.circle(0.25), Footprint.polygon([(0.3, 0), (-0.2, 0.2), (-0.1, 0), (-0.2, -0.2)])):
+        w = CollisionWorld(m, fp)
+        assert w.is_free((0.5, 0.5, 0.3))
+        assert not w.is_free((2.0, 1.5, 0.0))  # on the block
+        assert not w.is_free((0.1, 0.5, 0.0))  # over the left wall
+        assert w.path_free(ReedsShepp(0.5).path((0.5, 0.5, 0.0), (0.5, 2.5, math.pi)))
+        c = w.first_collision(ReedsShepp(0.5).path((0.5, 1.5, 0.0), (3.5, 1.5, 0.0)))
+        assert c is not None and c.segment == 0
+        # the front of the footprint reaches the block's face x = 1.5 first
+        front = max(x for x, _ in np.asarray(fp.shape.exterior.coords))
+        assert c.pose[0] + front == pytest.approx(1.5, abs=0.01) and c.pose[0] + front <= 1.5 + 1e-6
+    # 0.3 m to the block's face at x = 1.5 (the left wall is 0.6 m away)
+    assert CollisionWorld(m, BOX).clearance((0.9, 1.5, 0.0)) == pytest.approx(0.3, abs=1e-9)
