@@ -15,6 +15,9 @@ from typing import Sequence
 import steering
 from steering import DiffDrive, Dubins, Omni, Path, ReedsShepp, SteeringError
 
+# maps (and matplotlib for pictures) load only for the commands that need them: `steer` stays quick
+MAP_OPTIONS = {"unknown": str, "cell_size": float, "scale": float, "resolution": float, "threshold": float}
+
 ROBOTS = ("dubins", "reeds-shepp", "diff-drive", "omni")
 POSE_OPTIONS = ("--start", "--goal")
 _NUMBER = r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?"
@@ -128,6 +131,56 @@ def cmd_steer(args) -> int:
     return 0
 
 
+def map_options(args) -> dict:
+    """The map-reading options the user gave (only those: a format refuses options it does not take)."""
+    return {k: getattr(args, k) for k in MAP_OPTIONS if getattr(args, k, None) is not None}
+
+
+def map_info(m, path: str) -> dict:
+    info = {"file": path, "bounds": list(m.bounds), "width_m": m.bounds[2] - m.bounds[0],
+            "height_m": m.bounds[3] - m.bounds[1], "occupancy": m.occupancy()}
+    if m.is_grid:
+        h, w = m.shape
+        info.update(kind="grid", cells=[w, h], resolution=m.resolution, origin=list(m.origin),
+                    occupied_cells=int(m.occupied.sum()),
+                    unknown_cells=None if m.unknown is None else int(m.unknown.sum()))
+    else:
+        info.update(kind="polygons", polygons=len(m.polygons))
+    return info
+
+
+def cmd_map(args) -> int:
+    import maps
+
+    m = maps.load(args.file, **map_options(args))
+    if args.map_command == "info":
+        info = map_info(m, args.file)
+        if args.json:
+            json.dump(info, sys.stdout)
+            print()
+        else:
+            b = info["bounds"]
+            print(f"{args.file}: {info['kind']} map")
+            if info["kind"] == "grid":
+                print(f"  cells       {info['cells'][0]} x {info['cells'][1]} at {info['resolution']:g} m")
+                print(f"  origin      ({info['origin'][0]:g}, {info['origin'][1]:g}) m")
+                unk = "" if info["unknown_cells"] is None else f", {info['unknown_cells']} unknown"
+                print(f"  occupied    {info['occupied_cells']} cells ({100 * info['occupancy']:.2f} %){unk}")
+            else:
+                print(f"  polygons    {info['polygons']} ({100 * info['occupancy']:.2f} % of the bounds)")
+            print(f"  bounds      x {b[0]:g} .. {b[2]:g} m, y {b[1]:g} .. {b[3]:g} m ({info['width_m']:g} x {info['height_m']:g} m)")
+        return 0
+    from api.render import FORMATS, save_map_picture
+
+    import os
+
+    if os.path.splitext(args.out)[1].lower() not in FORMATS:
+        raise UsageError(f"-o must end in .png or .svg, got {args.out!r}")
+    save_map_picture(m, args.out, title=args.file)
+    print(f"wrote {args.out}")
+    return 0
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="wheelplan", description="Motion planning for wheeled mobile robots.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -150,6 +203,20 @@ def make_parser() -> argparse.ArgumentParser:
     s.add_argument("--wheel-speed-max", type=float, default=10.0, help="rad/s (omni)")
     s.add_argument("--step", type=float, default=0.05, help="sampling step of --json poses (m, rad)")
     s.add_argument("--json", action="store_true", help="print the path as JSON")
+    mp = sub.add_parser("map", help="look at a map file")
+    msub = mp.add_subparsers(dest="map_command", required=True, parser_class=_Parser)
+    for name, helptext in (("info", "size, resolution, bounds and occupancy"), ("show", "draw the map to a picture")):
+        c = msub.add_parser(name, help=helptext)
+        c.add_argument("file")
+        c.add_argument("--unknown", choices=("blocked", "free"), help="ROS maps: cells between the thresholds")
+        c.add_argument("--cell-size", type=float, help="MovingAI maps: metres per cell")
+        c.add_argument("--scale", type=float, help="polygon maps: metres per unit")
+        c.add_argument("--resolution", type=float, help="plain images: metres per pixel")
+        c.add_argument("--threshold", type=float, help="plain images: darker than this (0..1) is occupied")
+        if name == "info":
+            c.add_argument("--json", action="store_true")
+        else:
+            c.add_argument("-o", "--out", required=True, help="picture file, .png or .svg")
     return parser
 
 
@@ -157,10 +224,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = make_parser().parse_args(join_negative_values(argv))
-        status = {"demo": cmd_demo, "steer": cmd_steer}[args.command](args)
+        status = {"demo": cmd_demo, "steer": cmd_steer, "map": cmd_map}[args.command](args)
         sys.stdout.flush()  # here, so that a closed pipe is caught below and not at exit
         return status
-    except (UsageError, SteeringError) as e:
+    except (UsageError, ValueError) as e:  # SteeringError and MapFormatError are ValueErrors
         print(f"wheelplan: error: {e}", file=sys.stderr)
         return 2
     except BrokenPipeError:

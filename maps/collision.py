@@ -33,7 +33,7 @@ import shapely
 from maps.convert import rectangles
 from maps.errors import MapFormatError
 from maps.footprint import Footprint
-from maps.gridcheck import build_masks, pack_pieces, poses_free, span_certified_free
+from maps.gridcheck import build_masks, first_hit, pack_pieces, poses_free, span_certified_free
 from maps.map import Map
 from steering import Path
 from steering.base import as_pose, as_poses
@@ -186,12 +186,20 @@ class CollisionWorld:
     def are_free(self, poses) -> np.ndarray:
         """(N,) bool for (N, 3) poses.  Grid maps use the exact numba check of maps.gridcheck, polygon maps FCL."""
         q = as_poses(poses)
-        m = self.map
-        if m.is_grid and not m.polygons:
-            return poses_free(q, m.occupied, m.resolution, m.origin[0], m.origin[1], np.array(m.bounds),
-                              self._pieces, self._counts, -1.0 if self.footprint.radius is None else self.footprint.radius,
-                              self._masks, self._mcounts)
+        if self._field is not None:
+            return poses_free(q, *self._grid_args())
         return np.array([self._fcl_free(p) for p in q], dtype=bool)
+
+    def _grid_args(self):
+        m = self.map
+        return (m.occupied, m.resolution, m.origin[0], m.origin[1], self._bounds, self._pieces, self._counts,
+                -1.0 if self.footprint.radius is None else self.footprint.radius, self._masks, self._mcounts)
+
+    def _start_free(self, pose) -> bool:
+        p = as_pose(pose)
+        if self._field is not None:
+            return first_hit(np.array([p]), *self._grid_args()) < 0
+        return self._fcl_free(p)
 
     def is_free_fcl(self, pose) -> bool:
         """:meth:`is_free` by FCL alone, whatever the map (the reference the fast checks are tested against)."""
@@ -286,21 +294,55 @@ class CollisionWorld:
                         break
         return None if best == math.inf else t0 + best * (t1 - t0)
 
+    def _first_sampled_hit(self, seg) -> float | None:
+        """Grid maps: the time of the first sampled pose in collision by the exact pose check, or None.
+
+        Samples are half a cell of the fastest footprint point's travel apart.  A
+        sample in collision proves the segment collides and bounds the first
+        contact from above; free samples prove nothing, so the spans stay to check.
+        """
+        if self._field is None:
+            return None
+        vx, vy, w = seg.twist
+        speed = math.hypot(vx, vy) + abs(w) * self._reach
+        n = max(2, math.ceil(speed * seg.duration / (0.5 * self.map.resolution)) + 1)
+        ts = np.linspace(0.0, seg.duration, n)
+        i = first_hit(twist_poses(*seg.start, vx, vy, w, ts), *self._grid_args())
+        return float(ts[i]) if i >= 0 else None
+
+    def _segment_contact(self, seg, stop_at_first_sample: bool) -> float | None:
+        if self._certified_free(seg, 0.0, seg.duration):  # the common case in open space, in one call
+            return None
+        if stop_at_first_sample and self._field is not None and not self._start_free(seg.end):
+            return seg.duration  # any contact will do, and the end is the likeliest place for one
+        t_hit = self._first_sampled_hit(seg)
+        if t_hit is not None and stop_at_first_sample:
+            return t_hit
+        horizon = seg.duration if t_hit is None else t_hit
+        for t0, t1 in self._pieces_of(seg):
+            if t0 >= horizon:
+                break
+            t = self._piece_contact(seg, t0, min(t1, horizon))
+            if t is not None:
+                return t
+        return t_hit  # the contact lies at the sampled hit itself (FCL found none before it)
+
     def first_collision(self, path: Path) -> Contact | None:
         """The first contact along the path by exact continuous collision, or None if it is free."""
-        if not self._fcl_free(as_pose(path.start)):
+        if not self._start_free(path.start):
             return Contact(0 if path.segments else -1, 0.0, tuple(path.start))
         for k, seg in enumerate(path.segments):
-            for t0, t1 in self._pieces_of(seg):
-                t = self._piece_contact(seg, t0, t1)
-                if t is not None:
-                    frac = t / seg.duration if seg.duration > 0 else 0.0
-                    return Contact(k, frac, tuple(twist_pose(*seg.start, *seg.twist, t)))
+            t = self._segment_contact(seg, stop_at_first_sample=False)
+            if t is not None:
+                frac = t / seg.duration if seg.duration > 0 else 0.0
+                return Contact(k, frac, tuple(twist_pose(*seg.start, *seg.twist, t)))
         return None
 
     def path_free(self, path: Path) -> bool:
         """Whether every segment of the path is collision-free, by exact continuous collision."""
-        return self.first_collision(path) is None
+        if not self._start_free(path.start):
+            return False
+        return all(self._segment_contact(seg, stop_at_first_sample=True) is None for seg in path.segments)
 
 
 def clearance_field(m: Map) -> np.ndarray:

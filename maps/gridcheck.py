@@ -38,7 +38,9 @@ def build_masks(footprint, resolution: float, bins: int = HEADING_BINS) -> tuple
         th = -math.pi + (k + 0.5) * 2 * half
         shape = footprint.at((0.5 * resolution, 0.5 * resolution, th)).buffer(e)
         hit = shapely.intersects(boxes, shape)
-        masks.append(np.column_stack([dr[hit], dc[hit]]))
+        # nearest cells first: on a pose in collision they are the likeliest to hit, so the scan ends soonest
+        order = np.argsort(np.hypot(dr[hit] + 0.5, dc[hit] + 0.5), kind="stable")
+        masks.append(np.column_stack([dr[hit][order], dc[hit][order]]))
     m = max(len(x) for x in masks)
     out = np.zeros((len(masks), m, 2), dtype=np.int64)
     counts = np.array([len(x) for x in masks], dtype=np.int64)
@@ -116,6 +118,17 @@ def _pose_free(x, y, th, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, r
                 if _poly_hits_box(px[p], py[p], counts[p], x0, y0, x1, y1):
                     return False
     return True
+
+
+@numba.njit(cache=True)
+def first_hit(poses, occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts) -> int:
+    """Index of the first pose (N, 3) in collision, or -1."""
+    bins = masks.shape[0]
+    for i in range(poses.shape[0]):
+        if not _pose_free(poses[i, 0], poses[i, 1], poses[i, 2], occ, res, ox, oy,
+                          bounds[0], bounds[1], bounds[2], bounds[3], pieces, counts, radius, masks, mcounts, bins):
+            return i
+    return -1
 
 
 @numba.njit(cache=True)

@@ -2,7 +2,7 @@
 
 import json
 import math
-import shutil
+import os
 import subprocess
 import sys
 
@@ -11,9 +11,14 @@ import pytest
 from conftest import pose_error
 
 
+def _command():
+    # the console script installed beside this interpreter, as a user runs it
+    exe = os.path.join(os.path.dirname(sys.executable), "wheelplan")
+    return [exe] if os.path.exists(exe) else [sys.executable, "-m", "api.cli"]
+
+
 def wheelplan(*args):
-    exe = shutil.which("wheelplan")
-    cmd = [exe] if exe else [sys.executable, "-m", "api.cli"]
+    cmd = _command()
     return subprocess.run(cmd + list(args), capture_output=True, text=True, timeout=120)
 
 
@@ -51,9 +56,57 @@ def test_bad_input_is_one_line_and_exit_2(args, needle):
 
 
 def test_closed_pipe_is_not_a_traceback():
-    exe = shutil.which("wheelplan")
-    cmd = [exe] if exe else [sys.executable, "-m", "api.cli"]
+    cmd = _command()
     p = subprocess.Popen(cmd + ["demo"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     p.stdout.close()  # the reader is gone before the demo writes a byte (its imports alone take longer)
     err = p.stderr.read().decode()
     assert p.wait(timeout=60) == 0 and "Traceback" not in err
+
+
+def small_ros_map(tmp_path):
+    from PIL import Image
+    import numpy as np
+
+    a = np.full((20, 30), 254, dtype=np.uint8)
+    a[5:10, 10:20] = 0
+    a[0, 0] = 205  # unknown
+    Image.fromarray(a).save(tmp_path / "room.pgm")
+    (tmp_path / "room.yaml").write_text("image: room.pgm\nresolution: 0.1\norigin: [-1.5, -1.0, 0]\n")
+    return str(tmp_path / "room.yaml")
+
+
+def test_map_info(tmp_path):
+    path = small_ros_map(tmp_path)
+    r = wheelplan("map", "info", path, "--json")
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info["kind"] == "grid" and info["cells"] == [30, 20] and info["resolution"] == 0.1
+    assert info["bounds"] == pytest.approx([-1.5, -1.0, 1.5, 1.0]) and info["occupied_cells"] == 51 and info["unknown_cells"] == 1
+    r = wheelplan("map", "info", path)
+    assert r.returncode == 0 and "30 x 20 at 0.1 m" in r.stdout
+
+
+def test_map_show_png_and_svg(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    path = small_ros_map(tmp_path)
+    for ext in ("png", "svg"):
+        out = tmp_path / f"room.{ext}"
+        r = wheelplan("map", "show", path, "-o", str(out))
+        assert r.returncode == 0, r.stderr
+        data = out.read_bytes()
+        if ext == "png":
+            assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 1000
+        else:
+            assert ET.fromstring(data).tag.endswith("svg")
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["map", "info", "nothere.yaml"], "no such file"),
+    (["map", "show", "ROOM", "-o", "x.gif"], ".png or .svg"),
+    (["map", "info", "ROOM", "--cell-size", "2"], "do not apply"),
+])
+def test_map_errors(tmp_path, args, needle):
+    args = [small_ros_map(tmp_path) if a == "ROOM" else a for a in args]
+    r = wheelplan(*args)
+    assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -128,6 +128,7 @@ def test_exact_path_check_agrees_with_dense_sampling(rng, name, count):
     for start in starts:
         path = random_path(rng, start)
         contact = world.first_collision(path)
+        assert world.path_free(path) == (contact is None)
         t_hit, speed = first_sampled_hit(path, ref, reach)
         if t_hit is None:
             seen["free"] += 1
@@ -196,3 +197,28 @@ def test_small_world_by_hand():
         assert c.pose[0] + front == pytest.approx(1.5, abs=0.01) and c.pose[0] + front <= 1.5 + 1e-6
     # 0.3 m to the block's face at x = 1.5 (the left wall is 0.6 m away)
     assert CollisionWorld(m, BOX).clearance((0.9, 1.5, 0.0)) == pytest.approx(0.3, abs=1e-9)
+
+
+@needs_shared
+def test_circle_and_concave_footprints_agree_with_references(rng):
+    m = real_map("depot")
+    xmin, ymin, xmax, ymax = m.bounds
+    n = 20000
+    q = np.column_stack([rng.uniform(xmin - 0.5, xmax + 0.5, n), rng.uniform(ymin - 0.5, ymax + 0.5, n), rng.uniform(-math.pi, math.pi, n)])
+    # a disc: colliding when an occupied cell is within r of the centre, or the disc leaves the bounds
+    r = 0.3
+    ref = Reference(m, box_corners())
+    pts = shapely.points(q[:, :2])
+    hit = np.zeros(n, dtype=bool)
+    hit[ref.tree.query(pts, predicate="dwithin", distance=r)[0]] = True
+    hit |= (q[:, 0] - r < xmin) | (q[:, 0] + r > xmax) | (q[:, 1] - r < ymin) | (q[:, 1] + r > ymax)
+    disc = CollisionWorld(m, Footprint.circle(r))
+    free = disc.are_free(q)
+    assert np.array_equal(free, ~hit)
+    assert not np.any(free[:2000] & ~np.array([disc.is_free_fcl(p) for p in q[:2000]]))
+    # an arrowhead, not convex: checked piece by piece
+    arrow = [(0.4, 0.0), (-0.3, 0.3), (-0.1, 0.0), (-0.3, -0.3)]
+    world = CollisionWorld(m, Footprint.polygon(arrow))
+    free = world.are_free(q)
+    assert np.array_equal(free, ~Reference(m, arrow).collides(q))
+    assert not np.any(free[:2000] & ~np.array([world.is_free_fcl(p) for p in q[:2000]]))
