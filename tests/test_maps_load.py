@@ -131,3 +131,41 @@ def test_unknown_format_and_missing_file(tmp_path):
         maps.load(str(tmp_path / "nothing.pgm"))
     with pytest.raises(MapFormatError, match="unknown map format"):
         maps.load(write(tmp_path, "x.txt", "hello"))
+
+
+@needs_shared
+@pytest.mark.parametrize("scen,mapname", [
+    ("arena.map.scen", "arena.map"), ("maze512-32-9.map.scen", "maze512-32-9.map"),
+    ("random-32-32-10-random-1.scen", "random-32-32-10.map"), ("Denver_1_256.map.scen", "Denver_1_256.map"),
+])
+def test_every_scenario_file_loads_onto_free_cells(scen, mapname):
+    path = os.path.join(SHARED, "movingai", scen)
+    rows = [l for l in open(path).read().splitlines()[1:] if l.strip()]
+    got = maps.load_scen(path)
+    assert len(got) == len(rows)
+    m = maps.load(os.path.join(SHARED, "movingai", mapname))
+    h = m.shape[0]
+    for s in got[:: max(1, len(got) // 200)]:
+        assert (s.width, s.height) == (m.shape[1], h)
+        for cx, cy in (s.start_cell, s.goal_cell):
+            assert not m.occupied[h - 1 - cy, cx]  # rows count from the top in the file
+
+
+@needs_shared
+@pytest.mark.parametrize("name", ["car.svg", "warehouse_robot.svg"])
+def test_footprint_svgs_load_as_maps_too(name):
+    m = maps.load(os.path.join(SHARED, "polygons", name))
+    assert len(m.polygons) == 1 and m.polygons[0].area > 0.5 * (m.bounds[2] - m.bounds[0]) * (m.bounds[3] - m.bounds[1])
+
+
+def test_truncated_png(tmp_path):
+    from PIL import Image
+
+    Image.fromarray(np.zeros((50, 50), dtype=np.uint8)).save(tmp_path / "m.png")
+    data = (tmp_path / "m.png").read_bytes()
+    (tmp_path / "cut.png").write_bytes(data[: len(data) // 2])
+    with pytest.raises(MapFormatError, match="cut.png: not a readable image"):
+        maps.load(str(tmp_path / "cut.png"))
+    (tmp_path / "m.yaml").write_text("image: cut.png\nresolution: 0.1\norigin: [0, 0, 0]\n")
+    with pytest.raises(MapFormatError, match="cut.png: not a readable image"):
+        maps.load(str(tmp_path / "m.yaml"))
