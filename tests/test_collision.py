@@ -17,8 +17,31 @@ needs_shared = pytest.mark.skipif(not os.path.isdir(SHARED), reason="../shared/d
 BOX = Footprint.box(0.6, 0.4)
 
 
+def synthetic_grid():
+    """A 12 x 8 m warehouse the tests make themselves: walls of racks and random clutter, 0.05 m cells."""
+    rng = np.random.default_rng(5)
+    occ = np.zeros((160, 240), dtype=bool)
+    for r0 in (30, 70, 110):
+        occ[r0:r0 + 8, 20:100] = True
+        occ[r0:r0 + 8, 130:220] = True
+    for _ in range(40):
+        r, c = rng.integers(0, 150), rng.integers(0, 230)
+        occ[r:r + rng.integers(2, 10), c:c + rng.integers(2, 10)] = True
+    return maps.Map.from_grid(occ, 0.05, (-2.0, 1.0))
+
+
+def synthetic_polygons():
+    rng = np.random.default_rng(6)
+    polys = [shapely.Polygon(np.column_stack([x + 0.6 * np.cos(a), y + 0.4 * np.sin(a)]))
+             for x, y in rng.uniform(1, 11, (25, 2)) for a in [np.sort(rng.uniform(0, 2 * np.pi, 7))]]
+    polys = [p if p.is_valid else p.convex_hull for p in polys]
+    return maps.Map((0.0, 0.0, 12.0, 12.0), polygons=tuple(polys))
+
+
 def real_map(name):
     return {
+        "synthetic-grid": synthetic_grid,
+        "synthetic-polygons": synthetic_polygons,
         "tb3_sandbox": lambda: maps.load(os.path.join(SHARED, "ros", "tb3_sandbox.yaml")),
         "depot": lambda: maps.load(os.path.join(SHARED, "ros", "depot.yaml")),
         "Denver_1_256": lambda: maps.load(os.path.join(SHARED, "movingai", "Denver_1_256.map"), cell_size=0.1),
@@ -116,8 +139,11 @@ def first_sampled_hit(path, ref, reach):
     return None, None
 
 
-@needs_shared
-@pytest.mark.parametrize("name,count", [("depot", 700), ("tb3_sandbox", 500), ("Denver_1_256", 500), ("parking1", 300)])
+@pytest.mark.parametrize("name,count", [
+    pytest.param("depot", 700, marks=needs_shared), pytest.param("tb3_sandbox", 500, marks=needs_shared),
+    pytest.param("Denver_1_256", 500, marks=needs_shared), pytest.param("parking1", 300, marks=needs_shared),
+    ("synthetic-grid", 300), ("synthetic-polygons", 200),
+])
 def test_exact_path_check_agrees_with_dense_sampling(rng, name, count):
     m = real_map(name)
     world = CollisionWorld(m, BOX)
@@ -148,8 +174,8 @@ def test_exact_path_check_agrees_with_dense_sampling(rng, name, count):
     assert seen["hit"] > count // 10 and seen["free"] > count // 10  # both kinds were exercised
 
 
-@needs_shared
-@pytest.mark.parametrize("name", ["depot", "tb3_sandbox", "Denver_1_256", "parking1"])
+@pytest.mark.parametrize("name", [pytest.param(n, marks=needs_shared) for n in ("depot", "tb3_sandbox", "Denver_1_256", "parking1")]
+                         + ["synthetic-grid", "synthetic-polygons"])
 def test_pose_checks_agree_with_shapely_and_fcl(rng, name):
     m = real_map(name)
     ref = Reference(m, box_corners())
