@@ -13,7 +13,7 @@ import sys
 from typing import Sequence
 
 import steering
-from steering import DiffDrive, Dubins, Omni, Path, ReedsShepp, SteeringError
+from steering import DiffDrive, Dubins, Omni, Path, ReedsShepp
 
 # maps (and matplotlib for pictures) load only for the commands that need them: `steer` stays quick
 MAP_OPTIONS = {"unknown": str, "cell_size": float, "scale": float, "resolution": float, "threshold": float}

@@ -8,27 +8,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from maps.errors import MapFormatError
+from maps.files import read_text
 from maps.map import MAX_CELLS, Map, check_cells
 
 PASSABLE = frozenset(".G")
 BLOCKED = frozenset("@OTSW")
 
 
-def _lines(path: str) -> list[str]:
-    try:
-        with open(path) as f:
-            return f.read().splitlines()
-    except OSError as e:
-        raise MapFormatError(f"{path}: cannot read ({e.strerror})") from None
-    except UnicodeDecodeError:
-        raise MapFormatError(f"{path}: not a text file") from None
-
-
 def load_movingai(path: str, cell_size: float = 1.0, max_cells: int = MAX_CELLS) -> Map:
     """A `.map` file: '.' and 'G' passable; '@', 'O', 'T', 'S', 'W' blocked; cell_size in m; origin (0, 0)."""
     if not (isinstance(cell_size, (int, float)) and math.isfinite(cell_size) and cell_size > 0):
         raise MapFormatError(f"{path}: cell_size must be > 0, got {cell_size!r}")
-    lines = _lines(path)
+    lines = read_text(path).splitlines()
     head: dict[str, str] = {}
     i = 0
     while i < len(lines) and lines[i].strip() != "map":
@@ -89,7 +80,7 @@ class Scenario:
 
 def load_scen(path: str) -> list[Scenario]:
     """All queries of a `.scen` file (version 1)."""
-    lines = _lines(path)
+    lines = read_text(path).splitlines()
     if not lines or not lines[0].startswith("version"):
         raise MapFormatError(f"{path}:1: expected 'version 1'")
     out = []

@@ -10,6 +10,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon, shape
 
 from maps.errors import MapFormatError
+from maps.files import read_text
 from maps.map import Map
 from maps.svg import svg_shapes
 
@@ -59,11 +60,9 @@ def _scaled(polys, scale: float):
 
 def load_geojson(path: str, scale: float = 1.0, bounds=None) -> Map:
     """Polygon, MultiPolygon, Feature or FeatureCollection; bounds from ``bounds=``, a ``bbox`` member, or the obstacles."""
+    text = read_text(path)
     try:
-        with open(path) as f:
-            doc = json.load(f)
-    except OSError as e:
-        raise MapFormatError(f"{path}: cannot read ({e.strerror})") from None
+        doc = json.loads(text)
     except json.JSONDecodeError as e:
         raise MapFormatError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from None
     if not isinstance(doc, dict) or "type" not in doc:
@@ -84,11 +83,7 @@ def load_geojson(path: str, scale: float = 1.0, bounds=None) -> Map:
 
 def load_wkt(path: str, scale: float = 1.0, bounds=None) -> Map:
     """One WKT geometry per line (or one GEOMETRYCOLLECTION); bounds from ``bounds=`` or the obstacles."""
-    try:
-        with open(path) as f:
-            lines = f.read().splitlines()
-    except OSError as e:
-        raise MapFormatError(f"{path}: cannot read ({e.strerror})") from None
+    lines = read_text(path).splitlines()
     polys = []
     for k, line in enumerate(lines, start=1):
         if not line.strip() or line.lstrip().startswith("#"):

@@ -10,6 +10,7 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 
 from maps.errors import MapFormatError
+from maps.files import read_text
 from maps.map import MAX_CELLS, Map, check_cells
 
 
@@ -47,11 +48,9 @@ def read_image(path: str, max_cells: int = MAX_CELLS) -> np.ndarray:
 
 def load_ros(path: str, unknown: str = "blocked", max_cells: int = MAX_CELLS) -> Map:
     """A map_server YAML map.  ``unknown``: 'blocked' (default) or 'free' for cells between the thresholds."""
+    text = read_text(path)
     try:
-        with open(path) as f:
-            doc = yaml.safe_load(f)
-    except OSError as e:
-        raise MapFormatError(f"{path}: cannot read ({e.strerror})") from None
+        doc = yaml.safe_load(text)
     except yaml.YAMLError as e:
         raise MapFormatError(f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
     if not isinstance(doc, dict):
