@@ -105,3 +105,13 @@ class Path:
                 return (float(p[0]), float(p[1]), float(p[2]))
             t -= seg.duration
         return self.end
+
+
+def concatenate(paths) -> Path:
+    """One path from consecutive paths (each starting where the previous ends); costs add up."""
+    paths = list(paths)
+    if not paths:
+        raise SteeringError("concatenate needs at least one path")
+    segments = tuple(seg for p in paths for seg in p.segments)
+    words = [p.word for p in paths if p.word]
+    return Path(segments, math.fsum(p.cost for p in paths), " ".join(words), paths[0].start, paths[-1].end)

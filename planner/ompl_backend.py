@@ -1,0 +1,280 @@
+"""Planning with OMPL's geometric planners, with wheelplan's steering functions and exact collision checks.
+
+OMPL 2.0's Python bindings never call a Python subclass of a state space, so
+the state space is OMPL's own: Dubins or Reeds-Shepp (its metric is the true
+length for those cars), SE(2) for the diff drive and omni robots.  What OMPL
+does call from Python decides everything that matters:
+- the StateValidityChecker is the exact footprint check of maps.CollisionWorld;
+- the MotionValidator accepts a motion only if our steering path between the
+  two states is collision-free by the exact continuous check;
+- the OptimizationObjective's motionCost is our steering cost (time for the
+  diff drive and omni, penalised length for Reeds-Shepp with penalties), so the
+  optimising planners optimise the true cost; its heuristic is the same cost,
+  which is admissible because it is the obstacle-free optimum.
+The solution's states are joined by our steering paths, shortcut, and the whole
+path is certified again before it is returned.
+
+Run this in a worker process (planner.isolation): OMPL holds the GIL while it
+plans and can crash on misuse.  This module silences the bindings' reference
+leak report at interpreter exit ("nanobind: leaked ..."), which no user should see.
+"""
+
+from __future__ import annotations
+
+import atexit
+import math
+import os
+import time
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from maps.collision import CollisionWorld
+from planner.problem import Problem, Result, Stats, goal_reached
+from planner.shortcut import shortcut
+from steering.path import concatenate
+
+ou.setLogLevel(ou.LOG_NONE)
+
+
+def _silence_stderr_at_exit():
+    # nanobind prints its leak report during interpreter finalisation, after atexit handlers
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, 2)
+    except OSError:
+        pass
+
+
+atexit.register(_silence_stderr_at_exit)
+
+#: part of the time limit left for joining, shortcutting and certifying the solution
+POST_FRACTION = 0.15
+#: FMT and BFMT take a fixed number of samples and do not stop for the clock while they set up;
+#: this many samples per second of budget keeps them within it with Python callbacks (measured on depot)
+FMT_SAMPLES_PER_SECOND = 120
+
+
+def _pose(s) -> tuple[float, float, float]:
+    return (s.getX(), s.getY(), s.getYaw())
+
+
+def _state_space(problem: Problem):
+    robot = problem.robot
+    if robot.model == "dubins":
+        space = ob.DubinsStateSpace(robot.params["turning_radius"], False)
+    elif robot.model == "reeds-shepp":
+        space = ob.ReedsSheppStateSpace(robot.params["turning_radius"])
+    else:
+        space = ob.SE2StateSpace()
+    xmin, ymin, xmax, ymax = problem.map.bounds
+    b = ob.RealVectorBounds(2)
+    b.setLow(0, xmin); b.setHigh(0, xmax)
+    b.setLow(1, ymin); b.setHigh(1, ymax)
+    space.setBounds(b)
+    return space
+
+
+class _Counters:
+    def __init__(self):
+        self.poses = 0
+        self.motions = 0
+
+
+class _MotionValidator(ob.MotionValidator):
+    """A motion is valid when our steering path from s1 to s2 is collision-free, exactly."""
+
+    def __init__(self, si, sf, world, counters):
+        super().__init__(si)
+        self.sf, self.world, self.counters = sf, world, counters
+
+    def checkMotion(self, s1, s2, *last_valid):
+        self.counters.motions += 1
+        return self.world.path_free(self.sf.path(_pose(s1), _pose(s2)))
+
+
+class _SteeringCost(ob.OptimizationObjective):
+    """The steering function's cost of a motion; states cost nothing."""
+
+    def __init__(self, si, sf):
+        super().__init__(si)
+        self.sf = sf
+
+    def motionCost(self, s1, s2):
+        return ob.Cost(self.sf.distance(_pose(s1), _pose(s2)))
+
+    def motionCostHeuristic(self, s1, s2):
+        return self.motionCost(s1, s2)
+
+    def stateCost(self, s):
+        return ob.Cost(0.0)
+
+
+def _prm_query(planner, si, problem, sf, world, counters, deadline) -> list[tuple] | None:
+    """The cheapest roadmap path from start to goal: OMPL's PRM* roadmap, our query.
+
+    OMPL's PRM solve() checks for solutions in a second thread, which cannot run
+    Python callbacks while the planning thread holds the GIL: it deadlocks.  So
+    the roadmap is grown in this thread (growRoadmap) and queried here: the
+    start and goal join their k nearest milestones (k of PRM*), then Dijkstra
+    over steering costs; an edge is checked in the direction travelled when
+    the path uses it (the roadmap checked each edge in one direction only,
+    which for a Dubins car is not the same motion).
+    """
+    import heapq
+
+    pd = ob.PlannerData(si)
+    planner.getPlannerData(pd)
+    n = pd.numVertices()
+    if n == 0:
+        return None
+    nodes = [_pose(pd.getVertex(i).getState()) for i in range(n)]
+    adj = {i: set(pd.getEdges(i)) for i in range(n)}
+    for i in range(n):
+        for j in adj[i]:
+            adj.setdefault(j, set()).add(i)
+    arr = np.array(nodes)
+    k = max(5, int(math.ceil(math.e * (1 + 1 / 3) * math.log(n + 2))))
+    start, goal = n, n + 1
+    nodes += [problem.start, problem.goal]
+    adj[start], adj[goal] = set(), set()
+    for q, me, forward in ((problem.start, start, True), (problem.goal, goal, False)):
+        d = sf.distance_many(np.tile(q, (n, 1)), arr) if forward else sf.distance_many(arr, np.tile(q, (n, 1)))
+        for i in np.argsort(d)[:k]:
+            a, b = (q, nodes[i]) if forward else (nodes[i], q)
+            counters.motions += 1
+            if world.path_free(sf.path(a, b)):
+                (adj[me].add(int(i)) if forward else adj[int(i)].add(me))
+    checked: dict[tuple[int, int], bool] = {}
+    while time.perf_counter() < deadline:
+        dist, prev = {start: 0.0}, {}
+        heap = [(0.0, start)]
+        while heap:
+            c, u = heapq.heappop(heap)
+            if u == goal or c > dist.get(u, math.inf):
+                continue
+            for v in adj[u]:
+                if v == start or checked.get((u, v)) is False:
+                    continue
+                nc = c + sf.distance(nodes[u], nodes[v])
+                if nc < dist.get(v, math.inf):
+                    dist[v], prev[v] = nc, u
+                    heapq.heappush(heap, (nc, v))
+        if goal not in dist:
+            return None
+        route = [goal]
+        while route[-1] != start:
+            route.append(prev[route[-1]])
+        route.reverse()
+        ok = True
+        for u, v in zip(route, route[1:]):
+            if (u, v) not in checked:
+                counters.motions += 1
+                checked[(u, v)] = world.path_free(sf.path(nodes[u], nodes[v]))
+            if not checked[(u, v)]:
+                ok = False
+        if ok:
+            return [nodes[i] for i in route]
+    return None
+
+
+def plan(problem: Problem, start_time: float | None = None) -> Result:
+    """Solve ``problem`` in this process.  ``start_time`` (perf_counter) is when the caller's clock started."""
+    t0 = time.perf_counter() if start_time is None else start_time
+    deadline = t0 + problem.time_limit
+    ou.RNG.setSeed(int(problem.seed) % (2 ** 31 - 1) or 1)  # before anything draws from OMPL's RNG
+    robot = problem.robot
+    sf = robot.steering
+    world = CollisionWorld(problem.map, robot.footprint)
+    stats = Stats()
+
+    def done(status, reason="", path=None):
+        stats.planning_time = time.perf_counter() - t0
+        return Result(status, reason, path, problem.planner, stats)
+
+    for name, q in (("start", problem.start), ("goal", problem.goal)):
+        xmin, ymin, xmax, ymax = problem.map.bounds
+        if not (xmin <= q[0] <= xmax and ymin <= q[1] <= ymax):
+            return done(f"invalid_{name}", f"the {name} {q} is outside the map {problem.map.bounds}")
+        if not world.is_free(q):
+            return done(f"invalid_{name}", f"the robot's footprint at the {name} {q} collides with an obstacle or the map's edge")
+
+    # the obstacle-free optimum may already be free
+    direct = sf.path(problem.start, problem.goal)
+    stats.motion_checks += 1
+    if world.path_free(direct):
+        return done("exact", path=direct)
+
+    counters = _Counters()
+    space = _state_space(problem)
+    ss = og.SimpleSetup(space)
+    si = ss.getSpaceInformation()
+
+    def valid(s):
+        counters.poses += 1
+        return world.is_free(_pose(s))
+
+    ss.setStateValidityChecker(valid)
+    mv = _MotionValidator(si, sf, world, counters)
+    si.setMotionValidator(mv)
+    objective = _SteeringCost(si, sf)
+    ss.setOptimizationObjective(objective)
+    start, goal = space.allocState(), space.allocState()
+    for s, q in ((start, problem.start), (goal, problem.goal)):
+        s.setX(q[0]); s.setY(q[1]); s.setYaw(q[2])
+    ss.setStartAndGoalStates(start, goal, 1e-9)
+    planner = getattr(og, problem.planner)(si)
+    ss.setPlanner(planner)
+    budget = (deadline - time.perf_counter()) * (1.0 - POST_FRACTION)
+    if budget <= 0:
+        return done("timeout", "no time left for planning after set-up")
+    if problem.planner in ("FMT", "BFMT"):
+        planner.setNumSamples(int(max(100, min(1000, FMT_SAMPLES_PER_SECOND * budget))))
+    if problem.planner == "PRMstar":
+        ss.setup()
+        planner.growRoadmap(budget)
+        states = _prm_query(planner, si, problem, sf, world, counters, deadline)
+        pd = ob.PlannerData(si)
+        planner.getPlannerData(pd)
+        stats.states = pd.numVertices()
+        text = "no roadmap path"
+    else:
+        status = ss.solve(budget)
+        pd = ob.PlannerData(si)
+        planner.getPlannerData(pd)
+        stats.states = pd.numVertices()
+        text = status.asString() if hasattr(status, "asString") else str(status)
+        states = None
+        if ss.haveSolutionPath():
+            sol = ss.getSolutionPath()
+            states = [_pose(sol.getState(i)) for i in range(sol.getStateCount())]
+    stats.collision_checks = counters.poses
+    stats.motion_checks += counters.motions
+    if not states:
+        return done("timeout", f"{problem.planner} found no path in {budget:.2f} s ({text})")
+    exact = goal_reached(states[-1], problem.goal, problem.goal_tolerance)
+    if not exact:
+        tail = sf.path(states[-1], problem.goal)
+        stats.motion_checks += 1
+        if world.path_free(tail):
+            states.append(problem.goal)
+            exact = True
+    before = float(np.sum(sf.distance_many(np.array(states[:-1]), np.array(states[1:])))) if len(states) > 1 else 0.0
+    states, checks = shortcut(states, sf, world, deadline)
+    stats.motion_checks += checks
+    pieces = [sf.path(a, b) for a, b in zip(states, states[1:])]
+    path = concatenate(pieces) if pieces else sf.path(problem.start, problem.start)
+    stats.shortcut_gain = max(0.0, before - path.cost)
+    # certify the whole path again: every piece, exactly
+    contact = world.first_collision(path)
+    if contact is not None:
+        return done("failed", f"the solution failed certification at segment {contact.segment} ({contact.pose})")
+    if exact:
+        return done("exact", path=path)
+    return done("approximate", f"{problem.planner} reached {tuple(round(v, 3) for v in path.end)}, "
+                               f"not the goal, in {problem.time_limit:g} s", path)
+
+
+__all__ = ["plan", "math"]

@@ -1,0 +1,102 @@
+"""Planning problems and their results."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from maps import Map
+from planner.errors import PlannerError
+from planner.robot import Robot
+from steering import Path
+from steering.base import SteeringError, as_pose
+
+STATUSES = ("exact", "approximate", "failed", "invalid_start", "invalid_goal", "timeout")
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Plan for ``robot`` on ``map`` from ``start`` to ``goal`` (poses x, y, theta in m, m, rad).
+
+    goal_tolerance: (position m, heading rad) within which the end counts as the goal.
+    time_limit: seconds of planning; seed: the planner's random seed; planner: its name.
+    """
+
+    map: Map
+    robot: Robot
+    start: tuple
+    goal: tuple
+    planner: str = "rrtconnect"
+    time_limit: float = 1.0
+    seed: int = 1
+    goal_tolerance: tuple = (0.01, 0.01)
+
+    def __post_init__(self):
+        try:
+            object.__setattr__(self, "start", as_pose(self.start, "start"))
+            object.__setattr__(self, "goal", as_pose(self.goal, "goal"))
+        except SteeringError as e:
+            raise PlannerError(str(e)) from None
+        t = self.time_limit
+        if not isinstance(t, (int, float)) or not math.isfinite(t) or t <= 0:
+            raise PlannerError(f"time_limit must be a number of seconds > 0, got {t!r}")
+        if not isinstance(self.seed, (int, np.integer)) or isinstance(self.seed, bool) or self.seed < 0:
+            raise PlannerError(f"seed must be a whole number >= 0, got {self.seed!r}")
+        try:
+            pos, head = (float(v) for v in self.goal_tolerance)
+        except (TypeError, ValueError):
+            raise PlannerError(f"goal_tolerance must be (metres, radians), got {self.goal_tolerance!r}") from None
+        if not (pos >= 0 and head >= 0 and math.isfinite(pos) and math.isfinite(head)):
+            raise PlannerError(f"goal_tolerance must be finite and >= 0, got {self.goal_tolerance!r}")
+        object.__setattr__(self, "goal_tolerance", (pos, head))
+        from planner.registry import canonical_planner
+
+        object.__setattr__(self, "planner", canonical_planner(self.planner))
+
+
+@dataclass
+class Stats:
+    planning_time: float = 0.0  # s, wall clock of the whole solve including set-up and certification
+    states: int = 0  # vertices in the planner's graph
+    collision_checks: int = 0  # pose checks
+    motion_checks: int = 0  # exact steering-path checks
+    shortcut_gain: float = 0.0  # cost removed by shortcutting
+
+
+@dataclass
+class Result:
+    """What a plan gives: ``status`` (one of STATUSES) and, when there is one, the path.
+
+    ``path`` is one steering Path from the start, every segment exact and
+    certified collision-free; ``reason`` says why when the status is not exact.
+    """
+
+    status: str
+    reason: str = ""
+    path: Path | None = None
+    planner: str = ""
+    stats: Stats = field(default_factory=Stats)
+
+    @property
+    def cost(self) -> float | None:
+        return None if self.path is None else self.path.cost
+
+    @property
+    def length(self) -> float | None:
+        return None if self.path is None else self.path.length
+
+    @property
+    def duration(self) -> float | None:
+        return None if self.path is None else self.path.duration
+
+    @property
+    def cusps(self) -> int | None:
+        return None if self.path is None else self.path.cusps
+
+
+def goal_reached(end, goal, tolerance) -> bool:
+    dx, dy = end[0] - goal[0], end[1] - goal[1]
+    dth = (end[2] - goal[2] + math.pi) % (2 * math.pi) - math.pi
+    return math.hypot(dx, dy) <= tolerance[0] + 1e-9 and abs(dth) <= tolerance[1] + 1e-9

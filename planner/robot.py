@@ -1,0 +1,80 @@
+"""A robot: a steering model with its parameters, and a footprint."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from maps.footprint import Footprint
+from planner.errors import PlannerError
+from steering import DiffDrive, Dubins, Omni, ReedsShepp, SteeringFunction
+
+MODELS = ("dubins", "reeds-shepp", "diff-drive", "omni")
+
+#: each model's parameters, their defaults and units
+PARAMETERS: dict[str, dict[str, tuple[object, str]]] = {
+    "dubins": {"turning_radius": (1.0, "m"), "speed": (1.0, "m/s")},
+    "reeds-shepp": {"turning_radius": (1.0, "m"), "speed": (1.0, "m/s"), "reverse_penalty": (1.0, "factor"),
+                    "gear_change_penalty": (0.0, "m per cusp")},
+    "diff-drive": {"v_max": (0.5, "m/s"), "omega_max": (1.0, "rad/s")},
+    "omni": {"wheels": ("mecanum", "mecanum | three-omniwheel"), "wheel_radius": (0.05, "m"),
+             "half_length": (0.3, "m (l of 13.10, d of 13.9)"), "half_width": (0.2, "m (w of 13.10)"),
+             "wheel_speed_max": (10.0, "rad/s")},
+}
+
+
+@dataclass(frozen=True)
+class Robot:
+    """``model`` (dubins, reeds-shepp, diff-drive, omni), its ``params`` (SI units) and ``footprint``."""
+
+    model: str
+    params: dict = field(default_factory=dict)
+    footprint: Footprint = field(default_factory=lambda: Footprint.box(0.6, 0.4))
+
+    def __post_init__(self):
+        if self.model not in MODELS:
+            raise PlannerError(f"robot model must be one of {', '.join(MODELS)}, got {self.model!r}")
+        unknown = set(self.params) - set(PARAMETERS[self.model])
+        if unknown:
+            raise PlannerError(f"{self.model} takes {', '.join(PARAMETERS[self.model])}; "
+                               f"not {', '.join(sorted(unknown))}")
+        full = {k: v for k, (v, _) in PARAMETERS[self.model].items()}
+        full.update(self.params)
+        object.__setattr__(self, "params", full)
+        self.steering  # validates the parameters now, with the steering package's messages
+
+    @property
+    def steering(self) -> SteeringFunction:
+        p = self.params
+        try:
+            if self.model == "dubins":
+                return Dubins(p["turning_radius"], speed=p["speed"])
+            if self.model == "reeds-shepp":
+                return ReedsShepp(p["turning_radius"], reverse_penalty=p["reverse_penalty"],
+                                  gear_change_penalty=p["gear_change_penalty"], speed=p["speed"])
+            if self.model == "diff-drive":
+                return DiffDrive(p["v_max"], p["omega_max"])
+            if p["wheels"] == "mecanum":
+                return Omni.four_mecanum(p["wheel_radius"], p["half_length"], p["half_width"], p["wheel_speed_max"])
+            if p["wheels"] == "three-omniwheel":
+                return Omni.three_omniwheel(p["wheel_radius"], p["half_length"], p["wheel_speed_max"])
+        except (TypeError, KeyError) as e:
+            raise PlannerError(f"bad {self.model} parameters: {e}") from None
+        raise PlannerError(f"omni wheels must be 'mecanum' or 'three-omniwheel', got {p['wheels']!r}")
+
+    @property
+    def nonholonomic(self) -> bool:
+        return self.model != "omni"
+
+    def describe(self) -> dict:
+        """JSON-ready: model, parameters and footprint."""
+        fp = self.footprint
+        shape = {"type": "circle", "radius": fp.radius} if fp.radius is not None else {
+            "type": "polygon", "points": [list(map(float, xy)) for xy in list(fp.shape.exterior.coords)[:-1]]}
+        return {"model": self.model, **{k: (v if isinstance(v, str) else float(v)) for k, v in self.params.items()},
+                "footprint": shape}
+
+
+def turning_radius_of(robot: Robot) -> float:
+    """The car models' turning radius (m), or inf for robots that can turn in place."""
+    return float(robot.params["turning_radius"]) if robot.model in ("dubins", "reeds-shepp") else math.inf
