@@ -12,8 +12,11 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test]'
 	touch $(STAMP)
 
+# the main job on the example the project ships: a car reverse-parks in a lot (examples/make_parking_lot.py made it)
 run: $(STAMP)
-	$(VENV)/bin/wheelplan demo
+	$(VENV)/bin/wheelplan solve examples/parking_lot.yaml --robot reeds-shepp --turning-radius 2.5 \
+		--footprint box:3.6x1.6,0.7 --start 1.8,8.0,0 --goal 15.85,1.5,90 --degrees \
+		--planner rrtconnect --time-limit 2 --seed 2 --out plan.json --picture plan.png
 
 test: $(STAMP)
 	$(PY) -m pytest -q

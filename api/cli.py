@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import re
 import sys
 from typing import Sequence
@@ -57,17 +58,101 @@ def join_negative_values(argv: Sequence[str]) -> list[str]:
     return out
 
 
-def build_robot(args) -> steering.SteeringFunction:
-    """The steering model the flags describe."""
-    if args.robot == "dubins":
-        return Dubins(args.turning_radius, speed=args.speed)
-    if args.robot == "reeds-shepp":
-        return ReedsShepp(args.turning_radius, reverse_penalty=args.reverse_penalty,
-                          gear_change_penalty=args.gear_change_penalty, speed=args.speed)
-    if args.robot == "diff-drive":
-        return DiffDrive(args.v_max, args.omega_max)
-    return Omni.four_mecanum(args.wheel_radius, args.half_length, args.half_width, args.wheel_speed_max) \
-        if args.omni == "mecanum" else Omni.three_omniwheel(args.wheel_radius, args.half_length, args.wheel_speed_max)
+ROBOT_FLAGS = {  # flag -> (parameter, type, help)
+    "--turning-radius": ("turning_radius", float, "m (dubins, reeds-shepp)"),
+    "--speed": ("speed", float, "m/s (dubins, reeds-shepp)"),
+    "--reverse-penalty": ("reverse_penalty", float, "cost factor on reversing (reeds-shepp)"),
+    "--gear-change-penalty": ("gear_change_penalty", float, "m per cusp (reeds-shepp)"),
+    "--wheelbase": ("wheelbase", float, "m, for steering-angle commands (dubins, reeds-shepp)"),
+    "--v-max": ("v_max", float, "m/s (diff-drive)"),
+    "--omega-max": ("omega_max", float, "rad/s (diff-drive)"),
+    "--wheel-radius": ("wheel_radius", float, "m (diff-drive, for wheel speeds; omni)"),
+    "--omni": ("wheels", str, "mecanum | three-omniwheel (omni)"),
+    "--half-length": ("half_length", float, "m: l of (13.10), or d of (13.9) (omni)"),
+    "--half-width": ("half_width", float, "m: w of (13.10) (omni mecanum)"),
+    "--wheel-speed-max": ("wheel_speed_max", float, "rad/s (omni)"),
+}
+
+
+def add_robot_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", choices=ROBOTS, help="the robot model")
+    p.add_argument("--robot-file", help="YAML: model, its parameters, footprint (as the HTTP API's robot)")
+    for flag, (_, typ, helptext) in ROBOT_FLAGS.items():
+        p.add_argument(flag, type=typ, help=helptext)
+    p.add_argument("--footprint", help="circle:R | box:LxW[,rear] | polygon:x1,y1;x2,y2;... (m, robot frame)")
+
+
+def parse_footprint(text: str):
+    """A footprint from 'circle:R', 'box:LxW[,rear]' or 'polygon:x1,y1;x2,y2;...' (metres)."""
+    from maps.footprint import Footprint
+
+    kind, _, rest = text.partition(":")
+    try:
+        if kind == "circle":
+            return Footprint.circle(float(rest))
+        if kind == "box":
+            dims, _, rear = rest.partition(",")
+            length, width = (float(v) for v in dims.lower().split("x"))
+            return Footprint.box(length, width, rear=float(rear) if rear else None)
+        if kind == "polygon":
+            return Footprint.polygon([[float(v) for v in pt.split(",")] for pt in rest.split(";") if pt.strip()])
+    except ValueError as e:
+        if "could not convert" in str(e) or "not enough values" in str(e) or "too many values" in str(e):
+            raise UsageError(f"--footprint {text!r}: expected circle:R, box:LxW[,rear] or polygon:x1,y1;x2,y2;...") from None
+        raise
+    raise UsageError(f"--footprint must start with circle:, box: or polygon:, got {text!r}")
+
+
+def footprint_from_dict(d, where: str):
+    from maps.footprint import Footprint
+
+    if not isinstance(d, dict) or "type" not in d:
+        raise UsageError(f"{where}: footprint must be a mapping with a 'type' (circle, box, polygon)")
+    kind = d["type"]
+    try:
+        if kind == "circle":
+            return Footprint.circle(d["radius"])
+        if kind == "box":
+            return Footprint.box(d["length"], d["width"], rear=d.get("rear"))
+        if kind == "polygon":
+            return Footprint.polygon(d["points"])
+    except KeyError as e:
+        raise UsageError(f"{where}: footprint of type {kind} needs '{e.args[0]}'") from None
+    raise UsageError(f"{where}: footprint type must be circle, box or polygon, got {kind!r}")
+
+
+def robot_from_args(args):
+    """The planner.Robot the flags (or --robot-file) describe; only the flags given are passed on."""
+    from maps.footprint import Footprint
+    from planner import Robot
+
+    params, footprint, model = {}, None, args.robot
+    if args.robot_file:
+        import yaml
+
+        from maps.files import read_text
+
+        try:
+            doc = yaml.safe_load(read_text(args.robot_file))
+        except yaml.YAMLError as e:
+            raise UsageError(f"{args.robot_file}: not valid YAML ({str(e).splitlines()[0]})") from None
+        if not isinstance(doc, dict) or "model" not in doc:
+            raise UsageError(f"{args.robot_file}: expected a mapping with 'model'")
+        doc = dict(doc)
+        model = model or doc.pop("model")
+        doc.pop("model", None)
+        if "footprint" in doc:
+            footprint = footprint_from_dict(doc.pop("footprint"), args.robot_file)
+        params.update(doc)
+    if model is None:
+        raise UsageError("give --robot (dubins, reeds-shepp, diff-drive, omni) or --robot-file")
+    for flag, (name, _, _) in ROBOT_FLAGS.items():
+        v = getattr(args, name if name != "wheels" else "omni")
+        if v is not None:
+            params[name] = v
+    if args.footprint:
+        footprint = parse_footprint(args.footprint)
+    return Robot(model, params, footprint or Footprint.box(0.6, 0.4))
 
 
 def path_document(sf: steering.SteeringFunction, p: Path, step: float) -> dict:
@@ -119,7 +204,7 @@ def cmd_demo(args) -> int:
 
 
 def cmd_steer(args) -> int:
-    sf = build_robot(args)
+    sf = robot_from_args(args).steering
     q0, q1 = parse_pose(args.start, args.degrees), parse_pose(args.goal, args.degrees)
     p = sf.path(q0, q1)
     if args.json:
@@ -172,8 +257,6 @@ def cmd_map(args) -> int:
         return 0
     from api.render import FORMATS, save_map_picture
 
-    import os
-
     if os.path.splitext(args.out)[1].lower() not in FORMATS:
         raise UsageError(f"-o must end in .png or .svg, got {args.out!r}")
     save_map_picture(m, args.out, title=args.file)
@@ -181,38 +264,96 @@ def cmd_map(args) -> int:
     return 0
 
 
+def add_map_flags(c: argparse.ArgumentParser) -> None:
+    c.add_argument("--unknown", choices=("blocked", "free"), help="ROS maps: cells between the thresholds")
+    c.add_argument("--cell-size", type=float, help="MovingAI maps: metres per cell")
+    c.add_argument("--scale", type=float, help="polygon maps: metres per unit")
+    c.add_argument("--resolution", type=float, help="plain images: metres per pixel")
+    c.add_argument("--threshold", type=float, help="plain images: darker than this (0..1) is occupied")
+
+
+def cmd_solve(args) -> int:
+    import maps
+    from planner import Problem, solve
+
+    m = maps.load(args.map, **map_options(args))
+    robot = robot_from_args(args)
+    if args.scen:
+        scen = maps.load_scen(args.scen)
+        if not 0 <= args.index < len(scen):
+            raise UsageError(f"--index {args.index} is not a query of {args.scen} (it has {len(scen)})")
+        start, goal = scen[args.index].poses(args.cell_size or 1.0)
+    else:
+        if not args.start or not args.goal:
+            raise UsageError("give --start and --goal, or --scen FILE --index K")
+        start, goal = parse_pose(args.start, args.degrees), parse_pose(args.goal, args.degrees)
+    try:
+        tol = [float(v) for v in args.goal_tolerance.split(",")]
+    except ValueError:
+        tol = []
+    if len(tol) != 2:
+        raise UsageError(f"--goal-tolerance is 'metres,radians', got {args.goal_tolerance!r}")
+    if args.picture and os.path.splitext(args.picture)[1].lower() not in (".png", ".svg"):
+        raise UsageError(f"--picture must end in .png or .svg, got {args.picture!r}")
+    if not (args.step > 0):
+        raise UsageError(f"--step must be > 0, got {args.step}")
+    problem = Problem(m, robot, start, goal, planner=args.planner, time_limit=args.time_limit, seed=args.seed,
+                      goal_tolerance=tuple(tol))
+    result = solve(problem, keep_warm=False)
+    if args.out:
+        from api.documents import plan_document
+
+        with open(args.out, "w") as f:
+            json.dump(plan_document(problem, result, args.step), f, indent=1)
+    if args.picture:
+        from api.render import save_plan_picture
+
+        save_plan_picture(problem, result, args.picture)
+    if result.status == "exact":
+        p = result.path
+        print(f"exact: cost {p.cost:.3f}, length {p.length:.3f} m, duration {p.duration:.3f} s, {p.cusps} cusps, "
+              f"{len(p.segments)} segments, planned in {result.stats.planning_time:.2f} s"
+              + (f"; wrote {args.out}" if args.out else "") + (f", {args.picture}" if args.picture else ""))
+        return 0
+    print(f"wheelplan: {result.status}: {result.reason}", file=sys.stderr)
+    return 1
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="wheelplan", description="Motion planning for wheeled mobile robots.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     sub.add_parser("demo", help="the book's diff-drive example and the other models on the same poses")
     s = sub.add_parser("steer", help="the exact obstacle-free optimal path between two poses")
-    s.add_argument("--robot", choices=ROBOTS, required=True)
+    add_robot_flags(s)
     s.add_argument("--start", required=True, help="x,y,theta (m, m, rad)")
     s.add_argument("--goal", required=True, help="x,y,theta (m, m, rad)")
     s.add_argument("--degrees", action="store_true", help="theta of --start and --goal in degrees")
-    s.add_argument("--turning-radius", type=float, default=1.0, help="m (dubins, reeds-shepp)")
-    s.add_argument("--speed", type=float, default=1.0, help="m/s (dubins, reeds-shepp)")
-    s.add_argument("--reverse-penalty", type=float, default=1.0, help="cost factor on reversing (reeds-shepp)")
-    s.add_argument("--gear-change-penalty", type=float, default=0.0, help="m per cusp (reeds-shepp)")
-    s.add_argument("--v-max", type=float, default=0.5, help="m/s (diff-drive)")
-    s.add_argument("--omega-max", type=float, default=1.0, help="rad/s (diff-drive)")
-    s.add_argument("--omni", choices=("mecanum", "three-omniwheel"), default="mecanum")
-    s.add_argument("--wheel-radius", type=float, default=0.05, help="m (omni)")
-    s.add_argument("--half-length", type=float, default=0.3, help="m: l of (13.10), or d of (13.9) (omni)")
-    s.add_argument("--half-width", type=float, default=0.2, help="m: w of (13.10) (omni mecanum)")
-    s.add_argument("--wheel-speed-max", type=float, default=10.0, help="rad/s (omni)")
     s.add_argument("--step", type=float, default=0.05, help="sampling step of --json poses (m, rad)")
     s.add_argument("--json", action="store_true", help="print the path as JSON")
+    v = sub.add_parser("solve", help="plan a path among the obstacles of a map")
+    v.add_argument("map", help="any map file maps.load reads")
+    add_map_flags(v)
+    add_robot_flags(v)
+    v.add_argument("--start", help="x,y,theta (m, m, rad)")
+    v.add_argument("--goal", help="x,y,theta (m, m, rad)")
+    v.add_argument("--degrees", action="store_true", help="theta of --start and --goal in degrees")
+    v.add_argument("--scen", help="MovingAI .scen file: take start and goal from query --index")
+    v.add_argument("--index", type=int, default=0, help="query number in --scen (from 0)")
+    from planner.registry import PLANNERS
+
+    v.add_argument("--planner", default="rrtconnect", help="one of: " + ", ".join(PLANNERS) + " (any case)")
+    v.add_argument("--time-limit", type=float, default=1.0, help="s")
+    v.add_argument("--seed", type=int, default=1)
+    v.add_argument("--goal-tolerance", default="0.01,0.01", help="position m, heading rad")
+    v.add_argument("--step", type=float, default=0.05, help="sampling step of the poses in --out (m, rad)")
+    v.add_argument("--out", help="write the plan as JSON here")
+    v.add_argument("--picture", help="draw the plan here (.png or .svg)")
     mp = sub.add_parser("map", help="look at a map file")
     msub = mp.add_subparsers(dest="map_command", required=True, parser_class=_Parser)
     for name, helptext in (("info", "size, resolution, bounds and occupancy"), ("show", "draw the map to a picture")):
         c = msub.add_parser(name, help=helptext)
         c.add_argument("file")
-        c.add_argument("--unknown", choices=("blocked", "free"), help="ROS maps: cells between the thresholds")
-        c.add_argument("--cell-size", type=float, help="MovingAI maps: metres per cell")
-        c.add_argument("--scale", type=float, help="polygon maps: metres per unit")
-        c.add_argument("--resolution", type=float, help="plain images: metres per pixel")
-        c.add_argument("--threshold", type=float, help="plain images: darker than this (0..1) is occupied")
+        add_map_flags(c)
         if name == "info":
             c.add_argument("--json", action="store_true")
         else:
@@ -224,7 +365,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = make_parser().parse_args(join_negative_values(argv))
-        status = {"demo": cmd_demo, "steer": cmd_steer, "map": cmd_map}[args.command](args)
+        status = {"demo": cmd_demo, "steer": cmd_steer, "map": cmd_map, "solve": cmd_solve}[args.command](args)
         sys.stdout.flush()  # here, so that a closed pipe is caught below and not at exit
         return status
     except (UsageError, ValueError) as e:  # SteeringError and MapFormatError are ValueErrors
@@ -232,8 +373,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except BrokenPipeError:
         # the reader (| head) went away: not an error of ours, and no traceback at exit
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
 

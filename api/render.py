@@ -56,3 +56,68 @@ def save_map_picture(m: Map, out: str, title: str | None = None) -> None:
         fig.savefig(out, dpi=150)
     finally:
         plt.close(fig)
+
+
+def _arrow(ax, pose, color, label):
+    import math
+
+    x, y, th = pose
+    ax.annotate("", xy=(x + 0.8 * math.cos(th), y + 0.8 * math.sin(th)), xytext=(x, y),
+                arrowprops=dict(arrowstyle="-|>", color=color, lw=2))
+    ax.plot([x], [y], "o", color=color, markersize=5, label=label)
+
+
+def save_plan_picture(problem, result, out: str, step: float = 0.02) -> None:
+    """The map, the path coloured by gear (forward blue, reverse red, turning in place green), footprint
+    outlines along it, start and goal arrows, and the numbers in a caption; to ``out`` (.png or .svg)."""
+    ext = os.path.splitext(out)[1].lower()
+    if ext not in FORMATS:
+        raise ValueError(f"the picture must be .png or .svg, got {out!r}")
+    m = problem.map
+    xmin, ymin, xmax, ymax = m.bounds
+    aspect = (ymax - ymin) / (xmax - xmin)
+    fig, ax = plt.subplots(figsize=(9, max(3.5, min(12.0, 9 * aspect + 1.2))))
+    try:
+        draw_map(ax, m)
+        fp = problem.robot.footprint
+        path = result.path
+        if path is not None and path.segments:
+            total = 0.0
+            next_outline = 0.0
+            spacing = max(0.5, 2.0 * fp.circumscribed_radius)
+            for seg in path.segments:
+                from steering.twist import twist_poses
+
+                n = max(2, int(np.ceil(max(seg.length, abs(seg.angle) * fp.circumscribed_radius) / step)) + 1)
+                q = twist_poses(*seg.start, *seg.twist, np.linspace(0, seg.duration, n))
+                color = "tab:green" if seg.length == 0 else ("tab:blue" if seg.direction > 0 else "tab:red")
+                ax.plot(q[:, 0], q[:, 1], color=color, linewidth=1.6)
+                # footprint outlines every `spacing` metres of travel (and at each turn in place)
+                s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(q[:, :2], axis=0).T))]) + total
+                for i in np.flatnonzero(s >= next_outline):
+                    if s[i] >= next_outline:
+                        x, y = fp.at(q[i]).exterior.xy
+                        ax.plot(x, y, color=color, linewidth=0.5, alpha=0.6)
+                        next_outline = s[i] + spacing
+                if seg.length == 0:
+                    x, y = fp.at(q[-1]).exterior.xy
+                    ax.plot(x, y, color=color, linewidth=0.5, alpha=0.6)
+                total = s[-1]
+        for pose, color, label in ((problem.start, "tab:green", "start"), (problem.goal, "tab:purple", "goal")):
+            x, y = fp.at(pose).exterior.xy
+            ax.plot(x, y, color=color, linewidth=1.2)
+            _arrow(ax, pose, color, label)
+        ax.plot([], [], color="tab:blue", label="forward")
+        ax.plot([], [], color="tab:red", label="reverse")
+        ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+        if path is not None:
+            caption = (f"{result.status} | {problem.robot.model}, {result.planner or problem.planner} | cost {path.cost:.2f}, "
+                       f"length {path.length:.2f} m, {path.duration:.2f} s, {path.cusps} cusps | "
+                       f"planned in {result.stats.planning_time:.2f} s")
+        else:
+            caption = f"{result.status}: {result.reason}"
+        ax.set_title(caption, fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out, dpi=150)
+    finally:
+        plt.close(fig)

@@ -13,10 +13,10 @@ MODELS = ("dubins", "reeds-shepp", "diff-drive", "omni")
 
 #: each model's parameters, their defaults and units
 PARAMETERS: dict[str, dict[str, tuple[object, str]]] = {
-    "dubins": {"turning_radius": (1.0, "m"), "speed": (1.0, "m/s")},
+    "dubins": {"turning_radius": (1.0, "m"), "speed": (1.0, "m/s"), "wheelbase": (None, "m, for steering angles")},
     "reeds-shepp": {"turning_radius": (1.0, "m"), "speed": (1.0, "m/s"), "reverse_penalty": (1.0, "factor"),
-                    "gear_change_penalty": (0.0, "m per cusp")},
-    "diff-drive": {"v_max": (0.5, "m/s"), "omega_max": (1.0, "rad/s")},
+                    "gear_change_penalty": (0.0, "m per cusp"), "wheelbase": (None, "m, for steering angles")},
+    "diff-drive": {"v_max": (0.5, "m/s"), "omega_max": (1.0, "rad/s"), "wheel_radius": (None, "m, for wheel speeds")},
     "omni": {"wheels": ("mecanum", "mecanum | three-omniwheel"), "wheel_radius": (0.05, "m"),
              "half_length": (0.3, "m (l of 13.10, d of 13.9)"), "half_width": (0.2, "m (w of 13.10)"),
              "wheel_speed_max": (10.0, "rad/s")},
@@ -48,12 +48,12 @@ class Robot:
         p = self.params
         try:
             if self.model == "dubins":
-                return Dubins(p["turning_radius"], speed=p["speed"])
+                return Dubins(p["turning_radius"], speed=p["speed"], wheelbase=p["wheelbase"])
             if self.model == "reeds-shepp":
                 return ReedsShepp(p["turning_radius"], reverse_penalty=p["reverse_penalty"],
-                                  gear_change_penalty=p["gear_change_penalty"], speed=p["speed"])
+                                  gear_change_penalty=p["gear_change_penalty"], speed=p["speed"], wheelbase=p["wheelbase"])
             if self.model == "diff-drive":
-                return DiffDrive(p["v_max"], p["omega_max"])
+                return DiffDrive(p["v_max"], p["omega_max"], wheel_radius=p["wheel_radius"])
             if p["wheels"] == "mecanum":
                 return Omni.four_mecanum(p["wheel_radius"], p["half_length"], p["half_width"], p["wheel_speed_max"])
             if p["wheels"] == "three-omniwheel":
@@ -71,8 +71,20 @@ class Robot:
         fp = self.footprint
         shape = {"type": "circle", "radius": fp.radius} if fp.radius is not None else {
             "type": "polygon", "points": [list(map(float, xy)) for xy in list(fp.shape.exterior.coords)[:-1]]}
-        return {"model": self.model, **{k: (v if isinstance(v, str) else float(v)) for k, v in self.params.items()},
-                "footprint": shape}
+        params = {k: (v if v is None or isinstance(v, str) else float(v)) for k, v in self.params.items()}
+        return {"model": self.model, **params, "footprint": shape}
+
+    def wheel_commands(self, path) -> dict | None:
+        """What the motors take, per segment: (u_L, u_R) rad/s for a diff drive, (v m/s, psi rad) for a car,
+        u_i rad/s for omni wheels; None when the robot lacks the geometry (wheel radius, wheelbase)."""
+        sf = self.steering
+        if not path.segments:
+            return None
+        if self.model == "diff-drive":
+            return None if sf.wheel_radius is None else {"u_left_right": sf.wheel_speeds(path).tolist()}
+        if self.model == "omni":
+            return {"wheel_speeds": sf.wheel_speeds(path).tolist()}
+        return None if sf.wheelbase is None else {"speed_steering_angle": sf.steering_commands(path).tolist()}
 
 
 def turning_radius_of(robot: Robot) -> float:

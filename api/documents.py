@@ -1,0 +1,42 @@
+"""The plan document (plan.json, and the HTTP API's result): one schema, built here only."""
+
+from __future__ import annotations
+
+from planner import Problem, Result
+
+SCHEMA_VERSION = 1
+
+
+def plan_document(problem: Problem, result: Result, step: float = 0.05) -> dict:
+    """JSON-ready description of a planning result; units SI, poses [x, y, theta] in the map frame."""
+    path = result.path
+    doc = {
+        "version": SCHEMA_VERSION,
+        "status": result.status,
+        "reason": result.reason,
+        "planner": result.planner or problem.planner,
+        "robot": problem.robot.describe(),
+        "start": list(problem.start),
+        "goal": list(problem.goal),
+        "goal_tolerance": list(problem.goal_tolerance),
+        "time_limit": problem.time_limit,
+        "seed": int(problem.seed),
+        "cost": None, "length": None, "duration": None, "cusps": None,
+        "segments": [], "poses": [], "wheel_commands": None,
+        "stats": {
+            "planning_time": result.stats.planning_time,
+            "states": result.stats.states,
+            "collision_checks": result.stats.collision_checks,
+            "motion_checks": result.stats.motion_checks,
+        },
+    }
+    if path is not None:
+        doc.update(cost=path.cost, length=path.length, duration=path.duration, cusps=path.cusps,
+                   poses=path.sample(step).tolist(), wheel_commands=problem.robot.wheel_commands(path))
+        doc["segments"] = [
+            {"kind": s.kind, "direction": s.direction, "length": s.length, "angle": s.angle, "duration": s.duration,
+             "start": list(s.start), "end": list(s.end),
+             "controls": {"v_x": s.twist[0], "v_y": s.twist[1], "omega": s.twist[2]}}
+            for s in path.segments
+        ]
+    return doc
