@@ -1,10 +1,12 @@
 """Run each plan in a fresh worker process: OMPL holds the GIL and can crash; the caller must not.
 
-A worker is ``python -m planner.worker``; one is kept spare and warm (its
-imports done) so a plan does not wait for start-up.  Each worker plans once
-and exits, so OMPL's seed always takes effect (it does only before the RNG's
-first use).  A worker that crashes gives a 'failed' result naming the signal;
-one that overruns its time limit by GRACE seconds is killed and gives 'timeout'.
+A worker is ``python -m planner.worker``; one is kept spare and warm (imports
+done, compiled kernels loaded) so a plan need not wait for start-up.  Each
+worker plans once and exits, so OMPL's seed always takes effect (it does only
+before the RNG's first use).  The time limit counts from when the worker
+starts planning; a worker that crashes gives a 'failed' result naming the
+signal, one that overruns its time limit by GRACE seconds is killed and gives
+'timeout'.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import atexit
 import os
 import pickle
+import select
 import signal
 import subprocess
 import sys
@@ -19,9 +22,12 @@ import threading
 import time
 
 from planner.problem import Problem, Result, Stats
+from planner.worker import READY
 
 #: seconds past the time limit before a worker is killed
 GRACE = 2.0
+#: seconds a worker may take to start (imports, and compiling kernels on a fresh clone's first run)
+STARTUP = 300.0
 _lock = threading.Lock()
 _spare: subprocess.Popen | None = None
 
@@ -51,30 +57,63 @@ def _drop_spare():
     _spare = None
 
 
+def _read(fd: int, deadline: float, until_eof: bool, limit: int = 1) -> bytes | None:
+    """Bytes from fd until EOF (or ``limit`` bytes), or None if the deadline passes first."""
+    chunks, n = [], 0
+    while until_eof or n < limit:
+        left = deadline - time.perf_counter()
+        if left <= 0 or not select.select([fd], [], [], left)[0]:
+            return None
+        b = os.read(fd, 1 << 16 if until_eof else limit - n)
+        if not b:
+            break
+        chunks.append(b)
+        n += len(b)
+    return b"".join(chunks)
+
+
+def _crash(worker: subprocess.Popen, problem: Problem) -> Result:
+    code = worker.wait()
+    err = worker.stderr.read().decode(errors="replace").strip().splitlines()[-1:] if worker.stderr else []
+    why = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit status {code}"
+    return Result("failed", f"the planning worker crashed ({why})" + (f": {err[0]}" if err else ""), None, problem.planner)
+
+
 def solve(problem: Problem, keep_warm: bool = True, _fault: str | None = None) -> Result:
     """Plan in a worker process; always returns a Result, never raises for the planner's failure.
 
     keep_warm: start the next spare worker now, for the next call (batch use).
+    stats.planning_time is the wall-clock time of this call, start-up and hand-over included.
     """
     t0 = time.perf_counter()
     worker = _take_worker(keep_warm)
-    job = pickle.dumps((problem, _fault, t0))
+    out = worker.stdout.fileno()
     try:
-        out, err = worker.communicate(job, timeout=max(0.1, problem.time_limit + GRACE - (time.perf_counter() - t0)))
-    except subprocess.TimeoutExpired:
-        worker.kill()
-        worker.communicate()
-        result = Result("timeout", f"the planner overran its {problem.time_limit:g} s limit by {GRACE:g} s "
-                                   "and was stopped", None, problem.planner)
-    else:
-        code = worker.returncode
-        if code == 0 and out:
-            result = pickle.loads(out)
+        ready = _read(out, time.perf_counter() + STARTUP, until_eof=False)
+        if ready != READY:
+            result = _crash(worker, problem) if ready is not None else Result(
+                "failed", f"the planning worker did not start within {STARTUP:g} s", None, problem.planner)
         else:
-            why = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit status {code}"
-            last = err.decode(errors="replace").strip().splitlines()[-1:] if err else []
-            result = Result("failed", f"the planning worker crashed ({why})" + (f": {last[0]}" if last else ""),
-                            None, problem.planner)
+            try:
+                worker.stdin.write(pickle.dumps((problem, _fault)))
+                worker.stdin.close()
+            except BrokenPipeError:
+                pass
+            data = _read(out, time.perf_counter() + problem.time_limit + GRACE, until_eof=True)
+            if data is None:
+                result = Result("timeout", f"the planner overran its {problem.time_limit:g} s limit by {GRACE:g} s "
+                                           "and was stopped", None, problem.planner)
+            elif data:
+                result = pickle.loads(data)
+            else:
+                result = _crash(worker, problem)
+    finally:
+        if worker.poll() is None:
+            worker.kill()
+        worker.wait()
+        for f in (worker.stdin, worker.stdout, worker.stderr):
+            if f and not f.closed:
+                f.close()
     if result.stats is None:
         result.stats = Stats()
     result.stats.planning_time = time.perf_counter() - t0

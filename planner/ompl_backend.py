@@ -180,9 +180,26 @@ def _prm_query(planner, si, problem, sf, world, counters, deadline) -> list[tupl
     return None
 
 
-def plan(problem: Problem, start_time: float | None = None) -> Result:
-    """Solve ``problem`` in this process.  ``start_time`` (perf_counter) is when the caller's clock started."""
-    t0 = time.perf_counter() if start_time is None else start_time
+def warm_up() -> None:
+    """Load (or compile, on a first run) every compiled kernel a plan uses, so planning time is planning."""
+    from maps import Map
+    from maps.footprint import Footprint
+    from planner.robot import Robot
+
+    m = Map.from_grid(np.zeros((20, 20), dtype=bool), 0.1)
+    for robot in (Robot("dubins"), Robot("reeds-shepp"), Robot("diff-drive"), Robot("omni")):
+        sf = robot.steering
+        world = CollisionWorld(m, Footprint.box(0.2, 0.1))
+        a, b = (0.5, 0.5, 0.0), (1.5, 1.2, 1.0)
+        world.path_free(sf.path(a, b))
+        world.first_collision(sf.path(a, b))
+        sf.distance_many(np.array([a, b]), np.array([b, a]))
+    CollisionWorld(m, Footprint.circle(0.1)).are_free(np.array([(0.5, 0.5, 0.0)]))
+
+
+def plan(problem: Problem) -> Result:
+    """Solve ``problem`` in this process; the time limit counts from this call."""
+    t0 = time.perf_counter()
     deadline = t0 + problem.time_limit
     ou.RNG.setSeed(int(problem.seed) % (2 ** 31 - 1) or 1)  # before anything draws from OMPL's RNG
     robot = problem.robot

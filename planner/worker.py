@@ -1,7 +1,8 @@
-"""The planning worker: ``python -m planner.worker`` reads one pickled job on stdin and writes one result.
+"""The planning worker: ``python -m planner.worker`` plans one job and exits.
 
-A job is (problem, fault, start_time).  The worker imports the planner before
-it reads, so a spare worker waiting for its job is already warm.  It leaves
+Protocol on its pipes: once its imports are done and its compiled kernels
+loaded, it writes one byte (READY) to stdout; then it reads one pickled job
+(problem, fault) from stdin, writes one pickled Result to stdout, and leaves
 with os._exit, which skips interpreter finalisation and so the bindings'
 leak report.
 """
@@ -14,21 +15,26 @@ import signal
 import sys
 import time
 
+READY = b"R"
+
 
 def main() -> None:
-    from planner import ompl_backend  # noqa: F401  (warm up before the job arrives)
+    from planner import ompl_backend
     from planner.problem import Result
 
+    ompl_backend.warm_up()
+    sys.stdout.buffer.write(READY)
+    sys.stdout.buffer.flush()
     data = sys.stdin.buffer.read()
     if not data:  # the parent went away without a job
         os._exit(0)
-    problem, fault, start_time = pickle.loads(data)
+    problem, fault = pickle.loads(data)
     if fault == "segfault":
         os.kill(os.getpid(), signal.SIGSEGV)
     if fault == "hang":
         time.sleep(3600)
     try:
-        result = ompl_backend.plan(problem, start_time=start_time)
+        result = ompl_backend.plan(problem)
     except Exception as e:  # a planner's failure is a result, not a crash
         result = Result("failed", f"{type(e).__name__}: {e}", None, problem.planner)
     sys.stdout.buffer.write(pickle.dumps(result))

@@ -110,3 +110,60 @@ def test_map_errors(tmp_path, args, needle):
     args = [small_ros_map(tmp_path) if a == "ROOM" else a for a in args]
     r = wheelplan(*args)
     assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+LOT = os.path.join(os.path.dirname(__file__), "..", "examples", "parking_lot.yaml")
+
+
+def test_solve_writes_plan_and_picture(tmp_path):
+    out, pic = tmp_path / "plan.json", tmp_path / "plan.png"
+    r = wheelplan("solve", LOT, "--robot", "reeds-shepp", "--turning-radius", "2.5", "--footprint", "box:3.6x1.6,0.7",
+                  "--start", "1.8,8.0,0", "--goal", "15.85,1.5,90", "--degrees", "--time-limit", "2", "--seed", "2",
+                  "--out", str(out), "--picture", str(pic), "--step", "0.1")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(out.read_text())
+    assert doc["status"] == "exact" and doc["planner"] == "RRTConnect" and doc["robot"]["model"] == "reeds-shepp"
+    assert doc["robot"]["footprint"]["type"] == "polygon" and doc["goal"] == pytest.approx([15.85, 1.5, math.pi / 2])
+    assert doc["cost"] == pytest.approx(sum(s["length"] for s in doc["segments"]))
+    assert doc["cusps"] >= 1  # it backs into the bay
+    assert pose_error(doc["poses"][-1], doc["goal"]) < 0.011 and pose_error(doc["poses"][0], doc["start"]) < 1e-12
+    gaps = [math.dist(a[:2], b[:2]) for a, b in zip(doc["poses"], doc["poses"][1:])]
+    assert max(gaps) <= 0.1 + 1e-9
+    assert {"planning_time", "states", "collision_checks", "motion_checks"} <= set(doc["stats"])
+    assert pic.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_solve_unreachable_exits_1(tmp_path):
+    # the free bay (3 m between its neighbours) is too narrow for a 3.2 m wide robot
+    r = wheelplan("solve", LOT, "--robot", "diff-drive", "--footprint", "circle:1.6", "--start", "5,8,0",
+                  "--goal", "15.85,2.5,0", "--time-limit", "0.5")
+    assert r.returncode == 1 and "invalid_goal" in r.stderr
+
+
+def test_solve_robot_file_and_negative_poses(tmp_path):
+    occ_yaml = small_ros_map(tmp_path)  # x in [-1.5, 1.5], y in [-1, 1]; a block at x -0.5..0.5, y 0..0.5
+    robot = tmp_path / "robot.yaml"
+    robot.write_text("model: diff-drive\nv_max: 0.3\nomega_max: 1.0\nwheel_radius: 0.05\nfootprint: {type: circle, radius: 0.15}\n")
+    out = tmp_path / "p.json"
+    r = wheelplan("solve", occ_yaml, "--robot-file", str(robot), "--start", "-1.2,-0.6,0", "--goal", "1.2,0.7,0",
+                  "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(out.read_text())
+    assert doc["robot"]["v_max"] == 0.3 and doc["wheel_commands"]["u_left_right"]
+    assert all(abs(abs(u) - 6.0) < 1e-9 for pair in doc["wheel_commands"]["u_left_right"] for u in pair)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--robot", "reeds-shepp", "--planner", "astar"], "valid planners"),
+    (["--robot", "reeds-shepp", "--footprint", "box:1"], "--footprint"),
+    (["--robot", "diff-drive", "--turning-radius", "1"], "not turning_radius"),
+    (["--robot", "dubins", "--time-limit", "-1"], "time_limit"),
+    (["--robot", "omni", "--goal-tolerance", "x"], "goal-tolerance"),
+    (["--robot", "omni", "--picture", "p.gif"], ".png or .svg"),
+    (["--turning-radius", "1"], "--robot"),
+])
+def test_solve_bad_flags_exit_2(args, needle):
+    base = ["solve", LOT, "--start", "1.8,8,0", "--goal", "5,8,0"]
+    r = wheelplan(*(base + args))
+    assert r.returncode == 2, r.stderr
+    assert needle in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -1,0 +1,172 @@
+"""Planning among obstacles end to end, each plan checked here independently of the planner's own checks."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+import shapely
+
+import maps
+from maps.footprint import Footprint
+from planner import PlannerError, Problem, Robot, solve
+
+ROOT = os.path.join(os.path.dirname(__file__), "..")
+SHARED = os.path.join(ROOT, "..", "shared", "data", "maps")
+needs_shared = pytest.mark.skipif(not os.path.isdir(SHARED), reason="../shared/data is not in this clone (developers' workspace only)")
+LOT = os.path.join(ROOT, "examples", "parking_lot.yaml")
+
+
+def box_corners(length, width, rear):
+    return np.array([(-rear, -width / 2), (length - rear, -width / 2), (length - rear, width / 2), (-rear, width / 2)])
+
+
+def check_plan(m, corners, result, problem, step=0.05):
+    """The plan's sampled poses: collision-free by shapely, ends met, motion the model can make."""
+    assert result.status == "exact", result.reason
+    q = result.path.sample(step)
+    # collision-free: footprint corners by hand against the occupied cells and the bounds
+    r, c = np.nonzero(m.occupied)
+    cells = shapely.STRtree(shapely.box(m.origin[0] + c * m.resolution, m.origin[1] + r * m.resolution,
+                                        m.origin[0] + (c + 1) * m.resolution, m.origin[1] + (r + 1) * m.resolution))
+    cs, sn = np.cos(q[:, 2])[:, None], np.sin(q[:, 2])[:, None]
+    x = q[:, :1] + cs * corners[:, 0] - sn * corners[:, 1]
+    y = q[:, 1:2] + sn * corners[:, 0] + cs * corners[:, 1]
+    polys = shapely.polygons(np.stack([x, y], -1))
+    assert len(cells.query(polys, predicate="intersects")[0]) == 0
+    xmin, ymin, xmax, ymax = m.bounds
+    assert x.min() >= xmin and x.max() <= xmax and y.min() >= ymin and y.max() <= ymax
+    # ends
+    assert np.hypot(*(q[0, :2] - problem.start[:2])) < 1e-9
+    end_err = np.hypot(*(q[-1, :2] - np.array(problem.goal[:2])))
+    dth = abs((q[-1, 2] - problem.goal[2] + math.pi) % (2 * math.pi) - math.pi)
+    assert end_err <= problem.goal_tolerance[0] + 1e-6 and dth <= problem.goal_tolerance[1] + 1e-6
+    # kinematics between consecutive samples
+    d = np.diff(q[:, :2], axis=0)
+    dist = np.hypot(d[:, 0], d[:, 1])
+    turn = np.abs((np.diff(q[:, 2]) + math.pi) % (2 * math.pi) - math.pi)
+    model = problem.robot.model
+    if model != "omni":
+        heading = np.column_stack([np.cos(q[:-1, 2]), np.sin(q[:-1, 2])])
+        sideways = np.abs(heading[:, 0] * d[:, 1] - heading[:, 1] * d[:, 0])
+        r_min = problem.robot.params.get("turning_radius", 1.0)
+        assert np.all(sideways <= 0.5 * step * step / r_min + 1e-9)  # the chord of an arc, never a slide
+    if model in ("dubins", "reeds-shepp"):
+        r_min = problem.robot.params["turning_radius"]
+        moving = dist > 1e-9
+        # a chord of length c on an arc of radius r turns by 2 asin(c / 2r) <= c / r (1 + c^2 / (24 r^2)) + slack
+        assert np.all(turn[moving] <= 2 * np.arcsin(np.minimum(1, dist[moving] / (2 * r_min))) + 1e-9)
+        assert np.all(turn[~moving] < 1e-9)  # a car never turns in place
+    if model == "dubins":
+        fwd = heading[:, 0] * d[:, 0] + heading[:, 1] * d[:, 1]
+        assert np.all(fwd >= -1e-9)  # never backwards
+    if model == "diff-drive":
+        assert np.all((turn < 1e-9) | (dist < 1e-9))  # straights or spins, never both at once
+
+
+def lot():
+    return maps.load(LOT)
+
+
+def test_every_model_in_the_shipped_parking_lot():
+    m = lot()
+    fp, corners = Footprint.box(1.0, 0.6, rear=0.3), box_corners(1.0, 0.6, 0.3)
+    for model, params in [("reeds-shepp", {"turning_radius": 1.0}), ("dubins", {"turning_radius": 1.0}),
+                          ("diff-drive", {"v_max": 0.5, "omega_max": 1.0}), ("omni", {})]:
+        # nose first into the free bay: a forward-only car can do it too
+        p = Problem(m, Robot(model, params, fp), (1.8, 8.0, 0.0), (15.85, 2.5, -math.pi / 2), time_limit=2.0, seed=3)
+        check_plan(m, corners, solve(p), p)
+
+
+@needs_shared
+@pytest.mark.parametrize("mapfile,start,goal", [
+    ("ros/depot.yaml", (2.0, 2.0, 0.0), (28.0, 13.0, 1.57)),
+    ("ros/tb3_sandbox.yaml", (-1.5, -0.5, 0.0), (1.5, 0.5, 1.57)),
+])
+@pytest.mark.parametrize("model,params", [
+    ("reeds-shepp", {"turning_radius": 0.5}), ("dubins", {"turning_radius": 0.4}),
+    ("diff-drive", {"v_max": 0.4, "omega_max": 1.2}), ("omni", {"wheels": "three-omniwheel", "half_length": 0.2}),
+])
+def test_every_model_on_real_maps(mapfile, start, goal, model, params):
+    m = maps.load(os.path.join(SHARED, mapfile))
+    fp, corners = Footprint.box(0.4, 0.3), box_corners(0.4, 0.3, 0.2)
+    p = Problem(m, Robot(model, params, fp), start, goal, time_limit=3.0, seed=1)
+    check_plan(m, corners, solve(p), p)
+
+
+@pytest.mark.parametrize("name", ["RRTConnect", "rrt", "RRTSTAR", "informedrrtstar", "BITstar", "AORRTC",
+                                  "PRMstar", "FMT", "BFMT", "KPIECE1"])
+def test_every_planner_gives_a_checked_result(name):
+    m = lot()
+    p = Problem(m, Robot("reeds-shepp", {"turning_radius": 1.5}, Footprint.box(1.0, 0.6)), (2.0, 8.0, 0.0),
+                (21.0, 6.5, 0.0), planner=name, time_limit=1.0, seed=2)
+    r = solve(p)
+    assert r.planner == p.planner
+    if r.status == "exact":
+        check_plan(m, box_corners(1.0, 0.6, 0.5), r, p)
+    else:  # fixed-sample planners may find nothing in 1 s; they must say so
+        assert r.status in ("timeout", "approximate") and r.reason
+
+
+def test_planner_names():
+    m = lot()
+    robot = Robot("diff-drive")
+    assert Problem(m, robot, (2, 8, 0), (5, 8, 0), planner="rrtconnect").planner == "RRTConnect"
+    with pytest.raises(PlannerError, match="valid planners: RRTConnect, RRT, RRTstar"):
+        Problem(m, robot, (2, 8, 0), (5, 8, 0), planner="astar-deluxe")
+
+
+def test_invalid_start_and_goal():
+    m = lot()
+    robot = Robot("reeds-shepp", {"turning_radius": 1.0}, Footprint.box(1.0, 0.6))
+    r = solve(Problem(m, robot, (12.0, 8.0, 0.0), (5.0, 8.0, 0.0)))  # on the island
+    assert r.status == "invalid_start" and "start" in r.reason
+    r = solve(Problem(m, robot, (5.0, 8.0, 0.0), (30.0, 8.0, 0.0)))  # off the map
+    assert r.status == "invalid_goal" and "outside" in r.reason
+
+
+def test_walled_in_goal_is_not_exact():
+    occ = np.zeros((100, 100), dtype=bool)
+    occ[40:60, 40] = occ[40:60, 59] = occ[40, 40:60] = occ[59, 40:60] = True  # a closed pen
+    m = maps.Map.from_grid(occ, 0.1)
+    p = Problem(m, Robot("diff-drive", {}, Footprint.circle(0.2)), (1.0, 1.0, 0.0), (5.0, 5.0, 0.0), time_limit=1.0)
+    r = solve(p)
+    assert r.status in ("timeout", "approximate") and r.reason
+    if r.status == "approximate":
+        assert r.path is not None and np.hypot(r.path.end[0] - 5.0, r.path.end[1] - 5.0) > 0.5
+
+
+def test_same_seed_same_path():
+    m = lot()
+    robot = Robot("reeds-shepp", {"turning_radius": 1.5}, Footprint.box(1.0, 0.6))
+    paths = [solve(Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), seed=s, time_limit=1.0)).path for s in (7, 7, 8)]
+    a, b, c = (p.sample(0.1) for p in paths)
+    assert np.array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_worker_crash_and_hang_are_survived():
+    m = lot()
+    p = Problem(m, Robot("diff-drive", {}, Footprint.circle(0.3)), (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), time_limit=0.5)
+    r = solve(p, _fault="segfault")
+    assert r.status == "failed" and "SIGSEGV" in r.reason
+    r = solve(p, _fault="hang")
+    assert r.status == "timeout" and "stopped" in r.reason
+    assert solve(p).status == "exact"  # and the caller plans on
+
+
+def test_problem_validation():
+    m = lot()
+    robot = Robot("diff-drive")
+    for kwargs, needle in [({"time_limit": 0}, "time_limit"), ({"seed": -1}, "seed"), ({"goal_tolerance": (1,)}, "goal_tolerance"),
+                           ({"start": (0, 0, math.nan)}, "start")]:
+        base = dict(map=m, robot=robot, start=(2, 8, 0), goal=(5, 8, 0))
+        base.update(kwargs)
+        with pytest.raises(PlannerError, match=needle):
+            Problem(**base)
+    with pytest.raises(PlannerError, match="not turning_radius"):
+        Robot("diff-drive", {"turning_radius": 1.0})
+    with pytest.raises(PlannerError, match="robot model"):
+        Robot("hovercraft")
+    with pytest.raises(ValueError, match="v_max"):
+        Robot("diff-drive", {"v_max": -1})
