@@ -25,6 +25,7 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05) -> dict:
         "segments": [], "poses": [], "wheel_commands": None,
         "stats": {
             "planning_time": result.stats.planning_time,
+            "wall_time": result.stats.wall_time,
             "states": result.stats.states,
             "collision_checks": result.stats.collision_checks,
             "motion_checks": result.stats.motion_checks,

@@ -56,7 +56,10 @@ WALL = 1.0
 def _tiles(x0: float, y0: float, x1: float, y1: float):
     """The rectangle cut into tiles of at most TILE x TILE."""
     nx, ny = max(1, math.ceil((x1 - x0) / TILE - 1e-9)), max(1, math.ceil((y1 - y0) / TILE - 1e-9))
-    xs, ys = np.linspace(x0, x1, nx + 1), np.linspace(y0, y1, ny + 1)
+    if nx == 1 and ny == 1:
+        return [(float(x0), float(y0), float(x1), float(y1))]
+    xs = [x0 + (x1 - x0) * i / nx for i in range(nx)] + [x1]
+    ys = [y0 + (y1 - y0) * j / ny for j in range(ny)] + [y1]
     return [(xs[i], ys[j], xs[i + 1], ys[j + 1]) for i in range(nx) for j in range(ny)]
 
 

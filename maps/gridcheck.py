@@ -3,8 +3,9 @@
 A pose collides when the footprint (a circle or convex pieces) overlaps an
 occupied cell square or leaves the bounds.  For each heading bin a mask lists
 the cell offsets the footprint can reach from anywhere in the pose's cell at
-any heading in the bin (the footprint dilated by the cell's half diagonal plus
-how far the bin's rotation moves its farthest point); only occupied cells of the
+any heading in the bin (cells grown by the cell's half diagonal plus how far
+the bin's rotation moves the footprint's farthest point, tested against the
+footprint at the bin's centre heading); only occupied cells of the
 mask are tested, each by an exact separating-axis test.  Contacts closer than
 TOUCH (m) count as collisions, so this check errs towards 'collision'.
 """
@@ -15,7 +16,6 @@ import math
 
 import numba
 import numpy as np
-import shapely
 
 from steering.twist import twist_pose
 
@@ -23,30 +23,75 @@ TOUCH = 1e-9
 HEADING_BINS = 64
 
 
+_MASKS: dict = {}
+
+
 def build_masks(footprint, resolution: float, bins: int = HEADING_BINS) -> tuple[np.ndarray, np.ndarray]:
-    """(bins, M, 2) int cell offsets (d_row, d_col) per heading bin, padded, and (bins,) counts."""
+    """(bins, M, 2) int cell offsets (d_row, d_col) per heading bin, padded, and (bins,) counts.
+
+    Cached per footprint shape and resolution: a process builds them once.
+    """
+    key = (footprint.radius, footprint.shape.wkb, float(resolution), bins)
+    if key not in _MASKS:
+        _MASKS[key] = _build_masks(footprint, resolution, bins)
+    return _MASKS[key]
+
+
+def _build_masks(footprint, resolution: float, bins: int) -> tuple[np.ndarray, np.ndarray]:
     if footprint.radius is not None:
         bins = 1
     half = math.pi / bins
     e = resolution * math.sqrt(0.5) + footprint.circumscribed_radius * (0.0 if footprint.radius is not None else half) + 1e-9
     reach = int(math.ceil((footprint.circumscribed_radius + e) / resolution)) + 1
-    dr, dc = np.mgrid[-reach:reach + 1, -reach:reach + 1]
-    dr, dc = dr.ravel(), dc.ravel()
-    boxes = shapely.box(dc * resolution, dr * resolution, (dc + 1) * resolution, (dr + 1) * resolution)
-    masks = []
-    for k in range(bins):
-        th = -math.pi + (k + 0.5) * 2 * half
-        shape = footprint.at((0.5 * resolution, 0.5 * resolution, th)).buffer(e)
-        hit = shapely.intersects(boxes, shape)
-        # nearest cells first: on a pose in collision they are the likeliest to hit, so the scan ends soonest
-        order = np.argsort(np.hypot(dr[hit] + 0.5, dc[hit] + 0.5), kind="stable")
-        masks.append(np.column_stack([dr[hit][order], dc[hit][order]]))
+    pieces, counts = pack_pieces(footprint)
+    radius = -1.0 if footprint.radius is None else footprint.radius
+    masks = [_mask(pieces, counts, radius, -math.pi + (k + 0.5) * 2 * half, resolution, e, reach) for k in range(bins)]
     m = max(len(x) for x in masks)
     out = np.zeros((len(masks), m, 2), dtype=np.int64)
-    counts = np.array([len(x) for x in masks], dtype=np.int64)
+    n = np.array([len(x) for x in masks], dtype=np.int64)
     for k, x in enumerate(masks):
         out[k, :len(x)] = x
-    return out, counts
+    return out, n
+
+
+@numba.njit(cache=True)
+def _mask(pieces, counts, radius, th, res, e, reach) -> np.ndarray:
+    """Cell offsets whose square, grown by e on every side (a superset of the square's e-neighbourhood),
+    meets the footprint placed at heading th with its reference point at the centre of cell (0, 0);
+    nearest cells first."""
+    c, s = math.cos(th), math.sin(th)
+    npieces = pieces.shape[0]
+    px = np.empty((npieces, pieces.shape[1]))
+    py = np.empty((npieces, pieces.shape[1]))
+    for p in range(npieces):
+        for v in range(counts[p]):
+            px[p, v] = 0.5 * res + c * pieces[p, v, 0] - s * pieces[p, v, 1]
+            py[p, v] = 0.5 * res + s * pieces[p, v, 0] + c * pieces[p, v, 1]
+    side = 2 * reach + 1
+    out = np.empty((side * side, 2), dtype=np.int64)
+    dist = np.empty(side * side)
+    n = 0
+    for dr in range(-reach, reach + 1):
+        for dc in range(-reach, reach + 1):
+            x0, y0 = dc * res - e, dr * res - e
+            x1, y1 = (dc + 1) * res + e, (dr + 1) * res + e
+            hit = False
+            if radius > 0.0:
+                cx, cy = 0.5 * res, 0.5 * res
+                dx = max(x0 - cx, 0.0, cx - x1)
+                dy = max(y0 - cy, 0.0, cy - y1)
+                hit = dx * dx + dy * dy <= radius * radius
+            else:
+                for p in range(npieces):
+                    if _poly_hits_box(px[p], py[p], counts[p], x0, y0, x1, y1):
+                        hit = True
+                        break
+            if hit:
+                out[n, 0], out[n, 1] = dr, dc
+                dist[n] = math.hypot(dr + 0.5, dc + 0.5)
+                n += 1
+    order = np.argsort(dist[:n], kind="mergesort")
+    return out[:n][order]
 
 
 def pack_pieces(footprint) -> tuple[np.ndarray, np.ndarray]:

@@ -83,7 +83,7 @@ def solve(problem: Problem, keep_warm: bool = True, _fault: str | None = None) -
     """Plan in a worker process; always returns a Result, never raises for the planner's failure.
 
     keep_warm: start the next spare worker now, for the next call (batch use).
-    stats.planning_time is the wall-clock time of this call, start-up and hand-over included.
+    stats.wall_time is the wall-clock time of this call, start-up and hand-over included.
     """
     t0 = time.perf_counter()
     worker = _take_worker(keep_warm)
@@ -116,5 +116,5 @@ def solve(problem: Problem, keep_warm: bool = True, _fault: str | None = None) -
                 f.close()
     if result.stats is None:
         result.stats = Stats()
-    result.stats.planning_time = time.perf_counter() - t0
+    result.stats.wall_time = time.perf_counter() - t0
     return result

@@ -58,7 +58,8 @@ class Problem:
 
 @dataclass
 class Stats:
-    planning_time: float = 0.0  # s, wall clock of the whole solve including set-up and certification
+    planning_time: float = 0.0  # s, in the planner: set-up, search, shortcutting and certification
+    wall_time: float = 0.0  # s, the caller's whole wait: planning_time plus handing the job to a worker and back
     states: int = 0  # vertices in the planner's graph
     collision_checks: int = 0  # pose checks
     motion_checks: int = 0  # exact steering-path checks

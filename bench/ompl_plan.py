@@ -1,0 +1,140 @@
+"""Planning with OMPL on real maps: our steering plugged into OMPL, next to OMPL's native Reeds-Shepp planning.
+
+    .venv/bin/python bench/ompl_plan.py [--pairs 20] [--maps depot,tb3_sandbox,Denver_1_256]
+
+For each map, `--pairs` random start/goal pairs of free poses (fixed seed) for a
+0.6 x 0.4 m box.  Each model (Reeds-Shepp and Dubins with a 0.5 m radius, a
+diff drive at 0.5 m/s and 1 rad/s, a mecanum omni) plans with RRTConnect (2 s
+limit), RRTstar (2 s) and BITstar (2 s) through planner.solve: success rate,
+median planning time (in the worker) and median cost.  The reference is OMPL
+alone: its ReedsSheppStateSpace with its own discrete motion validation
+(states every 1/4 cell along each motion, checked by the same pose check) and
+its path-length objective, run in this process.  Every returned path is then
+checked by the exact continuous check; 'colliding' counts the paths that fail it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import maps  # noqa: E402
+from maps.collision import CollisionWorld  # noqa: E402
+from maps.footprint import Footprint  # noqa: E402
+from planner import Problem, Robot, solve  # noqa: E402
+from steering import ReedsShepp  # noqa: E402
+from steering.path import concatenate  # noqa: E402
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "maps")
+MAPS = {
+    "depot": ("ros/depot.yaml", {}),
+    "tb3_sandbox": ("ros/tb3_sandbox.yaml", {}),
+    "Denver_1_256": ("movingai/Denver_1_256.map", {"cell_size": 0.1}),
+}
+FOOTPRINT = Footprint.box(0.6, 0.4)
+ROBOTS = {
+    "reeds-shepp": Robot("reeds-shepp", {"turning_radius": 0.5}, FOOTPRINT),
+    "dubins": Robot("dubins", {"turning_radius": 0.5}, FOOTPRINT),
+    "diff-drive": Robot("diff-drive", {"v_max": 0.5, "omega_max": 1.0}, FOOTPRINT),
+    "omni": Robot("omni", {}, FOOTPRINT),
+}
+PLANNERS = {"RRTConnect": 2.0, "RRTstar": 2.0, "BITstar": 2.0}
+
+
+def pairs(m, world, n, rng):
+    xmin, ymin, xmax, ymax = m.bounds
+    out = []
+    while len(out) < n:
+        q = np.column_stack([rng.uniform(xmin, xmax, 400), rng.uniform(ymin, ymax, 400), rng.uniform(-math.pi, math.pi, 400)])
+        free = q[world.are_free(q)]
+        for a, b in zip(free[0::2], free[1::2]):
+            if math.dist(a[:2], b[:2]) > 0.25 * min(xmax - xmin, ymax - ymin) and len(out) < n:
+                out.append((tuple(a), tuple(b)))
+    return out
+
+
+def native_rs(m, world, start, goal, planner, time_limit, seed):
+    """OMPL alone: ReedsSheppStateSpace, its discrete motion validator, its path length objective."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LOG_NONE)
+    ou.RNG.setSeed(seed)
+    t0 = time.perf_counter()
+    space = ob.ReedsSheppStateSpace(0.5)
+    b = ob.RealVectorBounds(2)
+    b.setLow(0, m.bounds[0]); b.setHigh(0, m.bounds[2]); b.setLow(1, m.bounds[1]); b.setHigh(1, m.bounds[3])
+    space.setBounds(b)
+    ss = og.SimpleSetup(space)
+    ss.setStateValidityChecker(lambda s: world.is_free((s.getX(), s.getY(), s.getYaw())))
+    si = ss.getSpaceInformation()
+    si.setStateValidityCheckingResolution(0.25 * m.resolution / space.getMaximumExtent())
+    s, g = space.allocState(), space.allocState()
+    for st, q in ((s, start), (g, goal)):
+        st.setX(q[0]); st.setY(q[1]); st.setYaw(q[2])
+    ss.setStartAndGoalStates(s, g, 1e-9)
+    ss.setPlanner(getattr(og, planner)(si))
+    ok = ss.solve(time_limit) and ss.haveExactSolutionPath()
+    elapsed = time.perf_counter() - t0
+    if not ok:
+        return False, elapsed, None, None
+    sol = ss.getSolutionPath()
+    states = [(sol.getState(i).getX(), sol.getState(i).getY(), sol.getState(i).getYaw()) for i in range(sol.getStateCount())]
+    rs = ReedsShepp(0.5)
+    path = concatenate([rs.path(a, b) for a, b in zip(states, states[1:])])
+    return True, elapsed, path.cost, world.path_free(path)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--pairs", type=int, default=20)
+    ap.add_argument("--maps", default=",".join(MAPS))
+    args = ap.parse_args()
+    if not os.path.isdir(DATA):
+        sys.exit("bench/ompl_plan.py reads the maps of ../shared/data, which this checkout does not have")
+    print(f"{args.pairs} start/goal pairs per map, 0.6 x 0.4 m box, limits: " + ", ".join(f"{k} {v:g} s" for k, v in PLANNERS.items()))
+    hdr = f"{'map':13s} {'robot':17s} {'planner':11s} {'success':>8s} {'median s':>9s} {'median cost':>12s} {'colliding':>10s}"
+    print(hdr)
+    print("-" * len(hdr))
+    for name in args.maps.split(","):
+        rel, opts = MAPS[name]
+        m = maps.load(os.path.join(DATA, rel), **opts)
+        world = CollisionWorld(m, FOOTPRINT)
+        probs = pairs(m, world, args.pairs, np.random.default_rng(42))
+        for planner, limit in PLANNERS.items():
+            for rname, robot in ROBOTS.items():
+                ok, times, costs, bad = 0, [], [], 0
+                for k, (a, b) in enumerate(probs):
+                    r = solve(Problem(m, robot, a, b, planner=planner, time_limit=limit, seed=k + 1))
+                    if r.status == "exact":
+                        ok += 1
+                        times.append(r.stats.planning_time)
+                        costs.append(r.cost)
+                        bad += not world.path_free(r.path)
+                med_t = statistics.median(times) if times else math.nan
+                med_c = statistics.median(costs) if costs else math.nan
+                print(f"{name:13s} {rname:17s} {planner:11s} {ok / len(probs):8.2f} {med_t:9.3f} {med_c:12.2f} {bad:10d}", flush=True)
+            ok, times, costs, bad = 0, [], [], 0
+            for k, (a, b) in enumerate(probs):
+                solved, t, c, free = native_rs(m, world, a, b, planner, limit, k + 1)
+                if solved:
+                    ok += 1
+                    times.append(t)
+                    costs.append(c)
+                    bad += not free
+            med_t = statistics.median(times) if times else math.nan
+            med_c = statistics.median(costs) if costs else math.nan
+            print(f"{name:13s} {'OMPL-native RS':17s} {planner:11s} {ok / len(probs):8.2f} {med_t:9.3f} {med_c:12.2f} {bad:10d}", flush=True)
+    print("median s: planning time of the solved problems (ours: inside the worker, set-up and certification included)")
+
+
+if __name__ == "__main__":
+    main()
