@@ -6,10 +6,11 @@ For each map, `--pairs` random start/goal pairs of free poses (fixed seed) for a
 0.6 x 0.4 m box.  Each model (Reeds-Shepp and Dubins with a 0.5 m radius, a
 diff drive at 0.5 m/s and 1 rad/s, a mecanum omni) plans with RRTConnect (2 s
 limit), RRTstar (2 s) and BITstar (2 s) through planner.solve: success rate,
-median planning time (in the worker) and median cost.  The reference is OMPL
-alone: its ReedsSheppStateSpace with its own discrete motion validation
-(states every 1/4 cell along each motion, checked by the same pose check) and
-its path-length objective, run in this process.  Every returned path is then
+median planning time (in the worker: building the collision world, search,
+shortcutting, certification) and median cost.  The reference is OMPL alone:
+its ReedsSheppStateSpace with its own discrete motion validation (states every
+1/4 cell along each motion, checked by the same exact pose check, whose world
+it builds inside its timing too) and its path-length objective, in this process.  Every returned path is then
 checked by the exact continuous check; 'colliding' counts the paths that fail it.
 """
 
@@ -60,8 +61,11 @@ def pairs(m, world, n, rng):
     return out
 
 
-def native_rs(m, world, start, goal, planner, time_limit, seed):
-    """OMPL alone: ReedsSheppStateSpace, its discrete motion validator, its path length objective."""
+def native_rs(m, exact_world, start, goal, planner, time_limit, seed):
+    """OMPL alone: ReedsSheppStateSpace, its discrete motion validator, its path length objective.
+
+    Its pose check is a CollisionWorld built inside the timing, as ours is in the worker.
+    """
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -69,6 +73,7 @@ def native_rs(m, world, start, goal, planner, time_limit, seed):
     ou.setLogLevel(ou.LOG_NONE)
     ou.RNG.setSeed(seed)
     t0 = time.perf_counter()
+    world = CollisionWorld(m, FOOTPRINT)
     space = ob.ReedsSheppStateSpace(0.5)
     b = ob.RealVectorBounds(2)
     b.setLow(0, m.bounds[0]); b.setHigh(0, m.bounds[2]); b.setLow(1, m.bounds[1]); b.setHigh(1, m.bounds[3])
@@ -90,7 +95,7 @@ def native_rs(m, world, start, goal, planner, time_limit, seed):
     states = [(sol.getState(i).getX(), sol.getState(i).getY(), sol.getState(i).getYaw()) for i in range(sol.getStateCount())]
     rs = ReedsShepp(0.5)
     path = concatenate([rs.path(a, b) for a, b in zip(states, states[1:])])
-    return True, elapsed, path.cost, world.path_free(path)
+    return True, elapsed, path.cost, exact_world.path_free(path)
 
 
 def main():

@@ -121,13 +121,14 @@ class CollisionWorld:
     # -- the world in FCL ------------------------------------------------------------------------
 
     def _build_obstacles(self):
+        """The obstacles as tiles: bounding boxes now, FCL objects when a query first needs each one."""
         m = self.map
-        geoms, boxes = [], []
+        specs, boxes = [], []  # spec: ("box", None) or ("prism", points)
 
         def add_box(x0, y0, x1, y1):
-            for bx0, by0, bx1, by1 in _tiles(x0, y0, x1, y1):
-                geoms.append((fcl.Box(bx1 - bx0, by1 - by0, _Z), ((bx0 + bx1) / 2, (by0 + by1) / 2)))
-                boxes.append((bx0, by0, bx1, by1))
+            for tile in _tiles(x0, y0, x1, y1):
+                specs.append(None)
+                boxes.append(tile)
 
         if m.is_grid:
             for r in rectangles(m):
@@ -140,8 +141,7 @@ class CollisionWorld:
                         continue
                     for t in shapely.constrained_delaunay_triangles(piece).geoms:
                         if t.area > 0:
-                            pts = np.asarray(shapely.geometry.polygon.orient(t).exterior.coords)[:-1]
-                            geoms.append((_prism(pts), (0.0, 0.0)))
+                            specs.append(np.asarray(shapely.geometry.polygon.orient(t).exterior.coords)[:-1])
                             boxes.append(t.bounds)
         # walls outside the bounds; a motion that starts inside cannot cross one unseen
         xmin, ymin, xmax, ymax = m.bounds
@@ -149,11 +149,31 @@ class CollisionWorld:
         for wall in [(xmin - t, ymin - t, xmin, ymax + t), (xmax, ymin - t, xmax + t, ymax + t),
                      (xmin, ymin - t, xmax, ymin), (xmin, ymax, xmax, ymax + t)]:
             add_box(*wall)
-        self._obstacles = [fcl.CollisionObject(g, fcl.Transform(np.array([cx, cy, 0.0]))) for g, (cx, cy) in geoms]
+        self._specs = specs
         self._boxes = np.array(boxes, dtype=np.float64).reshape(-1, 4)
-        self._manager = fcl.DynamicAABBTreeCollisionManager()
-        self._manager.registerObjects(self._obstacles)
-        self._manager.setup()
+        self._objects: dict[int, fcl.CollisionObject] = {}
+        self._manager_ = None
+
+    def _obstacle(self, i: int) -> fcl.CollisionObject:
+        obj = self._objects.get(i)
+        if obj is None:
+            spec = self._specs[i]
+            if spec is None:
+                x0, y0, x1, y1 = self._boxes[i]
+                obj = fcl.CollisionObject(fcl.Box(x1 - x0, y1 - y0, _Z),
+                                          fcl.Transform(np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])))
+            else:
+                obj = fcl.CollisionObject(_prism(spec), fcl.Transform())
+            self._objects[i] = obj
+        return obj
+
+    @property
+    def _manager(self) -> fcl.DynamicAABBTreeCollisionManager:
+        if self._manager_ is None:
+            self._manager_ = fcl.DynamicAABBTreeCollisionManager()
+            self._manager_.registerObjects([self._obstacle(i) for i in range(len(self._specs))])
+            self._manager_.setup()
+        return self._manager_
 
     # -- poses -----------------------------------------------------------------------------------
 
@@ -290,7 +310,8 @@ class CollisionWorld:
             for i in cand:
                 robot.setTransform(tf0)
                 res = fcl.ContinuousCollisionResult()
-                fcl.continuousCollide(robot, tf1, self._obstacles[i], self._obstacles[i].getTransform(), req, res)
+                obstacle = self._obstacle(i)
+                fcl.continuousCollide(robot, tf1, obstacle, obstacle.getTransform(), req, res)
                 if res.is_collide:
                     best = min(best, res.time_of_contact)
                     if best == 0.0:
