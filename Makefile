@@ -12,16 +12,22 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test]'
 	touch $(STAMP)
 
+# numba's on-disk cache misses changes in another file a kernel calls: start afresh when any source changed
+NUMBA_STAMP := $(VENV)/.numba-sources
+$(NUMBA_STAMP): $(shell find steering maps planner -name '*.py' 2>/dev/null) | $(STAMP)
+	find steering maps planner \( -name '*.nbi' -o -name '*.nbc' \) -delete
+	touch $(NUMBA_STAMP)
+
 # the main job on the example the project ships: a car reverse-parks in a lot (examples/make_parking_lot.py made it)
-run: $(STAMP)
+run: $(STAMP) $(NUMBA_STAMP)
 	$(VENV)/bin/wheelplan solve examples/parking_lot.yaml --robot reeds-shepp --turning-radius 2.5 \
 		--footprint box:3.6x1.6,0.7 --start 1.8,8.0,0 --goal 15.85,1.5,90 --degrees \
 		--planner rrtconnect --time-limit 2 --seed 2 --out plan.json --picture plan.png
 
-test: $(STAMP)
+test: $(STAMP) $(NUMBA_STAMP)
 	$(PY) -m pytest -q
 
-bench: $(STAMP)
+bench: $(STAMP) $(NUMBA_STAMP)
 	$(PY) bench/steering.py
 
 clean:

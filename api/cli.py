@@ -298,7 +298,7 @@ def cmd_solve(args) -> int:
     if not (args.step > 0):
         raise UsageError(f"--step must be > 0, got {args.step}")
     problem = Problem(m, robot, start, goal, planner=args.planner, time_limit=args.time_limit, seed=args.seed,
-                      goal_tolerance=tuple(tol))
+                      goal_tolerance=tuple(tol), smooth=args.smooth, shortcut=args.shortcut)
     result = solve(problem, keep_warm=False)
     if args.out:
         from api.documents import plan_document
@@ -342,6 +342,9 @@ def make_parser() -> argparse.ArgumentParser:
     from planner.registry import PLANNERS
 
     v.add_argument("--planner", default="rrtconnect", help="one of: " + ", ".join(PLANNERS) + " (any case)")
+    v.add_argument("--smooth", choices=("subdivision",), help="smooth the planner's waypoints by recursive subdivision")
+    v.add_argument("--shortcut", choices=("deterministic", "random"), default="deterministic",
+                   help="the shortcut pass: farthest-first, or random pairs seeded by --seed")
     v.add_argument("--time-limit", type=float, default=1.0, help="s")
     v.add_argument("--seed", type=int, default=1)
     v.add_argument("--goal-tolerance", default="0.01,0.01", help="position m, heading rad")

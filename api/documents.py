@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from planner import Problem, Result
 
 SCHEMA_VERSION = 1
@@ -20,9 +22,11 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05) -> dict:
         "goal": list(problem.goal),
         "goal_tolerance": list(problem.goal_tolerance),
         "time_limit": problem.time_limit,
+        "smooth": problem.smooth,
+        "shortcut": problem.shortcut,
         "seed": int(problem.seed),
         "cost": None, "length": None, "duration": None, "cusps": None,
-        "segments": [], "poses": [], "wheel_commands": None,
+        "segments": [], "poses": [], "wheel_commands": None, "metrics": None,
         "stats": {
             "planning_time": result.stats.planning_time,
             "wall_time": result.stats.wall_time,
@@ -33,7 +37,9 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05) -> dict:
     }
     if path is not None:
         doc.update(cost=path.cost, length=path.length, duration=path.duration, cusps=path.cusps,
-                   poses=path.sample(step).tolist(), wheel_commands=problem.robot.wheel_commands(path))
+                   poses=path.sample(step).tolist(), wheel_commands=problem.robot.wheel_commands(path),
+                   # JSON has no infinity: a path that turns in place has no maximum curvature (null)
+                   metrics={k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in result.metrics.items()})
         doc["segments"] = [
             {"kind": s.kind, "direction": s.direction, "length": s.length, "angle": s.angle, "duration": s.duration,
              "start": list(s.start), "end": list(s.end),

@@ -11,8 +11,8 @@ does call from Python decides everything that matters:
   diff drive and omni, penalised length for Reeds-Shepp with penalties), so the
   optimising planners optimise the true cost; its heuristic is the same cost,
   which is admissible because it is the obstacle-free optimum.
-The solution's states are joined by our steering paths, shortcut, and the whole
-path is certified again before it is returned.
+planner.run joins the solution's states by our steering paths, shortcuts them
+and certifies the whole path again before it is returned.
 
 Run this in a worker process (planner.isolation): OMPL holds the GIL while it
 plans and can crash on misuse.  This module silences the bindings' reference
@@ -31,10 +31,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from maps.collision import CollisionWorld
-from planner.problem import Problem, Result, Stats, goal_reached
-from planner.shortcut import shortcut
-from steering.path import concatenate
+from planner.problem import Problem
 
 ou.setLogLevel(ou.LOG_NONE)
 
@@ -50,8 +47,6 @@ def _silence_stderr_at_exit():
 
 atexit.register(_silence_stderr_at_exit)
 
-#: part of the time limit left for joining, shortcutting and certifying the solution
-POST_FRACTION = 0.15
 #: FMT and BFMT take a fixed number of samples and do not stop for the clock while they set up;
 #: this many samples per second of budget keeps them within it with Python callbacks (measured on depot)
 FMT_SAMPLES_PER_SECOND = 120
@@ -180,50 +175,10 @@ def _prm_query(planner, si, problem, sf, world, counters, deadline) -> list[tupl
     return None
 
 
-def warm_up() -> None:
-    """Load (or compile, on a first run) every compiled kernel a plan uses, so planning time is planning."""
-    from maps import Map
-    from maps.footprint import Footprint
-    from planner.robot import Robot
-
-    m = Map.from_grid(np.zeros((20, 20), dtype=bool), 0.1)
-    for robot in (Robot("dubins"), Robot("reeds-shepp"), Robot("diff-drive"), Robot("omni")):
-        sf = robot.steering
-        world = CollisionWorld(m, Footprint.box(0.2, 0.1))
-        a, b = (0.5, 0.5, 0.0), (1.5, 1.2, 1.0)
-        world.path_free(sf.path(a, b))
-        world.first_collision(sf.path(a, b))
-        sf.distance_many(np.array([a, b]), np.array([b, a]))
-    CollisionWorld(m, Footprint.circle(0.1)).are_free(np.array([(0.5, 0.5, 0.0)]))
-
-
-def plan(problem: Problem) -> Result:
-    """Solve ``problem`` in this process; the time limit counts from this call."""
-    t0 = time.perf_counter()
-    deadline = t0 + problem.time_limit
+def search(problem: Problem, ctx) -> tuple[list[tuple] | None, str]:
+    """OMPL's search for ``problem``: the solution's states (start first), or None and why."""
     ou.RNG.setSeed(int(problem.seed) % (2 ** 31 - 1) or 1)  # before anything draws from OMPL's RNG
-    robot = problem.robot
-    sf = robot.steering
-    world = CollisionWorld(problem.map, robot.footprint)
-    stats = Stats()
-
-    def done(status, reason="", path=None):
-        stats.planning_time = time.perf_counter() - t0
-        return Result(status, reason, path, problem.planner, stats)
-
-    for name, q in (("start", problem.start), ("goal", problem.goal)):
-        xmin, ymin, xmax, ymax = problem.map.bounds
-        if not (xmin <= q[0] <= xmax and ymin <= q[1] <= ymax):
-            return done(f"invalid_{name}", f"the {name} {q} is outside the map {problem.map.bounds}")
-        if not world.is_free(q):
-            return done(f"invalid_{name}", f"the robot's footprint at the {name} {q} collides with an obstacle or the map's edge")
-
-    # the obstacle-free optimum may already be free
-    direct = sf.path(problem.start, problem.goal)
-    stats.motion_checks += 1
-    if world.path_free(direct):
-        return done("exact", path=direct)
-
+    sf, world, stats = ctx.sf, ctx.world, ctx.stats
     counters = _Counters()
     space = _state_space(problem)
     ss = og.SimpleSetup(space)
@@ -234,64 +189,34 @@ def plan(problem: Problem) -> Result:
         return world.is_free(_pose(s))
 
     ss.setStateValidityChecker(valid)
-    mv = _MotionValidator(si, sf, world, counters)
-    si.setMotionValidator(mv)
-    objective = _SteeringCost(si, sf)
-    ss.setOptimizationObjective(objective)
+    si.setMotionValidator(_MotionValidator(si, sf, world, counters))
+    ss.setOptimizationObjective(_SteeringCost(si, sf))
     start, goal = space.allocState(), space.allocState()
     for s, q in ((start, problem.start), (goal, problem.goal)):
         s.setX(q[0]); s.setY(q[1]); s.setYaw(q[2])
     ss.setStartAndGoalStates(start, goal, 1e-9)
     planner = getattr(og, problem.planner)(si)
     ss.setPlanner(planner)
-    budget = (deadline - time.perf_counter()) * (1.0 - POST_FRACTION)
+    budget = ctx.search_budget()
     if budget <= 0:
-        return done("timeout", "no time left for planning after set-up")
+        return None, "no time left for planning after set-up"
     if problem.planner in ("FMT", "BFMT"):
         planner.setNumSamples(int(max(100, min(1000, FMT_SAMPLES_PER_SECOND * budget))))
+    states = None
     if problem.planner == "PRMstar":
         ss.setup()
         planner.growRoadmap(budget)
-        states = _prm_query(planner, si, problem, sf, world, counters, deadline)
-        pd = ob.PlannerData(si)
-        planner.getPlannerData(pd)
-        stats.states = pd.numVertices()
+        states = _prm_query(planner, si, problem, sf, world, counters, ctx.deadline)
         text = "no roadmap path"
     else:
         status = ss.solve(budget)
-        pd = ob.PlannerData(si)
-        planner.getPlannerData(pd)
-        stats.states = pd.numVertices()
         text = status.asString() if hasattr(status, "asString") else str(status)
-        states = None
         if ss.haveSolutionPath():
             sol = ss.getSolutionPath()
             states = [_pose(sol.getState(i)) for i in range(sol.getStateCount())]
-    stats.collision_checks = counters.poses
+    pd = ob.PlannerData(si)
+    planner.getPlannerData(pd)
+    stats.states = pd.numVertices()
+    stats.collision_checks += counters.poses
     stats.motion_checks += counters.motions
-    if not states:
-        return done("timeout", f"{problem.planner} found no path in {budget:.2f} s ({text})")
-    exact = goal_reached(states[-1], problem.goal, problem.goal_tolerance)
-    if not exact:
-        tail = sf.path(states[-1], problem.goal)
-        stats.motion_checks += 1
-        if world.path_free(tail):
-            states.append(problem.goal)
-            exact = True
-    before = float(np.sum(sf.distance_many(np.array(states[:-1]), np.array(states[1:])))) if len(states) > 1 else 0.0
-    states, checks = shortcut(states, sf, world, deadline)
-    stats.motion_checks += checks
-    pieces = [sf.path(a, b) for a, b in zip(states, states[1:])]
-    path = concatenate(pieces) if pieces else sf.path(problem.start, problem.start)
-    stats.shortcut_gain = max(0.0, before - path.cost)
-    # certify the whole path again: every piece, exactly
-    contact = world.first_collision(path)
-    if contact is not None:
-        return done("failed", f"the solution failed certification at segment {contact.segment} ({contact.pose})")
-    if exact:
-        return done("exact", path=path)
-    return done("approximate", f"{problem.planner} reached {tuple(round(v, 3) for v in path.end)}, "
-                               f"not the goal, in {problem.time_limit:g} s", path)
-
-
-__all__ = ["plan", "math"]
+    return states, f"{problem.planner} found no path in {budget:.2f} s ({text})"

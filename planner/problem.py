@@ -32,6 +32,8 @@ class Problem:
     time_limit: float = 1.0
     seed: int = 1
     goal_tolerance: tuple = (0.01, 0.01)
+    smooth: str | None = None  # "subdivision": smooth the search's waypoints before shortcutting
+    shortcut: str = "deterministic"  # or "random" (seeded by seed)
 
     def __post_init__(self):
         try:
@@ -54,6 +56,10 @@ class Problem:
         from planner.registry import canonical_planner
 
         object.__setattr__(self, "planner", canonical_planner(self.planner))
+        if self.smooth not in (None, "subdivision"):
+            raise PlannerError(f"smooth must be None or 'subdivision', got {self.smooth!r}")
+        if self.shortcut not in ("deterministic", "random"):
+            raise PlannerError(f"shortcut must be 'deterministic' or 'random', got {self.shortcut!r}")
 
 
 @dataclass
@@ -79,6 +85,7 @@ class Result:
     path: Path | None = None
     planner: str = ""
     stats: Stats = field(default_factory=Stats)
+    metrics: dict = field(default_factory=dict)  # planner.metrics.path_metrics of the path
 
     @property
     def cost(self) -> float | None:

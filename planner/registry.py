@@ -1,4 +1,4 @@
-"""The planners by name: OMPL's geometric planners (and, later, the project's own)."""
+"""The planners by name: OMPL's geometric planners and the project's own."""
 
 from __future__ import annotations
 
@@ -8,7 +8,9 @@ from planner.errors import PlannerError
 OMPL_PLANNERS = ("RRTConnect", "RRT", "RRTstar", "InformedRRTstar", "BITstar", "AORRTC", "PRMstar", "FMT", "BFMT", "KPIECE1")
 #: planners that keep improving until the time limit
 OPTIMIZING = {"RRTstar", "InformedRRTstar", "BITstar", "AORRTC", "PRMstar", "FMT", "BFMT"}
-PLANNERS = OMPL_PLANNERS
+#: the project's own planners
+OWN_PLANNERS = ("subdivision",)
+PLANNERS = OMPL_PLANNERS + OWN_PLANNERS
 _BY_LOWER = {p.lower(): p for p in PLANNERS}
 
 

@@ -19,10 +19,11 @@ READY = b"R"
 
 
 def main() -> None:
-    from planner import ompl_backend
+    from planner import ompl_backend  # noqa: F401  (OMPL loaded before the job arrives)
+    from planner import run
     from planner.problem import Result
 
-    ompl_backend.warm_up()
+    run.warm_up()
     sys.stdout.buffer.write(READY)
     sys.stdout.buffer.flush()
     data = sys.stdin.buffer.read()
@@ -34,7 +35,7 @@ def main() -> None:
     if fault == "hang":
         time.sleep(3600)
     try:
-        result = ompl_backend.plan(problem)
+        result = run.plan(problem)
     except Exception as e:  # a planner's failure is a result, not a crash
         result = Result("failed", f"{type(e).__name__}: {e}", None, problem.planner)
     sys.stdout.buffer.write(pickle.dumps(result))

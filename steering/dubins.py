@@ -17,6 +17,8 @@ from steering.path import Path
 
 TWO_PI = 2.0 * math.pi
 _NAN = math.nan
+#: a word whose tangent condition fails by less than this (round-off on a tangency) still exists
+EPS = 1e-12
 
 # curvature signs of the six words, in the order the kernel evaluates them
 WORDS = ("LSL", "RSR", "LSR", "RSL", "RLR", "LRL")
@@ -50,36 +52,36 @@ def dubins_words(x: float, y: float, phi: float) -> np.ndarray:
     k = 4.0 * h * h
     # LSL
     p2 = d * d + k + 2.0 * d * (sa - sb)
-    if p2 >= 0.0:
+    if p2 >= -EPS:
         g = math.atan2(cb - ca, d + sa - sb)
-        out[0, 0], out[0, 1], out[0, 2] = _arc(g - a), math.sqrt(p2), _arc(b - g)
+        out[0, 0], out[0, 1], out[0, 2] = _arc(g - a), math.sqrt(max(p2, 0.0)), _arc(b - g)
     # RSR
     p2 = d * d + k + 2.0 * d * (sb - sa)
-    if p2 >= 0.0:
+    if p2 >= -EPS:
         g = math.atan2(ca - cb, d - sa + sb)
-        out[1, 0], out[1, 1], out[1, 2] = _arc(a - g), math.sqrt(p2), _arc(g - b)
+        out[1, 0], out[1, 1], out[1, 2] = _arc(a - g), math.sqrt(max(p2, 0.0)), _arc(g - b)
     # LSR
     p2 = d * d - k + 2.0 * d * (sa + sb)
-    if p2 >= 0.0:
-        p = math.sqrt(p2)
+    if p2 >= -EPS:
+        p = math.sqrt(max(p2, 0.0))
         g = math.atan2(-ca - cb, d + sa + sb) - math.atan2(-2.0, p)
         out[2, 0], out[2, 1], out[2, 2] = _arc(g - a), p, _arc(g - b)
     # RSL
     p2 = d * d - k - 2.0 * d * (sa + sb)
-    if p2 >= 0.0:
-        p = math.sqrt(p2)
+    if p2 >= -EPS:
+        p = math.sqrt(max(p2, 0.0))
         g = math.atan2(ca + cb, d - sa - sb) - math.atan2(2.0, p)
         out[3, 0], out[3, 1], out[3, 2] = _arc(a - g), p, _arc(b - g)
     # RLR
     c = (6.0 - d * d + 2.0 * cab + 2.0 * d * (sa - sb)) / 8.0
-    if abs(c) <= 1.0:
-        p = TWO_PI - math.acos(c)
+    if abs(c) <= 1.0 + EPS:
+        p = TWO_PI - math.acos(min(1.0, max(-1.0, c)))
         t = _arc(a - math.atan2(ca - cb, d - sa + sb) + 0.5 * p)
         out[4, 0], out[4, 1], out[4, 2] = t, p, _arc(a - b - t + p)
     # LRL
     c = (6.0 - d * d + 2.0 * cab - 2.0 * d * (sa - sb)) / 8.0
-    if abs(c) <= 1.0:
-        p = TWO_PI - math.acos(c)
+    if abs(c) <= 1.0 + EPS:
+        p = TWO_PI - math.acos(min(1.0, max(-1.0, c)))
         t = _arc(-a + math.atan2(cb - ca, d + sa - sb) + 0.5 * p)
         out[5, 0], out[5, 1], out[5, 2] = t, p, _arc(b - a - t + p)
     return out

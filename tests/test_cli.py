@@ -131,6 +131,22 @@ def test_solve_writes_plan_and_picture(tmp_path):
     assert max(gaps) <= 0.1 + 1e-9
     assert {"planning_time", "states", "collision_checks", "motion_checks"} <= set(doc["stats"])
     assert pic.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "nanobind" not in r.stderr and "leaked" not in r.stderr
+
+
+def test_solve_from_a_movingai_scenario(tmp_path):
+    rows = ["." * 12] * 3 + ["....@@@@...."] * 2 + ["." * 12] * 3
+    (tmp_path / "m.map").write_text("type octile\nheight 8\nwidth 12\nmap\n" + "\n".join(rows) + "\n")
+    (tmp_path / "m.scen").write_text("version 1\n0\tm.map\t12\t8\t1\t4\t10\t4\t9.0\n")
+    out = tmp_path / "p.json"
+    r = wheelplan("solve", str(tmp_path / "m.map"), "--cell-size", "0.5", "--scen", str(tmp_path / "m.scen"),
+                  "--index", "0", "--robot", "omni", "--footprint", "circle:0.2", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(out.read_text())
+    # cell (1, 4) counted from the top of an 8-row map at 0.5 m: centre (0.75, 1.75); goal (10, 4): (5.25, 1.75)
+    assert doc["start"][:2] == pytest.approx([0.75, 1.75]) and doc["goal"][:2] == pytest.approx([5.25, 1.75])
+    r = wheelplan("solve", str(tmp_path / "m.map"), "--scen", str(tmp_path / "m.scen"), "--index", "3", "--robot", "omni")
+    assert r.returncode == 2 and "--index 3" in r.stderr
 
 
 def test_solve_unreachable_exits_1(tmp_path):

@@ -1,0 +1,75 @@
+"""Path-quality figures (those of Bench-MR), exact from the segments where the definition allows.
+
+- length (m), duration (s), cusps: sums and gear changes over the segments.
+- max_curvature (1/m): the largest |omega / v| of any translating segment (1/r
+  on an arc, 0 on a straight, |omega| / |v| for an omni twist); inf when the
+  path turns in place (a spin has no radius).
+- normalized_curvature (rad): Bench-MR's sum of curvature x length, the total
+  turning of the reference point's track: the integral of |kappa| ds.
+- aol (rad/m): angle over length, the total heading change (spins included)
+  divided by the length.
+- smoothness (1/m^2): OMPL's PathGeometric::smoothness, which Bench-MR reports:
+  over consecutive sample triples, (2 (pi - angle) / (a + b))^2 summed, on the
+  path sampled every SMOOTHNESS_STEP m; it depends on that step by definition.
+- min_clearance, mean_clearance (m): the footprint's distance to the nearest
+  obstacle or the map's edge at poses every CLEARANCE_STEP m (and rad) along
+  the path, by CollisionWorld.clearance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from steering import Path
+
+SMOOTHNESS_STEP = 0.1
+CLEARANCE_STEP = 0.05
+
+
+def curvature_figures(path: Path) -> dict:
+    """length, duration, cusps, max_curvature, normalized_curvature, aol: exact, from the segments."""
+    kmax, turning, heading = 0.0, 0.0, 0.0
+    for s in path.segments:
+        v = math.hypot(s.twist[0], s.twist[1])
+        w = abs(s.twist[2])
+        heading += abs(s.angle)
+        if s.length > 0:
+            k = w / v if v > 0 else math.inf
+            kmax = max(kmax, k)
+            turning += k * s.length
+        elif w > 0:
+            kmax = math.inf  # turning in place
+    length = path.length
+    return {"length": length, "duration": path.duration, "cusps": path.cusps, "max_curvature": kmax,
+            "normalized_curvature": turning, "aol": heading / length if length > 0 else (math.inf if heading > 0 else 0.0)}
+
+
+def smoothness(points: np.ndarray) -> float:
+    """OMPL's PathGeometric::smoothness of a polyline (N, 2)."""
+    s = 0.0
+    for i in range(2, len(points)):
+        a = math.dist(points[i - 2], points[i - 1])
+        b = math.dist(points[i - 1], points[i])
+        c = math.dist(points[i - 2], points[i])
+        if a > 1e-12 and b > 1e-12:
+            cos = (a * a + b * b - c * c) / (2 * a * b)
+            if -1.0 <= cos <= 1.0:
+                k = 2.0 * (math.pi - math.acos(cos)) / (a + b)
+                s += k * k
+    return s
+
+
+def path_metrics(path: Path, world=None) -> dict:
+    """Every figure of this module for ``path``; clearances only with a CollisionWorld."""
+    out = curvature_figures(path)
+    moving = [p for p in path.sample(SMOOTHNESS_STEP)]
+    pts = np.array(moving)[:, :2]
+    # drop repeated positions (spins), which have no turning angle in OMPL's definition
+    keep = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-12]) if len(pts) else np.zeros(0, bool)
+    out["smoothness"] = smoothness(pts[keep])
+    if world is not None:
+        c = np.array([world.clearance(q) for q in path.sample(CLEARANCE_STEP)])
+        out["min_clearance"], out["mean_clearance"] = float(c.min()), float(c.mean())
+    return out

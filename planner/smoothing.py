@@ -1,0 +1,119 @@
+"""Recursive subdivision (Modern Robotics 13.3.3.2): feasible paths from any reference path.
+
+Connect q(0) to q(1) with the steering function's optimal path; if it collides,
+split the reference at s = 1/2 and connect q(0)-q(1/2) and q(1/2)-q(1);
+recurse where a piece collides (Figure 13.18).  A small-time locally
+controllable robot (Reeds-Shepp, diff drive, omni) following a reference that
+is collision-free with margin always gets there; a Dubins car need not, so the
+recursion is bounded by a minimum piece length and a maximum depth, and the
+result says where it stopped.
+
+The reference q(s) is the polyline through the given poses parametrised by arc
+length s in [0, 1].  Its heading at s is the pose's own where given ((N, 3)
+input: the heading of the pose starting the polyline segment that holds s),
+or the segment's direction for an (N, 2) polyline; the exact start and goal
+poses are always the ends.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from maps.collision import CollisionWorld
+from planner.errors import PlannerError
+from steering import SteeringFunction
+
+MIN_PIECE = 0.02  # m of reference length
+MAX_DEPTH = 14
+
+
+@dataclass
+class Subdivision:
+    """``ok``: every piece connected; ``states``: the poses joined (start first); when not ok, ``failed_piece``
+    is the reference interval (s0, s1) that could not be connected and ``reason`` says why."""
+
+    ok: bool
+    states: list = field(default_factory=list)
+    failed_piece: tuple | None = None
+    reason: str = ""
+    checks: int = 0
+
+
+class Reference:
+    """q(s), s in [0, 1], by arc length along a polyline of poses."""
+
+    def __init__(self, poses: np.ndarray, start=None, goal=None):
+        p = np.asarray(poses, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] not in (2, 3) or len(p) < 2 or not np.isfinite(p).all():
+            raise PlannerError("a reference path is at least 2 finite poses (x, y[, theta])")
+        xy = p[:, :2]
+        seg = np.hypot(*np.diff(xy, axis=0).T)
+        self.cum = np.concatenate([[0.0], np.cumsum(seg)])
+        self.total = float(self.cum[-1])
+        direction = np.arctan2(*np.diff(xy, axis=0).T[::-1])
+        self.heading = p[:-1, 2] if p.shape[1] == 3 else direction
+        self.xy = xy
+        self.start = tuple(start) if start is not None else (*xy[0], float(p[0, 2] if p.shape[1] == 3 else direction[0]))
+        self.goal = tuple(goal) if goal is not None else (*xy[-1], float(p[-1, 2] if p.shape[1] == 3 else direction[-1]))
+
+    def __call__(self, s: float) -> tuple[float, float, float]:
+        if s <= 0.0:
+            return self.start
+        if s >= 1.0:
+            return self.goal
+        d = s * self.total
+        i = int(np.clip(np.searchsorted(self.cum, d, side="right") - 1, 0, len(self.heading) - 1))
+        seg = self.cum[i + 1] - self.cum[i]
+        t = 0.0 if seg == 0 else (d - self.cum[i]) / seg
+        x, y = self.xy[i] + t * (self.xy[i + 1] - self.xy[i])
+        return (float(x), float(y), float(self.heading[i]))
+
+
+def subdivide(poses, sf: SteeringFunction, world: CollisionWorld, start=None, goal=None,
+              min_piece: float = MIN_PIECE, max_depth: int = MAX_DEPTH, deadline: float = math.inf) -> Subdivision:
+    """Exact steering paths joining poses of the reference, where each is collision-free."""
+    q = Reference(poses, start, goal)
+    out = Subdivision(True, [q(0.0)])
+    stack = [(0.0, 1.0, 0)]  # depth first, left piece first: the states come out in order
+    while stack:
+        a, b, depth = stack.pop()
+        qa, qb = q(a), q(b)
+        out.checks += 1
+        if world.path_free(sf.path(qa, qb)):
+            out.states.append(qb)
+            continue
+        if time.perf_counter() > deadline:
+            return Subdivision(False, out.states, (a, b), "ran out of time", out.checks)
+        if depth >= max_depth or (b - a) * q.total / 2 < min_piece:
+            why = f"depth {max_depth}" if depth >= max_depth else f"pieces of {min_piece:g} m"
+            return Subdivision(False, out.states, (a, b), f"no collision-free steering path from {tuple(round(v, 3) for v in qa)} "
+                               f"to {tuple(round(v, 3) for v in qb)} after subdividing to {why}", out.checks)
+        m = 0.5 * (a + b)
+        stack.append((m, b, depth + 1))
+        stack.append((a, m, depth + 1))
+    return out
+
+
+def search(problem, ctx) -> tuple[list[tuple] | None, str]:
+    """The subdivision planner: a grid reference path (A* and line of sight on the map inflated by the
+    footprint's circumscribed radius, else its inscribed radius), then subdivision."""
+    from planner.reference import reference_path
+
+    fp = problem.robot.footprint
+    ref = None
+    for radius in (fp.circumscribed_radius, fp.inscribed_radius):
+        ref = reference_path(problem.map, problem.start, problem.goal, radius)
+        if ref is not None:
+            break
+    if ref is None:
+        return None, "no reference path: the grid has no route between start and goal for this footprint"
+    sub = subdivide(ref, ctx.sf, ctx.world, problem.start, problem.goal, deadline=ctx.deadline)
+    ctx.stats.motion_checks += sub.checks
+    ctx.stats.states = len(ref)
+    if not sub.ok:
+        return None, f"subdivision stopped at reference piece s = {sub.failed_piece[0]:.4f} .. {sub.failed_piece[1]:.4f}: {sub.reason}"
+    return sub.states, ""
