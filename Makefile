@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench clean
+.PHONY: run solve-example test bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -18,8 +18,12 @@ $(NUMBA_STAMP): $(shell find steering maps planner -name '*.py' 2>/dev/null) | $
 	find steering maps planner \( -name '*.nbi' -o -name '*.nbc' \) -delete
 	touch $(NUMBA_STAMP)
 
-# the main job on the example the project ships: a car reverse-parks in a lot (examples/make_parking_lot.py made it)
+# the main job: the planning service, with the example lot the project ships already stored
 run: $(STAMP) $(NUMBA_STAMP)
+	$(VENV)/bin/wheelplan serve --example examples/parking_lot.yaml
+
+# the command-line job on the same lot: a car reverse-parks (writes plan.json and plan.png)
+solve-example: $(STAMP) $(NUMBA_STAMP)
 	$(VENV)/bin/wheelplan solve examples/parking_lot.yaml --robot reeds-shepp --turning-radius 2.5 \
 		--footprint box:3.6x1.6,0.7 --start 1.8,8.0,0 --goal 15.85,1.5,90 --degrees \
 		--planner rrtconnect --time-limit 2 --seed 2 --out plan.json --picture plan.png

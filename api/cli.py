@@ -319,6 +319,34 @@ def cmd_solve(args) -> int:
     return 1
 
 
+def cmd_serve(args) -> int:
+    import uvicorn
+
+    from api.service import Limits, create_app
+
+    app = create_app(db=args.db, workers=args.workers, token=args.token, limits=Limits(queue=args.queue))
+    if args.example:
+        import maps
+
+        store = app.state.store
+        if not any(m["name"] == os.path.basename(args.example) for m in store.list_maps()):
+            from api.service import map_summary
+
+            m = maps.load(args.example)
+            store.add_map(m, os.path.basename(args.example), map_summary(m))
+        mid = next(m["id"] for m in store.list_maps() if m["name"] == os.path.basename(args.example))
+        url = f"http://{args.host}:{args.port}"
+        auth = f' -H "Authorization: Bearer {args.token}"' if args.token else ""
+        print(f"wheelplan serving on {url} (docs: {url}/docs); example map {os.path.basename(args.example)} is {mid}")
+        print(f"  curl -s{auth} -X POST {url}/v1/plans -H 'Content-Type: application/json' -d "
+              f"'{{\"map_id\": \"{mid}\", \"robot\": {{\"model\": \"reeds-shepp\", \"turning_radius\": 2.5, "
+              f"\"footprint\": {{\"type\": \"box\", \"length\": 3.6, \"width\": 1.6, \"rear\": 0.7}}}}, "
+              f"\"start\": [1.8, 8.0, 0], \"goal\": [15.85, 1.5, 1.5708], \"time_limit\": 2}}'")
+        sys.stdout.flush()
+    uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+    return 0
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="wheelplan", description="Motion planning for wheeled mobile robots.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -351,6 +379,14 @@ def make_parser() -> argparse.ArgumentParser:
     v.add_argument("--step", type=float, default=0.05, help="sampling step of the poses in --out (m, rad)")
     v.add_argument("--out", help="write the plan as JSON here")
     v.add_argument("--picture", help="draw the plan here (.png or .svg)")
+    sv = sub.add_parser("serve", help="the planning service over HTTP")
+    sv.add_argument("--host", default="127.0.0.1")
+    sv.add_argument("--port", type=int, default=8000)
+    sv.add_argument("--db", default="wheelplan.db", help="SQLite file of stored maps and plans")
+    sv.add_argument("--workers", type=int, default=2, help="plans at once")
+    sv.add_argument("--queue", type=int, default=64, help="plans queued or running before 429")
+    sv.add_argument("--token", help="require 'Authorization: Bearer TOKEN' (all but /livez and /readyz)")
+    sv.add_argument("--example", help="a map file to store at start-up if it is not stored yet")
     mp = sub.add_parser("map", help="look at a map file")
     msub = mp.add_subparsers(dest="map_command", required=True, parser_class=_Parser)
     for name, helptext in (("info", "size, resolution, bounds and occupancy"), ("show", "draw the map to a picture")):
@@ -368,7 +404,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = make_parser().parse_args(join_negative_values(argv))
-        status = {"demo": cmd_demo, "steer": cmd_steer, "map": cmd_map, "solve": cmd_solve}[args.command](args)
+        status = {"demo": cmd_demo, "steer": cmd_steer, "map": cmd_map, "solve": cmd_solve,
+                  "serve": cmd_serve}[args.command](args)
         sys.stdout.flush()  # here, so that a closed pipe is caught below and not at exit
         return status
     except (UsageError, ValueError) as e:  # SteeringError and MapFormatError are ValueErrors

@@ -22,7 +22,9 @@ import threading
 import time
 
 from planner.problem import Problem, Result, Stats
-from planner.worker import READY
+
+#: the byte a worker writes when it is ready for its job
+READY = b"R"
 
 #: seconds past the time limit before a worker is killed
 GRACE = 2.0
@@ -57,13 +59,21 @@ def _drop_spare():
     _spare = None
 
 
-def _read(fd: int, deadline: float, until_eof: bool, limit: int = 1) -> bytes | None:
+class Cancelled(Exception):
+    """The caller cancelled the plan."""
+
+
+def _read(fd: int, deadline: float, until_eof: bool, limit: int = 1, cancel=None) -> bytes | None:
     """Bytes from fd until EOF (or ``limit`` bytes), or None if the deadline passes first."""
     chunks, n = [], 0
     while until_eof or n < limit:
+        if cancel is not None and cancel.is_set():
+            raise Cancelled
         left = deadline - time.perf_counter()
-        if left <= 0 or not select.select([fd], [], [], left)[0]:
+        if left <= 0:
             return None
+        if not select.select([fd], [], [], min(left, 0.05))[0]:
+            continue
         b = os.read(fd, 1 << 16 if until_eof else limit - n)
         if not b:
             break
@@ -79,17 +89,19 @@ def _crash(worker: subprocess.Popen, problem: Problem) -> Result:
     return Result("failed", f"the planning worker crashed ({why})" + (f": {err[0]}" if err else ""), None, problem.planner)
 
 
-def solve(problem: Problem, keep_warm: bool = True, _fault: str | None = None) -> Result:
+def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | None = None,
+          _fault: str | None = None) -> Result:
     """Plan in a worker process; always returns a Result, never raises for the planner's failure.
 
     keep_warm: start the next spare worker now, for the next call (batch use).
+    cancel: when set, the worker is stopped and the result is 'failed' with reason 'cancelled'.
     stats.wall_time is the wall-clock time of this call, start-up and hand-over included.
     """
     t0 = time.perf_counter()
     worker = _take_worker(keep_warm)
     out = worker.stdout.fileno()
     try:
-        ready = _read(out, time.perf_counter() + STARTUP, until_eof=False)
+        ready = _read(out, time.perf_counter() + STARTUP, until_eof=False, cancel=cancel)
         if ready != READY:
             result = _crash(worker, problem) if ready is not None else Result(
                 "failed", f"the planning worker did not start within {STARTUP:g} s", None, problem.planner)
@@ -99,7 +111,7 @@ def solve(problem: Problem, keep_warm: bool = True, _fault: str | None = None) -
                 worker.stdin.close()
             except BrokenPipeError:
                 pass
-            data = _read(out, time.perf_counter() + problem.time_limit + GRACE, until_eof=True)
+            data = _read(out, time.perf_counter() + problem.time_limit + GRACE, until_eof=True, cancel=cancel)
             if data is None:
                 result = Result("timeout", f"the planner overran its {problem.time_limit:g} s limit by {GRACE:g} s "
                                            "and was stopped", None, problem.planner)
@@ -107,6 +119,8 @@ def solve(problem: Problem, keep_warm: bool = True, _fault: str | None = None) -
                 result = pickle.loads(data)
             else:
                 result = _crash(worker, problem)
+    except Cancelled:
+        result = Result("failed", "cancelled", None, problem.planner)
     finally:
         if worker.poll() is None:
             worker.kill()

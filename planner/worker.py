@@ -15,7 +15,7 @@ import signal
 import sys
 import time
 
-READY = b"R"
+from planner.isolation import READY
 
 
 def main() -> None:

@@ -24,7 +24,12 @@ def box_corners(length, width, rear):
 def check_plan(m, corners, result, problem, step=0.05):
     """The plan's sampled poses: collision-free by shapely, ends met, motion the model can make."""
     assert result.status == "exact", result.reason
-    q = result.path.sample(step)
+    check_poses(m, corners, result.path.sample(step), problem, step)
+
+
+def check_poses(m, corners, q, problem, step):
+    """Poses (N, 3) sampled every ``step``: collision-free by shapely, ends met, motion the model can make."""
+    q = np.asarray(q, dtype=float)
     # collision-free: footprint corners by hand against the occupied cells and the bounds
     r, c = np.nonzero(m.occupied)
     cells = shapely.STRtree(shapely.box(m.origin[0] + c * m.resolution, m.origin[1] + r * m.resolution,

@@ -1,0 +1,557 @@
+"""The planning service: a FastAPI application over the planner, with stored maps and plans.
+
+Plans run in worker processes (planner.isolation: a crash or an overrun ends
+that plan, never the service) on a pool of threads, one per concurrent plan.
+Errors are RFC 9457 problem documents (application/problem+json).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import os
+import tempfile
+import threading
+import time
+from collections import defaultdict
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from fastapi import Depends, FastAPI, Query, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse, PlainTextResponse, Response
+from pydantic import BaseModel, ConfigDict, Field
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+import maps
+from api.documents import plan_document
+from api.store import Store
+from maps import Map
+from maps.footprint import Footprint
+from planner import MODELS, PARAMETERS, PLANNERS, Problem, Robot, solve
+
+NAV2_CODES = {"NONE": 0, "UNKNOWN": 200, "INVALID_PLANNER": 201, "START_OUTSIDE_MAP": 203, "GOAL_OUTSIDE_MAP": 204,
+              "START_OCCUPIED": 205, "GOAL_OCCUPIED": 206, "TIMEOUT": 207, "NO_VALID_PATH": 208}
+
+
+@dataclass
+class Limits:
+    upload_bytes: int = 64 * 1024 * 1024
+    map_cells: int = 50_000_000
+    time_limit: float = 60.0
+    poses: int = 200_000
+    queue: int = 64
+
+
+class ProblemDetails(BaseModel):
+    """RFC 9457 problem details: what went wrong, and the request field at fault where there is one."""
+
+    model_config = ConfigDict(extra="allow")
+    type: str
+    title: str
+    status: int
+    detail: str
+    field: str | None = None
+
+
+PROBLEM = {"model": ProblemDetails, "content": {"application/problem+json": {}}}
+ERRORS = {code: {**PROBLEM, "description": text} for code, text in (
+    (400, "bad request"), (401, "missing or wrong bearer token"), (404, "no such map or plan"),
+    (409, "the plan is not finished"), (410, "the plan's map is gone"), (413, "upload or map too large"),
+    (415, "unsupported media type"), (422, "invalid input: the detail and field say what"),
+    (429, "the queue is full: retry after Retry-After seconds"))}
+
+
+class Problem9457(Exception):
+    def __init__(self, status: int, title: str, detail: str, field: str | None = None, headers: dict | None = None, **extra):
+        self.status, self.title, self.detail, self.field, self.headers, self.extra = status, title, detail, field, headers, extra
+
+
+def problem_response(status: int, title: str, detail: str, field: str | None = None, headers=None, **extra) -> JSONResponse:
+    body = {"type": f"https://wheelplan.invalid/problems/{title.lower().replace(' ', '-')}", "title": title,
+            "status": status, "detail": detail, **extra}
+    if field:
+        body["field"] = field
+    return JSONResponse(body, status_code=status, media_type="application/problem+json", headers=headers)
+
+
+# -- request and response shapes (units SI; poses [x m, y m, theta rad] in the map frame) --------------
+
+class Position(BaseModel):
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+
+
+class Quaternion(BaseModel):
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    w: float = 1.0
+
+
+class PoseMsg(BaseModel):
+    position: Position = Position()
+    orientation: Quaternion = Quaternion()
+
+
+class GridInfo(BaseModel):
+    resolution: float = Field(gt=0, description="metres per cell")
+    width: int = Field(gt=0, description="cells along x")
+    height: int = Field(gt=0, description="cells along y")
+    origin: PoseMsg = Field(default_factory=PoseMsg, description="pose of cell (0, 0)'s corner; yaw must be 0")
+
+
+class OccupancyGrid(BaseModel):
+    """nav_msgs/OccupancyGrid as JSON: ``data`` row-major from cell (0, 0), -1 unknown, 0..100 occupancy."""
+
+    info: GridInfo
+    data: list[int]
+    name: str | None = None
+    unknown: Literal["blocked", "free"] = "blocked"
+    occupied_thresh: float = Field(0.65, ge=0, le=1)
+
+
+class FootprintIn(BaseModel):
+    """circle (radius), box (length, width, rear: back edge to reference point) or polygon (points), metres."""
+
+    type: Literal["circle", "box", "polygon"]
+    radius: float | None = None
+    length: float | None = None
+    width: float | None = None
+    rear: float | None = None
+    points: list[list[float]] | None = None
+
+
+class RobotIn(BaseModel):
+    """``model`` and its parameters (SI units) as in GET /v1/robots, and a footprint (default a 0.6 x 0.4 m box)."""
+
+    model_config = ConfigDict(extra="allow")
+    model: Literal["dubins", "reeds-shepp", "diff-drive", "omni"]
+    footprint: FootprintIn | None = None
+
+
+class PlanRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    map_id: str | None = Field(None, description="a stored map's id")
+    map: OccupancyGrid | None = Field(None, description="or an inline map")
+    robot: RobotIn
+    start: list[float] = Field(min_length=3, max_length=3, description="[x m, y m, theta rad]")
+    goal: list[float] = Field(min_length=3, max_length=3, description="[x m, y m, theta rad]")
+    planner: str = "rrtconnect"
+    time_limit: float = Field(1.0, gt=0, description="s")
+    seed: int = Field(1, ge=0)
+    step: float = Field(0.05, gt=0, description="m (and rad) between returned poses")
+    goal_tolerance: list[float] = Field([0.01, 0.01], min_length=2, max_length=2, description="[m, rad]")
+    smooth: Literal["subdivision"] | None = None
+    shortcut: Literal["deterministic", "random"] = "deterministic"
+
+
+def grid_from_msg(g: OccupancyGrid, max_cells: int) -> Map:
+    info = g.info
+    if info.width * info.height > max_cells:
+        raise Problem9457(413, "Map too large", f"{info.width} x {info.height} cells is over the limit of {max_cells}", "info")
+    if len(g.data) != info.width * info.height:
+        raise Problem9457(422, "Invalid map", f"data has {len(g.data)} values, width x height is {info.width * info.height}", "data")
+    q = info.origin.orientation
+    if abs(q.z) > 1e-9 or abs(q.x) > 1e-9 or abs(q.y) > 1e-9:
+        raise Problem9457(422, "Invalid map", "only an origin without rotation is supported", "info.origin.orientation")
+    d = np.asarray(g.data, dtype=np.int64).reshape(info.height, info.width)
+    if d.min() < -1 or d.max() > 100:
+        raise Problem9457(422, "Invalid map", "data values must be -1 (unknown) or 0..100", "data")
+    unknown = d < 0
+    occ = d >= 100 * g.occupied_thresh
+    if g.unknown == "blocked":
+        occ |= unknown
+    return Map.from_grid(occ, info.resolution, (info.origin.position.x, info.origin.position.y), unknown, g.name or "occupancy grid")
+
+
+def map_summary(m: Map) -> dict:
+    out = {"bounds": list(m.bounds), "occupancy": m.occupancy(), "kind": "grid" if m.is_grid else "polygons"}
+    if m.is_grid:
+        out.update(resolution=m.resolution, origin=list(m.origin), cells=[m.shape[1], m.shape[0]],
+                   occupied_cells=int(m.occupied.sum()))
+    else:
+        out["polygons"] = len(m.polygons)
+    return out
+
+
+def robot_from_request(r: RobotIn) -> Robot:
+    params = {k: v for k, v in (r.model_extra or {}).items()}
+    fp = Footprint.box(0.6, 0.4)
+    if r.footprint is not None:
+        f = r.footprint
+        need = {"circle": ("radius",), "box": ("length", "width"), "polygon": ("points",)}[f.type]
+        for k in need:
+            if getattr(f, k) is None:
+                raise Problem9457(422, "Invalid robot", f"a {f.type} footprint needs '{k}'", f"robot.footprint.{k}")
+        fp = (Footprint.circle(f.radius) if f.type == "circle" else
+              Footprint.box(f.length, f.width, rear=f.rear) if f.type == "box" else Footprint.polygon(f.points))
+    return Robot(r.model, params, fp)
+
+
+def nav2_code(status: str, reason: str) -> tuple[int, str]:
+    if status == "exact":
+        return NAV2_CODES["NONE"], ""
+    if status in ("invalid_start", "invalid_goal"):
+        which = "START" if status == "invalid_start" else "GOAL"
+        kind = "OUTSIDE_MAP" if "outside" in reason else "OCCUPIED"
+        return NAV2_CODES[f"{which}_{kind}"], reason
+    if status == "timeout":
+        return NAV2_CODES["TIMEOUT"], reason
+    if status == "approximate" or "no path" in reason or "no reference path" in reason:
+        return NAV2_CODES["NO_VALID_PATH"], reason
+    return NAV2_CODES["UNKNOWN"], reason
+
+
+def nav_msgs_path(doc: dict) -> dict:
+    """The plan's poses as nav_msgs/Path JSON (frame 'map', orientation as a quaternion about z)."""
+    poses = [{"header": {"frame_id": "map"},
+              "pose": {"position": {"x": x, "y": y, "z": 0.0},
+                       "orientation": {"x": 0.0, "y": 0.0, "z": math.sin(t / 2), "w": math.cos(t / 2)}}}
+             for x, y, t in doc.get("poses") or []]
+    return {"header": {"frame_id": "map", "stamp": {"sec": 0, "nanosec": 0}}, "poses": poses}
+
+
+class Metrics:
+    """Prometheus text counters: requests, request and plan durations, worker crashes, queue length."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.requests = defaultdict(int)
+        self.req_time = defaultdict(float)
+        self.req_count = defaultdict(int)
+        self.plans = defaultdict(int)
+        self.plan_time = defaultdict(float)
+        self.crashes = 0
+
+    def render(self, queue: int) -> str:
+        lines = ["# TYPE wheelplan_http_requests_total counter"]
+        with self.lock:
+            for (m, p, s), n in sorted(self.requests.items()):
+                lines.append(f'wheelplan_http_requests_total{{method="{m}",path="{p}",status="{s}"}} {n}')
+            lines.append("# TYPE wheelplan_http_request_duration_seconds summary")
+            for p, t in sorted(self.req_time.items()):
+                lines.append(f'wheelplan_http_request_duration_seconds_sum{{path="{p}"}} {t:.6f}')
+                lines.append(f'wheelplan_http_request_duration_seconds_count{{path="{p}"}} {self.req_count[p]}')
+            lines.append("# TYPE wheelplan_plans_total counter")
+            lines.append("# TYPE wheelplan_plan_duration_seconds summary")
+            for (pl, st), n in sorted(self.plans.items()):
+                lines.append(f'wheelplan_plans_total{{planner="{pl}",status="{st}"}} {n}')
+                lines.append(f'wheelplan_plan_duration_seconds_sum{{planner="{pl}",status="{st}"}} {self.plan_time[(pl, st)]:.6f}')
+                lines.append(f'wheelplan_plan_duration_seconds_count{{planner="{pl}",status="{st}"}} {n}')
+            lines.append("# TYPE wheelplan_worker_crashes_total counter")
+            lines.append(f"wheelplan_worker_crashes_total {self.crashes}")
+        lines.append("# TYPE wheelplan_queue_length gauge")
+        lines.append(f"wheelplan_queue_length {queue}")
+        return "\n".join(lines) + "\n"
+
+
+def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = None, limits: Limits | None = None,
+               fault_hook: bool = False) -> FastAPI:
+    """The service.  ``fault_hook`` (tests only): a plan request with header 'X-Wheelplan-Fault: segfault' crashes its worker."""
+    limits = limits or Limits()
+    store = Store(db)
+    store.fail_unfinished("the service stopped while this plan was queued or running")
+    pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="plan")
+    state = {"pending": 0}
+    cancels: dict[str, threading.Event] = {}
+    lock = threading.Lock()
+    metrics = Metrics()
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app):
+        yield
+        for ev in list(cancels.values()):  # stop the running plans' workers
+            ev.set()
+        pool.shutdown(wait=False, cancel_futures=True)
+
+    app = FastAPI(title="wheelplan", version="1.0", lifespan=lifespan, responses=ERRORS,
+                  description="Motion planning for wheeled robots. Units are SI; poses are [x m, y m, theta rad] in the map frame.")
+
+    def auth(request: Request):
+        if token and request.headers.get("authorization") != f"Bearer {token}":
+            raise Problem9457(401, "Unauthorized", "this service needs 'Authorization: Bearer <token>'",
+                              headers={"WWW-Authenticate": "Bearer"})
+
+    @app.exception_handler(Problem9457)
+    async def _p(request, e: Problem9457):
+        return problem_response(e.status, e.title, e.detail, e.field, e.headers, **e.extra)
+
+    @app.exception_handler(RequestValidationError)
+    async def _v(request, e: RequestValidationError):
+        err = e.errors()[0] if e.errors() else {}
+        loc = ".".join(str(x) for x in err.get("loc", ()) if x != "body")
+        return problem_response(422, "Invalid request", f"{loc or 'request'}: {err.get('msg', 'invalid')}", loc or None)
+
+    @app.exception_handler(ValueError)  # MapFormatError, PlannerError, SteeringError
+    async def _e(request, e: ValueError):
+        return problem_response(422, "Invalid input", str(e))
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _h(request, e: StarletteHTTPException):
+        return problem_response(e.status_code, "Not found" if e.status_code == 404 else "HTTP error", str(e.detail))
+
+    @app.middleware("http")
+    async def count(request: Request, call_next):
+        t = time.perf_counter()
+        response = await call_next(request)
+        route = request.scope.get("route")
+        path = getattr(route, "path", "unmatched")
+        with metrics.lock:
+            metrics.requests[(request.method, path, response.status_code)] += 1
+            metrics.req_time[path] += time.perf_counter() - t
+            metrics.req_count[path] += 1
+        return response
+
+    @app.get("/livez")
+    def livez():
+        return {"status": "ok"}
+
+    @app.get("/readyz")
+    def readyz():
+        return {"status": "ok", "workers": workers, "queue": state["pending"]}
+
+    @app.get("/metrics", response_class=PlainTextResponse, dependencies=[Depends(auth)])
+    def prometheus():
+        return metrics.render(state["pending"])
+
+    @app.get("/v1/planners", dependencies=[Depends(auth)])
+    def planners():
+        return {"planners": list(PLANNERS), "default": "RRTConnect"}
+
+    @app.get("/v1/robots", dependencies=[Depends(auth)])
+    def robots():
+        return {"models": [{"model": m, "parameters": {k: {"default": d, "unit": u} for k, (d, u) in PARAMETERS[m].items()}}
+                           for m in MODELS],
+                "footprints": {"circle": ["radius"], "box": ["length", "width", "rear"], "polygon": ["points"]}}
+
+    # -- maps ------------------------------------------------------------------------------------
+
+    def _store_map(m: Map, name: str):
+        info = map_summary(m)
+        mid = store.add_map(m, name, info)
+        return JSONResponse({"id": mid, "name": name, **info}, status_code=201, headers={"Location": f"/v1/maps/{mid}"})
+
+    upload_body = {"requestBody": {"required": True, "content": {
+        "multipart/form-data": {"schema": {"type": "object", "required": ["file"], "properties": {
+            "file": {"type": "array", "items": {"type": "string", "format": "binary"},
+                     "description": "the map file(s): a ROS YAML with its image, or one file maps.load reads"},
+            "unknown": {"type": "string", "enum": ["blocked", "free"]}, "cell_size": {"type": "number"},
+            "scale": {"type": "number"}, "resolution": {"type": "number"}, "threshold": {"type": "number"}}}},
+        "application/json": {"schema": OccupancyGrid.model_json_schema(ref_template="#/components/schemas/{model}")}}}}
+
+    @app.post("/v1/maps", status_code=201, dependencies=[Depends(auth)], openapi_extra=upload_body)
+    async def upload_map(request: Request):
+        """multipart: file(s) (a ROS YAML with its image, or one file of any format maps.load reads) and the
+        map options as form fields (unknown, cell_size, scale, resolution, threshold); or JSON nav_msgs/OccupancyGrid."""
+        size = int(request.headers.get("content-length") or 0)
+        if size > limits.upload_bytes:
+            raise Problem9457(413, "Upload too large", f"{size} bytes is over the limit of {limits.upload_bytes}")
+        ctype = request.headers.get("content-type", "")
+        if ctype.startswith("application/json"):
+            try:
+                grid = OccupancyGrid.model_validate(await request.json())
+            except ValueError as e:
+                if isinstance(e, Exception) and hasattr(e, "errors"):
+                    err = e.errors()[0]
+                    loc = ".".join(str(x) for x in err["loc"])
+                    raise Problem9457(422, "Invalid map", f"{loc}: {err['msg']}", loc) from None
+                raise Problem9457(400, "Invalid JSON", str(e)) from None
+            m = grid_from_msg(grid, limits.map_cells)
+            return _store_map(m, grid.name or "occupancy grid")
+        if not ctype.startswith("multipart/form-data"):
+            raise Problem9457(415, "Unsupported media type", "send multipart/form-data files or an application/json OccupancyGrid")
+        form = await request.form()
+        files = [v for v in form.getlist("file") if hasattr(v, "filename")]
+        if not files:
+            raise Problem9457(422, "Invalid map", "no file: send the map as form field 'file'", "file")
+        options: dict[str, Any] = {}
+        for k, typ in (("unknown", str), ("cell_size", float), ("scale", float), ("resolution", float), ("threshold", float)):
+            if form.get(k) not in (None, ""):
+                try:
+                    options[k] = typ(form.get(k))
+                except ValueError:
+                    raise Problem9457(422, "Invalid map option", f"{k} must be a {typ.__name__}", k) from None
+        with tempfile.TemporaryDirectory() as d:
+            total = 0
+            for f in files:
+                data = await f.read()
+                total += len(data)
+                if total > limits.upload_bytes:
+                    raise Problem9457(413, "Upload too large", f"over the limit of {limits.upload_bytes} bytes")
+                with open(os.path.join(d, os.path.basename(f.filename or "map")), "wb") as out:
+                    out.write(data)
+            names = [os.path.basename(f.filename or "map") for f in files]
+            main = next((n for n in names if n.lower().endswith((".yaml", ".yml"))), names[0])
+            if "max_cells" in maps.load_options(main):
+                options.setdefault("max_cells", limits.map_cells)
+            m = await asyncio.to_thread(maps.load, os.path.join(d, main), **options)
+        return _store_map(m, main)
+
+    @app.get("/v1/maps", dependencies=[Depends(auth)])
+    def list_maps():
+        return {"maps": store.list_maps()}
+
+    def _map_or_404(mid: str) -> Map:
+        m = store.get_map(mid)
+        if m is None:
+            raise Problem9457(404, "Not found", f"no map {mid!r}", "map_id")
+        return m
+
+    @app.get("/v1/maps/{mid}", dependencies=[Depends(auth)])
+    def get_map(mid: str):
+        _map_or_404(mid)
+        return store.map_info(mid)
+
+    @app.get("/v1/maps/{mid}/picture.{ext}", dependencies=[Depends(auth)])
+    async def map_picture(mid: str, ext: Literal["png", "svg"]):
+        from api.render import save_map_picture
+
+        m = _map_or_404(mid)
+        with tempfile.TemporaryDirectory() as d:
+            out = os.path.join(d, f"map.{ext}")
+            await asyncio.to_thread(save_map_picture, m, out, store.map_info(mid)["name"])
+            data = open(out, "rb").read()
+        return Response(data, media_type="image/png" if ext == "png" else "image/svg+xml")
+
+    @app.delete("/v1/maps/{mid}", status_code=204, dependencies=[Depends(auth)])
+    def delete_map(mid: str):
+        if not store.delete_map(mid):
+            raise Problem9457(404, "Not found", f"no map {mid!r}", "map_id")
+        return Response(status_code=204)
+
+    # -- plans -----------------------------------------------------------------------------------
+
+    def _problem(req: PlanRequest) -> tuple[Problem, str | None]:
+        if (req.map_id is None) == (req.map is None):
+            raise Problem9457(422, "Invalid request", "give exactly one of map_id and map", "map_id")
+        m = _map_or_404(req.map_id) if req.map_id else grid_from_msg(req.map, limits.map_cells)
+        if req.time_limit > limits.time_limit:
+            raise Problem9457(422, "Invalid request", f"time_limit {req.time_limit:g} s is over the limit of {limits.time_limit:g} s",
+                              "time_limit")
+        try:
+            robot = robot_from_request(req.robot)
+        except ValueError as e:
+            raise Problem9457(422, "Invalid robot", str(e), "robot") from None
+        try:
+            p = Problem(m, robot, tuple(req.start), tuple(req.goal), planner=req.planner, time_limit=req.time_limit,
+                        seed=req.seed, goal_tolerance=tuple(req.goal_tolerance), smooth=req.smooth, shortcut=req.shortcut)
+        except ValueError as e:
+            msg = str(e)
+            field = next((f for f in ("planner", "start", "goal", "time_limit", "seed", "goal_tolerance") if f in msg), None)
+            extra = {"error_code": NAV2_CODES["INVALID_PLANNER"]} if field == "planner" else {}
+            raise Problem9457(422, "Invalid request", msg, field, **extra) from None
+        return p, req.map_id
+
+    def _run(pid: str, problem: Problem, step: float, fault: str | None):
+        try:
+            store.set_plan(pid, "running")
+            r = solve(problem, cancel=cancels[pid], _fault=fault)
+            doc = plan_document(problem, r, step)
+            doc["error_code"], doc["error_msg"] = nav2_code(r.status, r.reason)
+            doc["id"] = pid
+            with metrics.lock:
+                metrics.plans[(problem.planner, r.status)] += 1
+                metrics.plan_time[(problem.planner, r.status)] += r.stats.wall_time
+                if "crashed" in r.reason:
+                    metrics.crashes += 1
+            store.set_plan(pid, "cancelled" if r.reason == "cancelled" else "done", doc)
+            return doc
+        except Exception as e:  # never lose a plan to a bug
+            doc = {"id": pid, "status": "failed", "reason": f"{type(e).__name__}: {e}",
+                   "error_code": NAV2_CODES["UNKNOWN"], "error_msg": str(e)}
+            store.set_plan(pid, "failed", doc)
+            return doc
+        finally:
+            with lock:
+                state["pending"] -= 1
+                cancels.pop(pid, None)
+
+    @app.post("/v1/plans", dependencies=[Depends(auth)], responses={202: {"description": "accepted, poll Location"}})
+    async def create_plan(req: PlanRequest, request: Request, format: Literal["plan", "nav_msgs"] = "plan"):
+        """Plan; with 'Prefer: respond-async' answers 202 at once with Location: /v1/plans/{id}."""
+        problem, map_id = _problem(req)
+        n = (math.hypot(problem.goal[0] - problem.start[0], problem.goal[1] - problem.start[1]) * 20 + 1) / req.step
+        if n > limits.poses:
+            raise Problem9457(422, "Invalid request", f"step {req.step:g} m would return too many poses (limit {limits.poses})", "step")
+        fault = request.headers.get("x-wheelplan-fault") if fault_hook else None
+        with lock:
+            if state["pending"] >= limits.queue:
+                raise Problem9457(429, "Too many requests", f"{state['pending']} plans are queued or running; try again",
+                                  headers={"Retry-After": "1"})
+            state["pending"] += 1
+        pid = store.add_plan(map_id, req.model_dump(exclude={"map"}))
+        cancels[pid] = threading.Event()
+        fut = pool.submit(_run, pid, problem, req.step, fault)
+        if "respond-async" in request.headers.get("prefer", ""):
+            return JSONResponse({"id": pid, "state": "queued"}, status_code=202, headers={"Location": f"/v1/plans/{pid}"})
+        doc = await asyncio.wrap_future(fut)
+        return nav_msgs_path(doc) if format == "nav_msgs" else doc
+
+    def _plan_or_404(pid: str) -> dict:
+        p = store.get_plan(pid)
+        if p is None:
+            raise Problem9457(404, "Not found", f"no plan {pid!r}", "plan_id")
+        return p
+
+    @app.get("/v1/plans", dependencies=[Depends(auth)])
+    def list_plans(limit: int = Query(50, ge=1, le=1000)):
+        return {"plans": store.list_plans(limit)}
+
+    @app.get("/v1/plans/{pid}", dependencies=[Depends(auth)])
+    def get_plan(pid: str, format: Literal["plan", "nav_msgs"] = "plan"):
+        p = _plan_or_404(pid)
+        if p["state"] in ("queued", "running"):
+            return {"id": pid, "state": p["state"]}
+        doc = p["result"] or {}
+        return nav_msgs_path(doc) if format == "nav_msgs" else {**doc, "id": pid, "state": p["state"]}
+
+    @app.delete("/v1/plans/{pid}", dependencies=[Depends(auth)])
+    def cancel_plan(pid: str):
+        p = _plan_or_404(pid)
+        ev = cancels.get(pid)
+        if ev is not None:
+            ev.set()
+            return {"id": pid, "state": "cancelling"}
+        return {"id": pid, "state": p["state"]}
+
+    @app.get("/v1/plans/{pid}/picture.{ext}", dependencies=[Depends(auth)])
+    async def plan_picture(pid: str, ext: Literal["png", "svg"]):
+        from api.render import save_plan_picture
+        from planner import Result
+
+        p = _plan_or_404(pid)
+        if p["state"] in ("queued", "running"):
+            raise Problem9457(409, "Not finished", f"plan {pid} is {p['state']}")
+        req = PlanRequest.model_validate(p["request"])
+        m = store.get_map(p["map_id"]) if p["map_id"] else None
+        if m is None:
+            raise Problem9457(410, "Map gone", "the plan's map was deleted or was inline")
+        problem, _ = _problem(req)
+        doc = p["result"] or {}
+        path = _path_from_doc(doc)
+        with tempfile.TemporaryDirectory() as d:
+            out = os.path.join(d, f"plan.{ext}")
+            r = Result(doc.get("status", "failed"), doc.get("reason", ""), path, doc.get("planner", ""))
+            r.stats.planning_time = (doc.get("stats") or {}).get("planning_time", 0.0)
+            await asyncio.to_thread(save_plan_picture, problem, r, out)
+            data = open(out, "rb").read()
+        return Response(data, media_type="image/png" if ext == "png" else "image/svg+xml")
+
+    app.state.store = store
+    return app
+
+
+def _path_from_doc(doc: dict):
+    """A steering Path rebuilt from a plan document's segments (for pictures)."""
+    from steering import Path, Segment
+
+    segs = tuple(Segment(s["kind"], s["direction"], s["length"], s["angle"], s["duration"], tuple(s["start"]), tuple(s["end"]),
+                         (s["controls"]["v_x"], s["controls"]["v_y"], s["controls"]["omega"])) for s in doc.get("segments") or [])
+    if not segs:
+        return None
+    return Path(segs, doc.get("cost") or 0.0, "", segs[0].start, segs[-1].end)

@@ -1,0 +1,119 @@
+"""The service under load on loopback: plans per second and latency at 1, 8 and 32 clients, next to in-process.
+
+    .venv/bin/python bench/http_load.py [--requests 64] [--workers 2]
+
+A real uvicorn server on 127.0.0.1 (a free port) with --workers planning
+workers; small problems on the example lot (a diff drive, 4 m across the lane,
+where the direct motion is free, so a plan is mostly hand-over and checking).
+The same problems through planner.solve in this process, one after another,
+give the in-process time; 'overhead' is the HTTP p50 latency at one client
+minus the in-process median.  Requests are bounded in count; traffic goes to
+127.0.0.1 only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import statistics
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import httpx
+import numpy as np
+import uvicorn
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import maps  # noqa: E402
+from api.service import Limits, create_app  # noqa: E402
+from maps.footprint import Footprint  # noqa: E402
+from planner import Problem, Robot, solve  # noqa: E402
+
+ROOT = os.path.join(os.path.dirname(__file__), "..")
+LOT = os.path.join(ROOT, "examples", "parking_lot.yaml")
+
+
+def start_server(db, workers):
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    app = create_app(db=db, workers=workers, limits=Limits(queue=256))
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="error"))
+    t = threading.Thread(target=server.run, daemon=True)
+    t.start()
+    while not server.started:
+        time.sleep(0.02)
+    return server, t, f"http://127.0.0.1:{port}"
+
+
+def requests_for(n, mid):
+    rng = np.random.default_rng(3)
+    out = []
+    for k in range(n):
+        x = float(rng.uniform(2.0, 5.0))
+        out.append({"map_id": mid, "robot": {"model": "diff-drive", "footprint": {"type": "circle", "radius": 0.3}},
+                    "start": [x, 6.2, 0.0], "goal": [x + 4.0, 6.2, 0.0], "time_limit": 1.0, "seed": k + 1})
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--requests", type=int, default=64)
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    import tempfile
+
+    m = maps.load(LOT)
+    with tempfile.TemporaryDirectory() as d:
+        server, thread, url = start_server(os.path.join(d, "bench.db"), args.workers)
+        with httpx.Client(base_url=url, timeout=120) as c:
+            mid = c.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb"))),
+                                            ("file", ("parking_lot.pgm", open(LOT.replace(".yaml", ".pgm"), "rb")))]).json()["id"]
+            reqs = requests_for(args.requests, mid)
+            c.post("/v1/plans", json=reqs[0])  # warm the workers
+        # in process, one after another
+        robot = Robot("diff-drive", {}, Footprint.circle(0.3))
+        inproc = []
+        for r in reqs:
+            t0 = time.perf_counter()
+            res = solve(Problem(m, robot, tuple(r["start"]), tuple(r["goal"]), time_limit=1.0, seed=r["seed"]))
+            inproc.append(time.perf_counter() - t0)
+            assert res.status == "exact", res.reason
+        inproc_med = statistics.median(inproc)
+        print(f"{args.requests} plans per level, {args.workers} workers, {os.cpu_count()} cores; "
+              f"in-process: median {inproc_med * 1e3:.1f} ms, {1 / statistics.mean(inproc):.1f} plans/s")
+        hdr = f"{'clients':>7s} {'plans/s':>8s} {'p50 ms':>8s} {'p99 ms':>8s} {'errors':>7s}"
+        print(hdr)
+        print("-" * len(hdr))
+        p50_one = None
+        for clients in (1, 8, 32):
+            lat, errors = [], 0
+
+            def one(body):
+                nonlocal errors
+                with httpx.Client(base_url=url, timeout=120) as cc:
+                    t0 = time.perf_counter()
+                    resp = cc.post("/v1/plans", json=body)
+                    lat.append(time.perf_counter() - t0)
+                    if resp.status_code != 200 or resp.json().get("status") != "exact":
+                        errors += 1
+
+            t0 = time.perf_counter()
+            with ThreadPoolExecutor(clients) as ex:
+                list(ex.map(one, reqs))
+            wall = time.perf_counter() - t0
+            p50, p99 = float(np.percentile(lat, 50)), float(np.percentile(lat, 99))
+            if clients == 1:
+                p50_one = p50
+            print(f"{clients:7d} {len(reqs) / wall:8.1f} {p50 * 1e3:8.1f} {p99 * 1e3:8.1f} {errors:7d}", flush=True)
+        print(f"overhead per request at 1 client (HTTP p50 - in-process median): {(p50_one - inproc_med) * 1e3:.1f} ms")
+        server.should_exit = True
+        thread.join(10)
+
+
+if __name__ == "__main__":
+    main()

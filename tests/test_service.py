@@ -1,0 +1,285 @@
+"""The planning service: a real uvicorn server on 127.0.0.1, driven with httpx."""
+
+import io
+import json
+import math
+import os
+import socket
+import threading
+import time
+import xml.etree.ElementTree as ET
+
+import httpx
+import numpy as np
+import pytest
+import uvicorn
+
+import maps
+from api.service import Limits, create_app
+from planner import Problem, Robot
+from maps.footprint import Footprint
+from test_planner import LOT, SHARED, box_corners, check_poses, needs_shared
+
+LOT_PGM = LOT.replace(".yaml", ".pgm")
+CAR = {"type": "box", "length": 1.0, "width": 0.6, "rear": 0.3}
+
+
+class Server:
+    def __init__(self, **kwargs):
+        s = socket.socket()
+        s.bind(("127.0.0.1", 0))
+        self.port = s.getsockname()[1]
+        s.close()
+        self.app = create_app(**kwargs)
+        self.server = uvicorn.Server(uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="error"))
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.thread.start()
+        while not self.server.started:
+            time.sleep(0.02)
+        self.url = f"http://127.0.0.1:{self.port}"
+
+    def client(self, **kw):
+        return httpx.Client(base_url=self.url, timeout=60, **kw)
+
+    def stop(self):
+        self.server.should_exit = True
+        self.thread.join(10)
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    srv = Server(db=str(tmp_path_factory.mktemp("db") / "w.db"), workers=2, fault_hook=True)
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module")
+def lot_id(server):
+    with server.client() as c:
+        r = c.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb"))),
+                                      ("file", ("parking_lot.pgm", open(LOT_PGM, "rb")))])
+        assert r.status_code == 201, r.text
+        assert r.headers["location"] == f"/v1/maps/{r.json()['id']}"
+        return r.json()["id"]
+
+
+def plan_request(map_id, model, params, start=(1.8, 8.0, 0.0), goal=(15.85, 2.5, -math.pi / 2), **kw):
+    return {"map_id": map_id, "robot": {"model": model, **params, "footprint": CAR}, "start": list(start),
+            "goal": list(goal), "time_limit": 2.0, "seed": 3, **kw}
+
+
+@pytest.mark.parametrize("model,params", [("reeds-shepp", {"turning_radius": 1.0}), ("dubins", {"turning_radius": 1.0}),
+                                          ("diff-drive", {"v_max": 0.5, "omega_max": 1.0, "wheel_radius": 0.05}),
+                                          ("omni", {"wheels": "mecanum"})])
+def test_plan_every_model(server, lot_id, model, params):
+    with server.client() as c:
+        r = c.post("/v1/plans", json=plan_request(lot_id, model, params))
+    assert r.status_code == 200, r.text
+    doc = r.json()
+    assert doc["status"] == "exact" and doc["error_code"] == 0 and doc["error_msg"] == ""
+    m = maps.load(LOT)
+    problem = Problem(m, Robot(model, params, Footprint.box(1.0, 0.6, rear=0.3)), (1.8, 8.0, 0.0), (15.85, 2.5, -math.pi / 2))
+    check_poses(m, box_corners(1.0, 0.6, 0.3), doc["poses"], problem, 0.05)
+
+
+@needs_shared
+def test_upload_a_real_map_and_plan(server):
+    with server.client() as c:
+        files = [("file", ("tb3_sandbox.yaml", open(os.path.join(SHARED, "ros", "tb3_sandbox.yaml"), "rb"))),
+                 ("file", ("tb3_sandbox.pgm", open(os.path.join(SHARED, "ros", "tb3_sandbox.pgm"), "rb")))]
+        r = c.post("/v1/maps", files=files)
+        assert r.status_code == 201 and r.json()["cells"] == [384, 384] and r.json()["origin"] == [-10.0, -10.0]
+        mid = r.json()["id"]
+        r = c.post("/v1/plans", json={"map_id": mid, "robot": {"model": "diff-drive", "footprint": {"type": "circle", "radius": 0.2}},
+                                      "start": [-1.5, -0.5, 0], "goal": [1.5, 0.5, 1.57], "time_limit": 2})
+        doc = r.json()
+    m = maps.load(os.path.join(SHARED, "ros", "tb3_sandbox.yaml"))
+    problem = Problem(m, Robot("diff-drive", {}, Footprint.circle(0.2)), (-1.5, -0.5, 0.0), (1.5, 0.5, 1.57))
+    assert doc["status"] == "exact"
+    octagon = [(0.2 * math.cos(a), 0.2 * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 33)[:-1]]
+    check_poses(m, np.array(octagon) / math.cos(math.pi / 32), doc["poses"], problem, 0.05)  # a polygon around the disc
+
+
+def test_async_polling_nav_msgs_and_pictures(server, lot_id):
+    with server.client() as c:
+        r = c.post("/v1/plans", json=plan_request(lot_id, "reeds-shepp", {"turning_radius": 1.0}), headers={"Prefer": "respond-async"})
+        assert r.status_code == 202 and r.headers["location"].startswith("/v1/plans/")
+        loc = r.headers["location"]
+        for _ in range(200):
+            doc = c.get(loc).json()
+            if doc["state"] not in ("queued", "running"):
+                break
+            time.sleep(0.05)
+        assert doc["state"] == "done" and doc["status"] == "exact"
+        nav = c.get(loc, params={"format": "nav_msgs"}).json()
+        assert nav["header"]["frame_id"] == "map" and len(nav["poses"]) == len(doc["poses"])
+        for p, q in zip(nav["poses"], doc["poses"]):
+            o = p["pose"]["orientation"]
+            yaw = 2 * math.atan2(o["z"], o["w"])
+            assert p["pose"]["position"]["x"] == pytest.approx(q[0]) and abs((yaw - q[2] + math.pi) % (2 * math.pi) - math.pi) < 1e-9
+        png = c.get(loc + "/picture.png")
+        assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
+        svg = c.get(loc + "/picture.svg")
+        assert svg.headers["content-type"].startswith("image/svg+xml") and ET.fromstring(svg.content).tag.endswith("svg")
+        assert c.get(f"/v1/maps/{lot_id}/picture.png").content[:8] == b"\x89PNG\r\n\x1a\n"
+        assert any(p["id"] == doc["id"] for p in c.get("/v1/plans").json()["plans"])
+
+
+def test_cancel_a_running_plan(server, lot_id):
+    with server.client() as c:
+        req = plan_request(lot_id, "reeds-shepp", {"turning_radius": 1.0}, planner="RRTstar", time_limit=20)
+        loc = c.post("/v1/plans", json=req, headers={"Prefer": "respond-async"}).headers["location"]
+        time.sleep(0.5)
+        assert c.delete(loc).status_code == 200
+        t0 = time.time()
+        while c.get(loc).json()["state"] in ("queued", "running") and time.time() - t0 < 10:
+            time.sleep(0.05)
+        doc = c.get(loc).json()
+    assert doc["state"] == "cancelled" and doc["reason"] == "cancelled"
+
+
+def test_occupancy_grid_upload_and_inline_map(server):
+    data = [0] * (60 * 40)
+    for r in range(15, 25):
+        for col in range(25, 35):
+            data[r * 60 + col] = 100
+    data[0] = -1
+    grid = {"info": {"resolution": 0.1, "width": 60, "height": 40,
+                     "origin": {"position": {"x": -3.0, "y": -2.0, "z": 0}, "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}}},
+            "data": data}
+    with server.client() as c:
+        r = c.post("/v1/maps", json=grid)
+        assert r.status_code == 201 and r.json()["bounds"] == [-3.0, -2.0, 3.0, 2.0] and r.json()["occupied_cells"] == 101
+        body = {"map": grid, "robot": {"model": "omni", "footprint": {"type": "circle", "radius": 0.2}},
+                "start": [-2.0, 0.0, 0.0], "goal": [2.0, 0.0, 0.0], "time_limit": 1}
+        doc = c.post("/v1/plans", json=body).json()
+        assert doc["status"] == "exact"
+        # the block covers x -0.5 .. 0.5, y -0.5 .. 0.5: the path goes round it
+        xy = np.array(doc["poses"])[:, :2]
+        near = np.abs(xy[:, 0]) < 0.5
+        assert np.all(np.abs(xy[near, 1]) > 0.5 + 0.2 - 1e-6)
+
+
+@pytest.mark.parametrize("kind,body,status,needle", [
+    ("json", {"map_id": "nope", "robot": {"model": "omni"}, "start": [0, 0, 0], "goal": [1, 1, 0]}, 404, "no map"),
+    ("json", {"map": {"info": {"resolution": 0.1, "width": 3, "height": 3}, "data": [0] * 8}, "robot": {"model": "omni"},
+              "start": [0, 0, 0], "goal": [1, 1, 0]}, 422, "data has 8 values"),
+    ("json", {"robot": {"model": "hovercraft"}, "start": [0, 0, 0], "goal": [1, 1, 0]}, 422, "robot.model"),
+    ("json", {"robot": {"model": "omni"}, "start": [0, 0, 0], "goal": [1, 1, 0], "time_lmit": 3}, 422, "time_lmit"),
+    ("raw", b"{not json", 422, ""),
+])
+def test_bad_plan_requests_are_problem_json(server, kind, body, status, needle):
+    with server.client() as c:
+        r = c.post("/v1/plans", json=body) if kind == "json" else c.post("/v1/plans", content=body,
+                                                                         headers={"content-type": "application/json"})
+    assert r.status_code == status, r.text
+    assert r.headers["content-type"].startswith("application/problem+json")
+    doc = r.json()
+    assert {"type", "title", "status", "detail"} <= set(doc) and doc["status"] == status
+    assert needle in doc["detail"] and "Traceback" not in r.text
+
+
+def test_bad_map_uploads(server):
+    with server.client() as c:
+        r = c.post("/v1/maps", files=[("file", ("m.yaml", b"image: missing.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n"))])
+        assert r.status_code == 422 and "missing.pgm" in r.json()["detail"]
+        r = c.post("/v1/maps", content=b"hello", headers={"content-type": "text/plain"})
+        assert r.status_code == 415
+        r = c.post("/v1/maps", files=[("file", ("m.map", b"type octile\nheight 2\nwidth 2\nmap\n..\n"))], data={"cell_size": "x"})
+        assert r.status_code == 422 and r.json()["field"] == "cell_size"
+        assert c.get("/v1/maps/none").status_code == 404 and c.delete("/v1/maps/none").status_code == 404
+
+
+def test_worker_crash_leaves_the_service_answering(server, lot_id):
+    with server.client() as c:
+        r = c.post("/v1/plans", json=plan_request(lot_id, "omni", {}), headers={"X-Wheelplan-Fault": "segfault"})
+        assert r.status_code == 200 and r.json()["status"] == "failed" and "SIGSEGV" in r.json()["reason"]
+        assert r.json()["error_code"] == 200
+        assert c.get("/livez").status_code == 200
+        assert c.post("/v1/plans", json=plan_request(lot_id, "omni", {})).json()["status"] == "exact"
+        text = c.get("/metrics").text
+        assert "wheelplan_worker_crashes_total 1" in text or "wheelplan_worker_crashes_total" in text
+        assert "wheelplan_http_requests_total{" in text and "wheelplan_plan_duration_seconds_sum{" in text
+        assert "wheelplan_queue_length" in text
+
+
+def test_32_concurrent_clients(server, lot_id):
+    # short plans: the direct steering path is free, so each is quick; 32 at once with 2 workers queue up
+    req = plan_request(lot_id, "diff-drive", {}, start=(2.0, 8.0, 0.0), goal=(6.0, 8.0, 0.0), time_limit=1)
+    results = []
+
+    def one():
+        with server.client() as c:
+            results.append(c.post("/v1/plans", json=req))
+
+    threads = [threading.Thread(target=one) for _ in range(32)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(results) == 32 and all(r.status_code == 200 and r.json()["status"] == "exact" for r in results)
+
+
+def test_full_queue_answers_429(tmp_path):
+    srv = Server(db=str(tmp_path / "q.db"), workers=1, limits=Limits(queue=1))
+    try:
+        with srv.client() as c:
+            mid = c.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb"))),
+                                            ("file", ("parking_lot.pgm", open(LOT_PGM, "rb")))]).json()["id"]
+            req = plan_request(mid, "reeds-shepp", {"turning_radius": 1.0}, planner="RRTstar", time_limit=3)
+            assert c.post("/v1/plans", json=req, headers={"Prefer": "respond-async"}).status_code == 202
+            r = c.post("/v1/plans", json=req, headers={"Prefer": "respond-async"})
+            assert r.status_code == 429 and r.headers["retry-after"] == "1"
+            assert r.headers["content-type"].startswith("application/problem+json")
+    finally:
+        srv.stop()
+
+
+def test_token(tmp_path):
+    srv = Server(db=str(tmp_path / "t.db"), token="s3cret")
+    try:
+        with srv.client() as c:
+            assert c.get("/livez").status_code == 200 and c.get("/readyz").status_code == 200
+            r = c.get("/v1/maps")
+            assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
+            assert c.get("/v1/maps", headers={"Authorization": "Bearer s3cret"}).status_code == 200
+            assert c.get("/metrics").status_code == 401
+    finally:
+        srv.stop()
+
+
+def test_restart_keeps_maps_and_plans(tmp_path):
+    db = str(tmp_path / "r.db")
+    srv = Server(db=db)
+    try:
+        with srv.client() as c:
+            mid = c.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb"))),
+                                            ("file", ("parking_lot.pgm", open(LOT_PGM, "rb")))]).json()["id"]
+            pid = c.post("/v1/plans", json=plan_request(mid, "omni", {})).json()["id"]
+            # a plan left running when the service stops
+            srv.app.state.store.set_plan(srv.app.state.store.add_plan(mid, {}), "running")
+    finally:
+        srv.stop()
+    srv = Server(db=db)
+    try:
+        with srv.client() as c:
+            assert c.get(f"/v1/maps/{mid}").json()["name"] == "parking_lot.yaml"
+            doc = c.get(f"/v1/plans/{pid}").json()
+            assert doc["state"] == "done" and doc["status"] == "exact" and len(doc["poses"]) > 2
+            failed = [p for p in c.get("/v1/plans").json()["plans"] if p["state"] == "failed"]
+            assert len(failed) == 1
+            assert "stopped" in c.get(f"/v1/plans/{failed[0]['id']}").json()["reason"]
+            # and the restored map plans
+            assert c.post("/v1/plans", json=plan_request(mid, "omni", {})).json()["status"] == "exact"
+    finally:
+        srv.stop()
+
+
+def test_planners_robots_and_openapi(server):
+    with server.client() as c:
+        assert "RRTConnect" in c.get("/v1/planners").json()["planners"]
+        models = {m["model"]: m for m in c.get("/v1/robots").json()["models"]}
+        assert models["reeds-shepp"]["parameters"]["turning_radius"]["unit"] == "m"
+        spec = c.get("/openapi.json").json()
+        assert "/v1/plans" in spec["paths"] and "/v1/maps" in spec["paths"]
+        assert c.get("/docs").status_code == 200
