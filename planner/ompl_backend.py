@@ -9,8 +9,8 @@ does call from Python decides everything that matters:
   two states is collision-free by the exact continuous check;
 - the OptimizationObjective's motionCost is our steering cost (time for the
   diff drive and omni, penalised length for Reeds-Shepp with penalties), so the
-  optimising planners optimise the true cost; its heuristic is the same cost,
-  which is admissible because it is the obstacle-free optimum.
+  optimising planners optimise the true cost; its heuristic is a lower bound
+  on any motion's cost (planner.ompl_backend.lower_bound), so it is admissible.
 planner.run joins the solution's states by our steering paths, shortcuts them
 and certifies the whole path again before it is returned.
 
@@ -90,18 +90,55 @@ class _MotionValidator(ob.MotionValidator):
         return self.world.path_free(self.sf.path(_pose(s1), _pose(s2)))
 
 
+def lower_bound(sf):
+    """A function (q0, q1) -> a cost no motion between the poses can beat, among obstacles or not.
+
+    The optimal steering cost is one for the cars and the diff drive.  The
+    omni robot's constant twist is not a proven optimum, so its bound is the
+    time at the fastest speed and turn rate the wheels allow at all (support
+    functions of the feasible-twist polyhedron, by linear programming).  The
+    penalised Reeds-Shepp cost is at least min(1, reverse_penalty) times the
+    shortest length.
+    """
+    from steering import Omni, ReedsShepp
+
+    if isinstance(sf, Omni):
+        from scipy.optimize import linprog
+
+        n, b = sf.polyhedron.faces()
+        speed = 0.0
+        k = 128
+        for a in np.linspace(0, 2 * math.pi, k, endpoint=False):
+            r = linprog(-np.array([math.cos(a), math.sin(a), 0.0]), A_ub=n, b_ub=b, bounds=[(None, None)] * 3)
+            speed = max(speed, -r.fun)
+        speed /= math.cos(math.pi / k)  # the sampled directions miss the fastest by at most this
+        turn = -linprog(-np.array([0.0, 0.0, 1.0]), A_ub=n, b_ub=b, bounds=[(None, None)] * 3).fun
+
+        def omni_bound(q0, q1):
+            dth = abs((q1[2] - q0[2] + math.pi) % (2 * math.pi) - math.pi)
+            return max(math.hypot(q1[0] - q0[0], q1[1] - q0[1]) / speed, dth / turn)
+
+        return omni_bound
+    if isinstance(sf, ReedsShepp) and (sf.reverse_penalty != 1.0 or sf.gear_change_penalty != 0.0):
+        plain = ReedsShepp(sf.turning_radius, speed=sf.speed)
+        factor = min(1.0, sf.reverse_penalty)
+        return lambda q0, q1: factor * plain.distance(q0, q1)
+    return sf.distance
+
+
 class _SteeringCost(ob.OptimizationObjective):
-    """The steering function's cost of a motion; states cost nothing."""
+    """The steering function's cost of a motion, and an admissible heuristic; states cost nothing."""
 
     def __init__(self, si, sf):
         super().__init__(si)
         self.sf = sf
+        self.bound = lower_bound(sf)
 
     def motionCost(self, s1, s2):
         return ob.Cost(self.sf.distance(_pose(s1), _pose(s2)))
 
     def motionCostHeuristic(self, s1, s2):
-        return self.motionCost(s1, s2)
+        return ob.Cost(self.bound(_pose(s1), _pose(s2)))
 
     def stateCost(self, s):
         return ob.Cost(0.0)

@@ -1,11 +1,10 @@
 """schemathesis against the service's own /openapi.json: no 5xx, and responses that match the schema."""
 
 import pytest
+import schemathesis
+from hypothesis import HealthCheck, given, settings
 
-schemathesis = pytest.importorskip("schemathesis")
-from hypothesis import HealthCheck, given, settings  # noqa: E402
-
-from test_service import Server  # noqa: E402
+from test_service import Server
 
 
 @pytest.fixture(scope="module")

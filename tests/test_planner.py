@@ -175,3 +175,18 @@ def test_problem_validation():
         Robot("hovercraft")
     with pytest.raises(ValueError, match="v_max"):
         Robot("diff-drive", {"v_max": -1})
+
+
+def test_cost_heuristics_are_lower_bounds(rng):
+    """No steering path, and no chain of them through a random via pose, costs less than the heuristic."""
+    from planner.ompl_backend import lower_bound
+    from steering import DiffDrive, Omni, ReedsShepp
+
+    for sf in (Omni.four_mecanum(0.05, 0.3, 0.2, 10.0), Omni.three_omniwheel(0.05, 0.2, 8.0), DiffDrive(0.5, 1.0),
+               ReedsShepp(0.5, reverse_penalty=0.5, gear_change_penalty=1.0)):
+        bound = lower_bound(sf)
+        for _ in range(300):
+            a, b, v = (tuple(rng.uniform(-3, 3, 2)) + (rng.uniform(-math.pi, math.pi),) for _ in range(3))
+            h = bound(a, b)
+            assert h <= sf.distance(a, b) + 1e-9
+            assert h <= sf.distance(a, v) + sf.distance(v, b) + 1e-9
