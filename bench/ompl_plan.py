@@ -50,7 +50,11 @@ PLANNERS = {"RRTConnect": 2.0, "RRTstar": 2.0, "BITstar": 2.0}
 
 
 def pairs(m, world, n, rng):
-    xmin, ymin, xmax, ymax = m.bounds
+    """n start/goal pairs of free poses, apart by a quarter of the free region's smaller side."""
+    free_cells = np.argwhere(~m.occupied)
+    (r0, c0), (r1, c1) = free_cells.min(axis=0), free_cells.max(axis=0) + 1
+    xmin, xmax = m.origin[0] + c0 * m.resolution, m.origin[0] + c1 * m.resolution
+    ymin, ymax = m.origin[1] + r0 * m.resolution, m.origin[1] + r1 * m.resolution
     out = []
     while len(out) < n:
         q = np.column_stack([rng.uniform(xmin, xmax, 400), rng.uniform(ymin, ymax, 400), rng.uniform(-math.pi, math.pi, 400)])
@@ -102,6 +106,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--pairs", type=int, default=20)
     ap.add_argument("--maps", default=",".join(MAPS))
+    ap.add_argument("--planners", default=",".join(PLANNERS))
     args = ap.parse_args()
     if not os.path.isdir(DATA):
         sys.exit("bench/ompl_plan.py reads the maps of ../shared/data, which this checkout does not have")
@@ -114,7 +119,8 @@ def main():
         m = maps.load(os.path.join(DATA, rel), **opts)
         world = CollisionWorld(m, FOOTPRINT)
         probs = pairs(m, world, args.pairs, np.random.default_rng(42))
-        for planner, limit in PLANNERS.items():
+        for planner in args.planners.split(","):
+            limit = PLANNERS[planner]
             for rname, robot in ROBOTS.items():
                 ok, times, costs, bad = 0, [], [], 0
                 for k, (a, b) in enumerate(probs):
