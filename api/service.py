@@ -17,7 +17,7 @@ import time
 from collections import defaultdict
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from fastapi import Depends, FastAPI, Query, Request
@@ -109,7 +109,7 @@ class OccupancyGrid(BaseModel):
     """nav_msgs/OccupancyGrid as JSON: ``data`` row-major from cell (0, 0), -1 unknown, 0..100 occupancy."""
 
     info: GridInfo
-    data: list[int]
+    data: list[Annotated[int, Field(ge=-1, le=100)]]
     name: str | None = None
     unknown: Literal["blocked", "free"] = "blocked"
     occupied_thresh: float = Field(0.65, ge=0, le=1)
@@ -429,7 +429,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     def _problem(req: PlanRequest) -> tuple[Problem, str | None]:
         if (req.map_id is None) == (req.map is None):
             raise Problem9457(422, "Invalid request", "give exactly one of map_id and map", "map_id")
-        m = _map_or_404(req.map_id) if req.map_id else grid_from_msg(req.map, limits.map_cells)
+        m = _map_or_404(req.map_id) if req.map_id is not None else grid_from_msg(req.map, limits.map_cells)
         if req.time_limit > limits.time_limit:
             raise Problem9457(422, "Invalid request", f"time_limit {req.time_limit:g} s is over the limit of {limits.time_limit:g} s",
                               "time_limit")

@@ -1,5 +1,7 @@
 """schemathesis against the service's own /openapi.json: no 5xx, and responses that match the schema."""
 
+import os
+
 import pytest
 import schemathesis
 from hypothesis import HealthCheck, given, settings
@@ -32,7 +34,8 @@ def test_every_operation(live):
     assert len(operations) >= 15
     for op in operations:
         @given(case=op.as_strategy())
-        @settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck), database=None)
+        @settings(max_examples=int(os.environ.get("WHEELPLAN_EXAMPLES", "12")), deadline=None,
+                  suppress_health_check=list(HealthCheck), database=None)
         def run(case):
             case.call_and_validate(checks=checks)
 

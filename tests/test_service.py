@@ -162,6 +162,7 @@ def test_occupancy_grid_upload_and_inline_map(server):
 
 @pytest.mark.parametrize("kind,body,status,needle", [
     ("json", {"map_id": "nope", "robot": {"model": "omni"}, "start": [0, 0, 0], "goal": [1, 1, 0]}, 404, "no map"),
+    ("json", {"map_id": "", "robot": {"model": "omni"}, "start": [0, 0, 0], "goal": [1, 1, 0]}, 404, "no map"),
     ("json", {"map": {"info": {"resolution": 0.1, "width": 3, "height": 3}, "data": [0] * 8}, "robot": {"model": "omni"},
               "start": [0, 0, 0], "goal": [1, 1, 0]}, 422, "data has 8 values"),
     ("json", {"robot": {"model": "hovercraft"}, "start": [0, 0, 0], "goal": [1, 1, 0]}, 422, "robot.model"),
