@@ -95,24 +95,17 @@ def lower_bound(sf):
 
     The optimal steering cost is one for the cars and the diff drive.  The
     omni robot's constant twist is not a proven optimum, so its bound is the
-    time at the fastest speed and turn rate the wheels allow at all (support
-    functions of the feasible-twist polyhedron, by linear programming).  The
+    time at the fastest speed and turn rate the wheels allow at all (the
+    largest over the corners of the feasible-twist polyhedron).  The
     penalised Reeds-Shepp cost is at least min(1, reverse_penalty) times the
     shortest length.
     """
     from steering import Omni, ReedsShepp
 
     if isinstance(sf, Omni):
-        from scipy.optimize import linprog
-
-        n, b = sf.polyhedron.faces()
-        speed = 0.0
-        k = 128
-        for a in np.linspace(0, 2 * math.pi, k, endpoint=False):
-            r = linprog(-np.array([math.cos(a), math.sin(a), 0.0]), A_ub=n, b_ub=b, bounds=[(None, None)] * 3)
-            speed = max(speed, -r.fun)
-        speed /= math.cos(math.pi / k)  # the sampled directions miss the fastest by at most this
-        turn = -linprog(-np.array([0.0, 0.0, 1.0]), A_ub=n, b_ub=b, bounds=[(None, None)] * 3).fun
+        corners = sf.polyhedron.vertices()  # a linear function's maximum over a polytope is at a corner
+        speed = float(np.max(np.hypot(corners[:, 0], corners[:, 1])))  # convex, so also at a corner
+        turn = float(np.max(np.abs(corners[:, 2])))
 
         def omni_bound(q0, q1):
             dth = abs((q1[2] - q0[2] + math.pi) % (2 * math.pi) - math.pi)

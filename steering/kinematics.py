@@ -83,6 +83,21 @@ class TwistPolyhedron:
         """Whether the twist(s) respect every wheel's speed limit."""
         return self.usage(twist) <= 1.0 + tol
 
+    def vertices(self) -> np.ndarray:
+        """(K, 3) corners of the polyhedron, as (v_x, v_y, omega): every feasible point of three face planes."""
+        import itertools
+
+        n, b = self.faces()
+        out = []
+        for i, j, k in itertools.combinations(range(len(b)), 3):
+            a = n[[i, j, k]]
+            if abs(np.linalg.det(a)) < 1e-12:
+                continue
+            v = np.linalg.solve(a, b[[i, j, k]])
+            if np.all(n @ v <= b + 1e-9 * np.maximum(1.0, np.abs(b))):
+                out.append(v)
+        return np.unique(np.round(np.array(out), 12), axis=0)
+
     def max_scale(self, twist) -> float | np.ndarray:
         """The largest s with s * twist feasible (inf for the zero twist)."""
         u = self.usage(twist)

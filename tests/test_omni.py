@@ -77,3 +77,13 @@ def test_polyhedron():
     assert poly.contains(s * v) and not poly.contains(1.001 * s * v)
     assert np.max(n @ (s * v) - b) == pytest.approx(0.0, abs=1e-12)
     assert poly.max_scale(np.zeros(3)) == math.inf
+
+
+def test_polyhedron_corners():
+    # the mecanum robot of (13.10) with r = 1, l + w = 1, u_max = 1: |vx| + |vy| + |omega| <= 1 in each wheel
+    # combination, an octahedron with corners at the unit axes
+    poly = Omni.four_mecanum(1.0, 0.5, 0.5, 1.0).polyhedron
+    corners = poly.vertices()
+    assert len(corners) == 6
+    assert np.allclose(sorted(map(tuple, np.abs(corners).round(12))), sorted([(1, 0, 0)] * 2 + [(0, 1, 0)] * 2 + [(0, 0, 1)] * 2))
+    assert np.all(poly.contains(corners))
