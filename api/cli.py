@@ -146,7 +146,7 @@ def robot_from_args(args):
         params.update(doc)
     if model is None:
         raise UsageError("give --robot (dubins, reeds-shepp, diff-drive, omni) or --robot-file")
-    for flag, (name, _, _) in ROBOT_FLAGS.items():
+    for name, _, _ in ROBOT_FLAGS.values():
         v = getattr(args, name if name != "wheels" else "omni")
         if v is not None:
             params[name] = v

@@ -396,11 +396,13 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     def list_maps():
         return {"maps": store.list_maps()}
 
+    def _found(thing, kind: str, key: str):
+        if thing is None:
+            raise Problem9457(404, "Not found", f"no {kind} {key!r}", f"{kind}_id")
+        return thing
+
     def _map_or_404(mid: str) -> Map:
-        m = store.get_map(mid)
-        if m is None:
-            raise Problem9457(404, "Not found", f"no map {mid!r}", "map_id")
-        return m
+        return _found(store.get_map(mid), "map", mid)
 
     @app.get("/v1/maps/{mid}", dependencies=[Depends(auth)])
     def get_map(mid: str):
@@ -493,10 +495,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         return nav_msgs_path(doc) if format == "nav_msgs" else doc
 
     def _plan_or_404(pid: str) -> dict:
-        p = store.get_plan(pid)
-        if p is None:
-            raise Problem9457(404, "Not found", f"no plan {pid!r}", "plan_id")
-        return p
+        return _found(store.get_plan(pid), "plan", pid)
 
     @app.get("/v1/plans", dependencies=[Depends(auth)])
     def list_plans(limit: int = Query(50, ge=1, le=1000)):

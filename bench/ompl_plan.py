@@ -65,6 +65,14 @@ def pairs(m, world, n, rng):
     return out
 
 
+def problems(name: str, n: int):
+    """The map called ``name``, its collision world for FOOTPRINT, and n start/goal pairs (seed 42)."""
+    rel, opts = MAPS[name]
+    m = maps.load(os.path.join(DATA, rel), **opts)
+    world = CollisionWorld(m, FOOTPRINT)
+    return m, world, pairs(m, world, n, np.random.default_rng(42))
+
+
 def native_rs(m, exact_world, start, goal, planner, time_limit, seed):
     """OMPL alone: ReedsSheppStateSpace, its discrete motion validator, its path length objective.
 
@@ -115,10 +123,7 @@ def main():
     print(hdr)
     print("-" * len(hdr))
     for name in args.maps.split(","):
-        rel, opts = MAPS[name]
-        m = maps.load(os.path.join(DATA, rel), **opts)
-        world = CollisionWorld(m, FOOTPRINT)
-        probs = pairs(m, world, args.pairs, np.random.default_rng(42))
+        m, world, probs = problems(name, args.pairs)
         for planner in args.planners.split(","):
             limit = PLANNERS[planner]
             for rname, robot in ROBOTS.items():

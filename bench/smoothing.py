@@ -22,12 +22,10 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-import maps  # noqa: E402
-from maps.collision import CollisionWorld  # noqa: E402
 from planner import Problem, Robot, solve  # noqa: E402
 from planner.reference import reference_path  # noqa: E402
 
-from ompl_plan import DATA, FOOTPRINT, MAPS, pairs  # noqa: E402
+from ompl_plan import DATA, FOOTPRINT, problems  # noqa: E402
 
 ROBOTS = {"reeds-shepp": Robot("reeds-shepp", {"turning_radius": 0.5}, FOOTPRINT),
           "diff-drive": Robot("diff-drive", {"v_max": 0.5, "omega_max": 1.0}, FOOTPRINT)}
@@ -47,10 +45,7 @@ def main():
     print(hdr)
     print("-" * len(hdr))
     for name in args.maps.split(","):
-        rel, opts = MAPS[name]
-        m = maps.load(os.path.join(DATA, rel), **opts)
-        world = CollisionWorld(m, FOOTPRINT)
-        probs = pairs(m, world, args.pairs, np.random.default_rng(42))
+        m, world, probs = problems(name, args.pairs)
         for rname, robot in ROBOTS.items():
             refs = ok = bit_ok = bad = 0
             times, ratios = [], []

@@ -38,7 +38,7 @@ def grid_route(blocked: np.ndarray, start: tuple, goal: tuple) -> np.ndarray:
     size = 1
     gr, gc = goal
     while size > 0:
-        f, u = heap_f[0], heap_n[0]
+        u = heap_n[0]
         size -= 1
         heap_f[0], heap_n[0] = heap_f[size], heap_n[size]
         i = 0

@@ -41,7 +41,7 @@ class Robot:
         full = {k: v for k, (v, _) in PARAMETERS[self.model].items()}
         full.update(self.params)
         object.__setattr__(self, "params", full)
-        self.steering  # validates the parameters now, with the steering package's messages
+        _ = self.steering  # validates the parameters now, with the steering package's messages
 
     @property
     def steering(self) -> SteeringFunction:

@@ -1,7 +1,5 @@
 """The planning service: a real uvicorn server on 127.0.0.1, driven with httpx."""
 
-import io
-import json
 import math
 import os
 import socket
