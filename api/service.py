@@ -150,6 +150,49 @@ class PlanRequest(BaseModel):
     shortcut: Literal["deterministic", "random"] = "deterministic"
 
 
+class MapInfo(BaseModel):
+    """A stored map: metres, the map frame (x right, y up), cell (0, 0) at the lower left."""
+
+    model_config = ConfigDict(extra="allow")
+    id: str
+    name: str
+    kind: Literal["grid", "polygons"]
+    bounds: list[float] = Field(description="[xmin, ymin, xmax, ymax] in metres")
+    occupancy: float = Field(description="fraction of the map that is obstacle")
+    resolution: float | None = Field(None, description="metres per cell (grids)")
+    origin: list[float] | None = Field(None, description="[x, y] in metres of cell (0, 0)'s lower-left corner (grids)")
+    cells: list[int] | None = Field(None, description="[width, height] in cells (grids)")
+
+
+class SegmentDoc(BaseModel):
+    kind: Literal["L", "R", "S", "spin", "twist"]
+    direction: int = Field(description="+1 forward, -1 reverse")
+    length: float = Field(description="m travelled by the reference point")
+    angle: float = Field(description="rad of heading change, counter-clockwise positive")
+    duration: float = Field(description="s at the model's limits")
+    start: list[float] = Field(description="[x m, y m, theta rad]")
+    end: list[float] = Field(description="[x m, y m, theta rad]")
+    controls: dict[str, float] = Field(description="body twist v_x, v_y (m/s) and omega (rad/s)")
+
+
+class PlanDocument(BaseModel):
+    """A plan's result (plan.json's schema): poses in the map frame, SI units."""
+
+    model_config = ConfigDict(extra="allow")
+    id: str | None = None
+    state: str | None = Field(None, description="queued, running, done, failed, cancelled")
+    status: str | None = Field(None, description="exact, approximate, failed, invalid_start, invalid_goal, timeout")
+    reason: str | None = None
+    error_code: int | None = Field(None, description="nav2 ComputePathToPose error code (0 = NONE)")
+    error_msg: str | None = None
+    cost: float | None = Field(None, description="m for the cars, s for diff drive and omni")
+    length: float | None = Field(None, description="m")
+    duration: float | None = Field(None, description="s")
+    cusps: int | None = None
+    segments: list[SegmentDoc] | None = None
+    poses: list | None = Field(None, description="[x m, y m, theta rad] every `step` m (and rad); nav_msgs PoseStamped with ?format=nav_msgs")
+
+
 def grid_from_msg(g: OccupancyGrid, max_cells: int) -> Map:
     info = g.info
     if info.width * info.height > max_cells:
@@ -344,7 +387,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             "scale": {"type": "number"}, "resolution": {"type": "number"}, "threshold": {"type": "number"}}}},
         "application/json": {"schema": OccupancyGrid.model_json_schema(ref_template="#/components/schemas/{model}")}}}}
 
-    @app.post("/v1/maps", status_code=201, dependencies=[Depends(auth)], openapi_extra=upload_body)
+    @app.post("/v1/maps", status_code=201, dependencies=[Depends(auth)], openapi_extra=upload_body,
+              responses={201: {"model": MapInfo, "description": "stored; Location names it"}})
     async def upload_map(request: Request):
         """multipart: file(s) (a ROS YAML with its image, or one file of any format maps.load reads) and the
         map options as form fields (unknown, cell_size, scale, resolution, threshold); or JSON nav_msgs/OccupancyGrid."""
@@ -404,7 +448,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     def _map_or_404(mid: str) -> Map:
         return _found(store.get_map(mid), "map", mid)
 
-    @app.get("/v1/maps/{mid}", dependencies=[Depends(auth)])
+    @app.get("/v1/maps/{mid}", dependencies=[Depends(auth)], responses={200: {"model": MapInfo}})
     def get_map(mid: str):
         _map_or_404(mid)
         return store.map_info(mid)
@@ -473,7 +517,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                 state["pending"] -= 1
                 cancels.pop(pid, None)
 
-    @app.post("/v1/plans", dependencies=[Depends(auth)], responses={202: {"description": "accepted, poll Location"}})
+    @app.post("/v1/plans", dependencies=[Depends(auth)],
+              responses={200: {"model": PlanDocument, "description": "the plan (or nav_msgs/Path with ?format=nav_msgs)"},
+                         202: {"description": "accepted, poll Location"}})
     async def create_plan(req: PlanRequest, request: Request, format: Literal["plan", "nav_msgs"] = "plan"):
         """Plan; with 'Prefer: respond-async' answers 202 at once with Location: /v1/plans/{id}."""
         problem, map_id = _problem(req)
@@ -501,7 +547,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     def list_plans(limit: int = Query(50, ge=1, le=1000)):
         return {"plans": store.list_plans(limit)}
 
-    @app.get("/v1/plans/{pid}", dependencies=[Depends(auth)])
+    @app.get("/v1/plans/{pid}", dependencies=[Depends(auth)], responses={200: {"model": PlanDocument}})
     def get_plan(pid: str, format: Literal["plan", "nav_msgs"] = "plan"):
         p = _plan_or_404(pid)
         if p["state"] in ("queued", "running"):
