@@ -33,7 +33,7 @@ import shapely
 from maps.convert import rectangles
 from maps.errors import MapFormatError
 from maps.footprint import Footprint
-from maps.gridcheck import build_masks, first_hit, pack_pieces, poses_free, span_certified_free
+from maps.gridcheck import build_masks, first_hit, pack_pieces, poses_free, segments_verdict, span_certified_free
 from maps.map import Map
 from steering import Path
 from steering.base import as_pose, as_poses
@@ -364,9 +364,43 @@ class CollisionWorld:
 
     def path_free(self, path: Path) -> bool:
         """Whether every segment of the path is collision-free, by exact continuous collision."""
-        if not self._start_free(path.start):
+        segs = path.segments
+        if self._field is None or not segs:
+            return self._start_free(path.start) and all(
+                self._segment_contact(seg, stop_at_first_sample=True) is None for seg in segs)
+        return self.segments_free(np.array([s.start for s in segs]), np.array([s.twist for s in segs]),
+                                  np.array([s.duration for s in segs]))
+
+    def segments_free(self, starts: np.ndarray, twists: np.ndarray, durations: np.ndarray) -> bool:
+        """path_free for a path given as arrays: segment starts (K, 3), body twists (K, 3), durations (K,)."""
+        if not len(durations):
+            return True
+        if not self._start_free(starts[0]):
             return False
-        return all(self._segment_contact(seg, stop_at_first_sample=True) is None for seg in path.segments)
+        if self._field is None:
+            return all(self._segment_contact(_segment(s, w, d), stop_at_first_sample=True) is None
+                       for s, w, d in zip(starts, twists, durations))
+        occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts = self._grid_args()
+        verdict = segments_verdict(starts, twists, durations, self._reach, self._field, res, ox, oy, bounds,
+                                   occ, pieces, counts, radius, masks, mcounts)
+        if (verdict == 1).any():
+            return False
+        # the rest only the continuous check can tell
+        for k in np.flatnonzero(verdict == 2):
+            seg = _segment(starts[k], twists[k], durations[k])
+            if any(self._piece_contact(seg, t0, t1) is not None for t0, t1 in self._pieces_of(seg)):
+                return False
+        return True
+
+
+def _segment(start, twist, duration):
+    """A Segment for the continuous check, from arrays (its kind and length do not matter there)."""
+    from steering import Segment
+
+    x, y, th = (float(v) for v in start)
+    vx, vy, w = (float(v) for v in twist)
+    d = float(duration)
+    return Segment("twist", 1, math.hypot(vx, vy) * d, w * d, d, (x, y, th), twist_pose(x, y, th, vx, vy, w, d), (vx, vy, w))
 
 
 def clearance_field(m: Map) -> np.ndarray:

@@ -210,3 +210,30 @@ def span_certified_free(x, y, th, vx, vy, w, t0, t1, reach, dist, res, ox, oy, b
         if r < 0 or r >= h or c < 0 or c >= wd or dist[r, c] <= need:
             return False
     return True
+
+
+@numba.njit(cache=True)
+def segments_verdict(starts, twists, durations, reach, dist, res, ox, oy, bounds,
+                     occ, pieces, counts, radius, masks, mcounts) -> np.ndarray:
+    """Per segment of a path, what the cheap exact checks can tell: 0 free (the distance field proves it),
+    1 colliding (a pose on it collides: its end, or a sample half a cell of the fastest point's travel
+    apart), 2 unknown (only the continuous check can tell).  Stops at the first 1."""
+    out = np.full(starts.shape[0], 2, dtype=np.int64)
+    bins = masks.shape[0]
+    for k in range(starts.shape[0]):
+        x, y, th = starts[k, 0], starts[k, 1], starts[k, 2]
+        vx, vy, w = twists[k, 0], twists[k, 1], twists[k, 2]
+        d = durations[k]
+        if span_certified_free(x, y, th, vx, vy, w, 0.0, d, reach, dist, res, ox, oy, bounds):
+            out[k] = 0
+            continue
+        speed = math.hypot(vx, vy) + abs(w) * reach
+        n = max(2, int(math.ceil(speed * d / (0.5 * res))) + 1)
+        for i in range(n + 1):
+            t = d if i == 0 else d * (i - 1) / (n - 1)  # the end first: the likeliest place for a contact
+            px, py, pt = twist_pose(x, y, th, vx, vy, w, t)
+            if not _pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3],
+                              pieces, counts, radius, masks, mcounts, bins):
+                out[k] = 1
+                return out
+    return out
