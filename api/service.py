@@ -297,6 +297,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                fault_hook: bool = False) -> FastAPI:
     """The service.  ``fault_hook`` (tests only): a plan request with header 'X-Wheelplan-Fault: segfault' crashes its worker."""
     limits = limits or Limits()
+    from planner.isolation import set_spares
+
+    set_spares(workers)  # one warm worker per concurrent plan
     store = Store(db)
     store.fail_unfinished("the service stopped while this plan was queued or running")
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="plan")

@@ -1,7 +1,8 @@
 """Run each plan in a fresh worker process: OMPL holds the GIL and can crash; the caller must not.
 
-A worker is ``python -m planner.worker``; one is kept spare and warm (imports
-done, compiled kernels loaded) so a plan need not wait for start-up.  Each
+A worker is ``python -m planner.worker``; spares are kept warm (imports done,
+compiled kernels loaded; one by default, set_spares(n)) so a plan need not
+wait for start-up.  Each
 worker plans once and exits, so OMPL's seed always takes effect (it does only
 before the RNG's first use).  The time limit counts from when the worker
 starts planning; a worker that crashes gives a 'failed' result naming the
@@ -31,7 +32,14 @@ GRACE = 2.0
 #: seconds a worker may take to start (imports, and compiling kernels on a fresh clone's first run)
 STARTUP = 300.0
 _lock = threading.Lock()
-_spare: subprocess.Popen | None = None
+_spares: list[subprocess.Popen] = []
+_want = 1  # spare workers to keep warm
+
+
+def set_spares(n: int) -> None:
+    """Keep ``n`` spare workers warm (a service planning n at once wants n; a script one)."""
+    global _want
+    _want = max(0, int(n))
 
 
 def _start_worker() -> subprocess.Popen:
@@ -43,20 +51,22 @@ def _start_worker() -> subprocess.Popen:
 
 
 def _take_worker(keep_warm: bool) -> subprocess.Popen:
-    global _spare
     with _lock:
-        w = _spare if _spare is not None and _spare.poll() is None else None
-        _spare = _start_worker() if keep_warm else None
+        _spares[:] = [w for w in _spares if w.poll() is None]
+        w = _spares.pop(0) if _spares else None
+        while keep_warm and len(_spares) < _want:
+            _spares.append(_start_worker())
     return w if w is not None else _start_worker()
 
 
 @atexit.register
-def _drop_spare():
-    global _spare
-    if _spare is not None and _spare.poll() is None:
-        _spare.kill()
-        _spare.wait()
-    _spare = None
+def _drop_spares():
+    with _lock:
+        for w in _spares:
+            if w.poll() is None:
+                w.kill()
+                w.wait()
+        _spares.clear()
 
 
 class Cancelled(Exception):
