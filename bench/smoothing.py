@@ -23,7 +23,6 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from planner import Problem, Robot, solve  # noqa: E402
-from planner.reference import reference_path  # noqa: E402
 
 from ompl_plan import DATA, FOOTPRINT, problems  # noqa: E402
 
@@ -50,10 +49,8 @@ def main():
             refs = ok = bit_ok = bad = 0
             times, ratios = [], []
             for k, (a, b) in enumerate(probs):
-                has_ref = any(reference_path(m, a, b, r) is not None
-                              for r in (FOOTPRINT.circumscribed_radius, FOOTPRINT.inscribed_radius))
-                refs += has_ref
                 r = solve(Problem(m, robot, a, b, planner="subdivision", time_limit=2.0, seed=k + 1))
+                refs += not r.reason.startswith("no reference path")
                 bit = solve(Problem(m, robot, a, b, planner="BITstar", time_limit=args.bitstar, seed=k + 1))
                 bit_ok += bit.status == "exact"
                 if r.status == "exact":

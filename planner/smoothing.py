@@ -98,22 +98,58 @@ def subdivide(poses, sf: SteeringFunction, world: CollisionWorld, start=None, go
     return out
 
 
+def se2_reference(problem, ctx, budget: float) -> np.ndarray | None:
+    """A reference that ignores the motion constraints but not the footprint: OMPL RRTConnect in plain SE(2),
+    every state and every interpolated state (1/4 cell apart) checked with the real footprint."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.RNG.setSeed(int(problem.seed) % (2 ** 31 - 1) or 1)
+    space = ob.SE2StateSpace()
+    xmin, ymin, xmax, ymax = problem.map.bounds
+    b = ob.RealVectorBounds(2)
+    b.setLow(0, xmin); b.setHigh(0, xmax); b.setLow(1, ymin); b.setHigh(1, ymax)
+    space.setBounds(b)
+    ss = og.SimpleSetup(space)
+    world = ctx.world
+    ss.setStateValidityChecker(lambda s: world.is_free((s.getX(), s.getY(), s.getYaw())))
+    res = problem.map.resolution if problem.map.is_grid else 0.05
+    ss.getSpaceInformation().setStateValidityCheckingResolution(0.25 * res / space.getMaximumExtent())
+    s, g = space.allocState(), space.allocState()
+    for st, q in ((s, problem.start), (g, problem.goal)):
+        st.setX(q[0]); st.setY(q[1]); st.setYaw(q[2])
+    ss.setStartAndGoalStates(s, g, 1e-9)
+    ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
+    if not (ss.solve(max(0.05, budget)) and ss.haveExactSolutionPath()):
+        return None
+    sol = ss.getSolutionPath()
+    sol.interpolate()  # states along the SE(2) segments, so the reference follows what was checked
+    return np.array([(sol.getState(i).getX(), sol.getState(i).getY(), sol.getState(i).getYaw())
+                     for i in range(sol.getStateCount())])
+
+
 def search(problem, ctx) -> tuple[list[tuple] | None, str]:
     """The subdivision planner: a grid reference path (A* and line of sight on the map inflated by the
-    footprint's circumscribed radius, else its inscribed radius), then subdivision."""
+    footprint's circumscribed radius), then subdivision; where that finds no reference or stops, a
+    reference from RRTConnect in plain SE(2) with the real footprint, then subdivision again."""
     from planner.reference import reference_path
 
     fp = problem.robot.footprint
-    ref = None
-    for radius in (fp.circumscribed_radius, fp.inscribed_radius):
-        ref = reference_path(problem.map, problem.start, problem.goal, radius)
-        if ref is not None:
-            break
-    if ref is None:
-        return None, "no reference path: the grid has no route between start and goal for this footprint"
-    sub = subdivide(ref, ctx.sf, ctx.world, problem.start, problem.goal, deadline=ctx.deadline)
-    ctx.stats.motion_checks += sub.checks
-    ctx.stats.states = len(ref)
+    ref = reference_path(problem.map, problem.start, problem.goal, fp.circumscribed_radius)
+    sub = None
+    if ref is not None:
+        sub = subdivide(ref, ctx.sf, ctx.world, problem.start, problem.goal, deadline=ctx.deadline)
+        ctx.stats.motion_checks += sub.checks
+        ctx.stats.states = len(ref)
+    if sub is None or not sub.ok:
+        se2 = se2_reference(problem, ctx, 0.5 * ctx.search_budget())
+        if se2 is not None:
+            sub = subdivide(se2, ctx.sf, ctx.world, problem.start, problem.goal, deadline=ctx.deadline)
+            ctx.stats.motion_checks += sub.checks
+            ctx.stats.states = len(se2)
+    if sub is None:
+        return None, "no reference path: neither the grid nor RRTConnect in SE(2) joins start and goal for this footprint"
     if not sub.ok:
         return None, f"subdivision stopped at reference piece s = {sub.failed_piece[0]:.4f} .. {sub.failed_piece[1]:.4f}: {sub.reason}"
     return sub.states, ""
