@@ -123,6 +123,7 @@ def se2_reference(problem, ctx, budget: float) -> np.ndarray | None:
     ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
     if not (ss.solve(max(0.05, budget)) and ss.haveExactSolutionPath()):
         return None
+    ss.simplifySolution(max(0.02, 0.25 * budget))  # OMPL's shortcutting: RRTConnect's paths wander
     sol = ss.getSolutionPath()
     sol.interpolate()  # states along the SE(2) segments, so the reference follows what was checked
     return np.array([(sol.getState(i).getX(), sol.getState(i).getY(), sol.getState(i).getYaw())
