@@ -157,6 +157,8 @@ def robot_from_args(args):
 
 def path_document(sf: steering.SteeringFunction, p: Path, step: float) -> dict:
     """A JSON-ready description of a steering path: segments in SI units and sampled poses."""
+    from api.documents import segments_document
+
     return {
         "robot": sf.name,
         "word": p.word,
@@ -166,12 +168,7 @@ def path_document(sf: steering.SteeringFunction, p: Path, step: float) -> dict:
         "cusps": p.cusps,
         "start": list(p.start),
         "end": list(p.end),
-        "segments": [
-            {"kind": s.kind, "direction": s.direction, "length": s.length, "angle": s.angle,
-             "duration": s.duration, "start": list(s.start), "end": list(s.end),
-             "controls": {"v_x": s.twist[0], "v_y": s.twist[1], "omega": s.twist[2]}}
-            for s in p.segments
-        ],
+        "segments": segments_document(p),
         "poses": p.sample(step).tolist(),
     }
 

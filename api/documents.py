@@ -40,10 +40,14 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05) -> dict:
                    poses=path.sample(step).tolist(), wheel_commands=problem.robot.wheel_commands(path),
                    # JSON has no infinity: a path that turns in place has no maximum curvature (null)
                    metrics={k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in result.metrics.items()})
-        doc["segments"] = [
-            {"kind": s.kind, "direction": s.direction, "length": s.length, "angle": s.angle, "duration": s.duration,
+        doc["segments"] = segments_document(path)
+    return doc
+
+
+def segments_document(path) -> list[dict]:
+    """A path's segments as JSON: kind, direction, length (m), angle (rad), duration (s), start and end poses,
+    and the body twist as controls (m/s, rad/s)."""
+    return [{"kind": s.kind, "direction": s.direction, "length": s.length, "angle": s.angle, "duration": s.duration,
              "start": list(s.start), "end": list(s.end),
              "controls": {"v_x": s.twist[0], "v_y": s.twist[1], "omega": s.twist[2]}}
-            for s in path.segments
-        ]
-    return doc
+            for s in path.segments]

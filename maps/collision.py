@@ -337,8 +337,6 @@ class CollisionWorld:
     def _segment_contact(self, seg, stop_at_first_sample: bool) -> float | None:
         if self._certified_free(seg, 0.0, seg.duration):  # the common case in open space, in one call
             return None
-        if stop_at_first_sample and self._field is not None and not self._start_free(seg.end):
-            return seg.duration  # any contact will do, and the end is the likeliest place for one
         t_hit = self._first_sampled_hit(seg)
         if t_hit is not None and stop_at_first_sample:
             return t_hit
@@ -365,9 +363,8 @@ class CollisionWorld:
     def path_free(self, path: Path) -> bool:
         """Whether every segment of the path is collision-free, by exact continuous collision."""
         segs = path.segments
-        if self._field is None or not segs:
-            return self._start_free(path.start) and all(
-                self._segment_contact(seg, stop_at_first_sample=True) is None for seg in segs)
+        if not segs:
+            return self._start_free(path.start)
         return self.segments_free(np.array([s.start for s in segs]), np.array([s.twist for s in segs]),
                                   np.array([s.duration for s in segs]))
 
