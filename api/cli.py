@@ -295,7 +295,13 @@ def cmd_solve(args) -> int:
     if not (args.step > 0):
         raise UsageError(f"--step must be > 0, got {args.step}")
     problem = Problem(m, robot, start, goal, planner=args.planner, time_limit=args.time_limit, seed=args.seed,
-                      goal_tolerance=tuple(tol), smooth=args.smooth, shortcut=args.shortcut)
+                      goal_tolerance=tuple(tol), smooth=args.smooth, shortcut=args.shortcut,
+                      primitives=args.primitives, headings=args.headings, heuristic_weight=args.heuristic_weight,
+                      non_straight_penalty=args.non_straight_penalty, max_iterations=args.max_iterations)
+    if args.primitives:  # a bad file is the user's error (exit 2), found here rather than in the worker
+        from planner.lattice.formats import load_primitives
+
+        load_primitives(args.primitives, robot)
     result = solve(problem, keep_warm=False)
     if args.out:
         from api.documents import plan_document
@@ -314,6 +320,27 @@ def cmd_solve(args) -> int:
         return 0
     print(f"wheelplan: {result.status}: {result.reason}", file=sys.stderr)
     return 1
+
+
+def cmd_primitives(args) -> int:
+    from planner.lattice.formats import load_primitives, write_nav2
+    from planner.lattice.primitives import cached
+
+    robot = robot_from_args(args)
+    if args.action == "generate":
+        if not (args.resolution and args.resolution > 0):
+            raise UsageError(f"--resolution must be > 0 m, got {args.resolution}")
+        ps = cached(robot, args.resolution, args.headings)
+        write_nav2(ps, args.out)
+        print(f"{len(ps.primitives)} primitives for a {robot.model} robot, {ps.n_headings} headings, "
+              f"{ps.resolution:g} m cells; wrote {args.out}")
+        return 0
+    ps = load_primitives(args.file, robot)
+    print(f"{args.file}: {len(ps.primitives)} primitives, {ps.n_headings} headings, {ps.resolution:g} m cells")
+    for p in ps.primitives:
+        print(f"  heading {p.start:2d} -> {p.end:2d}  cells {p.cells[0]:+4d},{p.cells[1]:+4d}  "
+              f"cost {p.cost:8.4f}  {p.path.word}")
+    return 0
 
 
 def cmd_serve(args) -> int:
@@ -374,8 +401,25 @@ def make_parser() -> argparse.ArgumentParser:
     v.add_argument("--seed", type=int, default=1)
     v.add_argument("--goal-tolerance", default="0.01,0.01", help="position m, heading rad")
     v.add_argument("--step", type=float, default=0.05, help="sampling step of the poses in --out (m, rad)")
+    v.add_argument("--primitives", help="lattice planners: a nav2 .json or SBPL .mprim primitive file "
+                                        "(default: a set generated for the robot at the map's resolution)")
+    v.add_argument("--headings", type=int, default=16, help="lattice planners: headings of a generated set")
+    v.add_argument("--heuristic-weight", type=float, default=1.0,
+                   help="lattice: weighted A*, a plan within this factor of the lattice optimum (>= 1)")
+    v.add_argument("--non-straight-penalty", type=float, default=1.0, help="lattice: cost factor on turning primitives")
+    v.add_argument("--max-iterations", type=int, help="lattice: stop after this many expansions")
     v.add_argument("--out", help="write the plan as JSON here")
     v.add_argument("--picture", help="draw the plan here (.png or .svg)")
+    pr = sub.add_parser("primitives", help="lattice motion primitives")
+    psub = pr.add_subparsers(dest="action", required=True, parser_class=_Parser)
+    g = psub.add_parser("generate", help="generate a set for a robot and write it as nav2 lattice JSON")
+    add_robot_flags(g)
+    g.add_argument("--resolution", type=float, required=True, help="grid resolution (m per cell)")
+    g.add_argument("--headings", type=int, default=16, help="number of headings (a multiple of 4)")
+    g.add_argument("-o", "--out", required=True, help="the .json file to write")
+    sh = psub.add_parser("show", help="list a primitive file's moves as the robot would drive them")
+    add_robot_flags(sh)
+    sh.add_argument("file", help="nav2 .json or SBPL .mprim")
     sv = sub.add_parser("serve", help="the planning service over HTTP")
     sv.add_argument("--host", default="127.0.0.1")
     sv.add_argument("--port", type=int, default=8000)
@@ -402,7 +446,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = make_parser().parse_args(join_negative_values(argv))
         status = {"demo": cmd_demo, "steer": cmd_steer, "map": cmd_map, "solve": cmd_solve,
-                  "serve": cmd_serve}[args.command](args)
+                  "primitives": cmd_primitives, "serve": cmd_serve}[args.command](args)
         sys.stdout.flush()  # here, so that a closed pipe is caught below and not at exit
         return status
     except (UsageError, ValueError) as e:  # SteeringError and MapFormatError are ValueErrors

@@ -10,7 +10,7 @@ does call from Python decides everything that matters:
 - the OptimizationObjective's motionCost is our steering cost (time for the
   diff drive and omni, penalised length for Reeds-Shepp with penalties), so the
   optimising planners optimise the true cost; its heuristic is a lower bound
-  on any motion's cost (planner.ompl_backend.lower_bound), so it is admissible.
+  on any motion's cost (planner.bounds.lower_bound), so it is admissible.
 planner.run joins the solution's states by our steering paths, shortcuts them
 and certifies the whole path again before it is returned.
 
@@ -31,6 +31,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
+from planner.bounds import lower_bound
 from planner.problem import Problem
 
 ou.setLogLevel(ou.LOG_NONE)
@@ -88,35 +89,6 @@ class _MotionValidator(ob.MotionValidator):
     def checkMotion(self, s1, s2, *last_valid):
         self.counters.motions += 1
         return self.world.path_free(self.sf.path(_pose(s1), _pose(s2)))
-
-
-def lower_bound(sf):
-    """A function (q0, q1) -> a cost no motion between the poses can beat, among obstacles or not.
-
-    The optimal steering cost is one for the cars and the diff drive.  The
-    omni robot's constant twist is not a proven optimum, so its bound is the
-    time at the fastest speed and turn rate the wheels allow at all (the
-    largest over the corners of the feasible-twist polyhedron).  The
-    penalised Reeds-Shepp cost is at least min(1, reverse_penalty) times the
-    shortest length.
-    """
-    from steering import Omni, ReedsShepp
-
-    if isinstance(sf, Omni):
-        corners = sf.polyhedron.vertices()  # a linear function's maximum over a polytope is at a corner
-        speed = float(np.max(np.hypot(corners[:, 0], corners[:, 1])))  # convex, so also at a corner
-        turn = float(np.max(np.abs(corners[:, 2])))
-
-        def omni_bound(q0, q1):
-            dth = abs((q1[2] - q0[2] + math.pi) % (2 * math.pi) - math.pi)
-            return max(math.hypot(q1[0] - q0[0], q1[1] - q0[1]) / speed, dth / turn)
-
-        return omni_bound
-    if isinstance(sf, ReedsShepp) and (sf.reverse_penalty != 1.0 or sf.gear_change_penalty != 0.0):
-        plain = ReedsShepp(sf.turning_radius, speed=sf.speed)
-        factor = min(1.0, sf.reverse_penalty)
-        return lambda q0, q1: factor * plain.distance(q0, q1)
-    return sf.distance
 
 
 class _SteeringCost(ob.OptimizationObjective):
@@ -205,8 +177,8 @@ def _prm_query(planner, si, problem, sf, world, counters, deadline) -> list[tupl
     return None
 
 
-def search(problem: Problem, ctx) -> tuple[list[tuple] | None, str]:
-    """OMPL's search for ``problem``: the solution's states (start first), or None and why."""
+def search(problem: Problem, ctx) -> tuple[list[tuple] | None, str, None]:
+    """OMPL's search for ``problem``: the solution's states (start first), or None; why; no legs (planner.run)."""
     ou.RNG.setSeed(int(problem.seed) % (2 ** 31 - 1) or 1)  # before anything draws from OMPL's RNG
     sf, world, stats = ctx.sf, ctx.world, ctx.stats
     counters = _Counters()
@@ -229,7 +201,7 @@ def search(problem: Problem, ctx) -> tuple[list[tuple] | None, str]:
     ss.setPlanner(planner)
     budget = ctx.search_budget()
     if budget <= 0:
-        return None, "no time left for planning after set-up"
+        return None, "no time left for planning after set-up", None
     if problem.planner in ("FMT", "BFMT"):
         planner.setNumSamples(int(max(100, min(1000, FMT_SAMPLES_PER_SECOND * budget))))
     states = None
@@ -249,4 +221,4 @@ def search(problem: Problem, ctx) -> tuple[list[tuple] | None, str]:
     stats.states = pd.numVertices()
     stats.collision_checks += counters.poses
     stats.motion_checks += counters.motions
-    return states, f"{problem.planner} found no path in {budget:.2f} s ({text})"
+    return states, f"{problem.planner} found no path in {budget:.2f} s ({text})", None

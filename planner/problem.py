@@ -34,6 +34,14 @@ class Problem:
     goal_tolerance: tuple = (0.01, 0.01)
     smooth: str | None = None  # "subdivision": smooth the search's waypoints before shortcutting
     shortcut: str = "deterministic"  # or "random" (seeded by seed)
+    # the lattice planners: a nav2 .json or SBPL .mprim file (default: a set generated for the robot),
+    # headings of a generated set, the cost factor on turning primitives, limits on expansions and stored states
+    primitives: str | None = None
+    headings: int = 16
+    non_straight_penalty: float = 1.0
+    heuristic_weight: float = 1.0  # lattice: weighted A*, a plan within this factor of the lattice optimum
+    max_iterations: int | None = None
+    max_states: int | None = None
 
     def __post_init__(self):
         try:
@@ -60,6 +68,21 @@ class Problem:
             raise PlannerError(f"smooth must be None or 'subdivision', got {self.smooth!r}")
         if self.shortcut not in ("deterministic", "random"):
             raise PlannerError(f"shortcut must be 'deterministic' or 'random', got {self.shortcut!r}")
+        if self.primitives is not None and not isinstance(self.primitives, str):
+            raise PlannerError(f"primitives must be a file name, got {self.primitives!r}")
+        if not isinstance(self.headings, (int, np.integer)) or isinstance(self.headings, bool) or \
+                self.headings < 4 or self.headings % 4:
+            raise PlannerError(f"headings must be a multiple of 4 (>= 4), got {self.headings!r}")
+        nsp = self.non_straight_penalty
+        if not isinstance(nsp, (int, float)) or not math.isfinite(nsp) or nsp < 1.0:
+            raise PlannerError(f"non_straight_penalty must be a factor >= 1, got {nsp!r}")
+        hw = self.heuristic_weight
+        if not isinstance(hw, (int, float)) or isinstance(hw, bool) or not math.isfinite(hw) or hw < 1.0:
+            raise PlannerError(f"heuristic_weight must be a factor >= 1, got {hw!r}")
+        for name in ("max_iterations", "max_states"):
+            v = getattr(self, name)
+            if v is not None and (not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1):
+                raise PlannerError(f"{name} must be a whole number >= 1, got {v!r}")
 
 
 @dataclass
@@ -69,6 +92,7 @@ class Stats:
     states: int = 0  # vertices in the planner's graph
     collision_checks: int = 0  # pose checks
     motion_checks: int = 0  # exact steering-path checks
+    expansions: int = 0  # states expanded (the lattice planners)
     shortcut_gain: float = 0.0  # cost removed by shortcutting
 
 

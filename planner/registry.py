@@ -7,9 +7,9 @@ from planner.errors import PlannerError
 #: canonical names, as OMPL spells them; lookups are case-insensitive
 OMPL_PLANNERS = ("RRTConnect", "RRT", "RRTstar", "InformedRRTstar", "BITstar", "AORRTC", "PRMstar", "FMT", "BFMT", "KPIECE1")
 #: planners that keep improving until the time limit
-OPTIMIZING = {"RRTstar", "InformedRRTstar", "BITstar", "AORRTC", "PRMstar", "FMT", "BFMT"}
+OPTIMIZING = {"RRTstar", "InformedRRTstar", "BITstar", "AORRTC", "PRMstar", "FMT", "BFMT", "lattice-anytime"}
 #: the project's own planners
-OWN_PLANNERS = ("subdivision",)
+OWN_PLANNERS = ("subdivision", "lattice", "lattice-anytime")
 PLANNERS = OMPL_PLANNERS + OWN_PLANNERS
 _BY_LOWER = {p.lower(): p for p in PLANNERS}
 

@@ -1,10 +1,12 @@
 """One planning pipeline for every search: check, search, join, smooth, shortcut, certify.
 
 A search (OMPL's planners in planner.ompl_backend, the subdivision planner in
-planner.smoothing) only returns waypoints, start first.  Everything else is
-here, the same for all of them: the start and goal are checked, the direct
-steering path is tried first, the waypoints are joined by exact steering
-paths, optionally smoothed by recursive subdivision, shortcut (never worse),
+planner.smoothing, the lattice planners in planner.lattice.search) returns
+waypoints, start first, why when it has none, and the exact path of each leg
+between waypoints when that is not the steering function's own (lattice
+primitives).  Everything else is here, the same for all of them: the start
+and goal are checked, the direct steering path is tried first, the waypoints
+are joined by exact steering paths, optionally smoothed by recursive subdivision, shortcut (never worse),
 and the whole path is certified by the exact continuous check before it is
 returned.  Runs in a worker process (planner.isolation).
 """
@@ -45,6 +47,8 @@ class Context:
 def _search(problem: Problem):
     if problem.planner == "subdivision":
         from planner.smoothing import search
+    elif problem.planner in ("lattice", "lattice-anytime"):
+        from planner.lattice.search import search
     else:
         from planner.ompl_backend import search
     return search
@@ -78,14 +82,17 @@ def plan(problem: Problem) -> Result:
     if world.path_free(direct):  # the obstacle-free optimum is free: nothing beats it
         return done("exact", path=direct)
 
-    states, why = _search(problem)(problem, ctx)
+    states, why, legs = _search(problem)(problem, ctx)
     if not states:
         return done("timeout" if time.perf_counter() >= ctx.deadline - 1e-3 or "found no path" in why else "failed", why)
     exact = goal_reached(states[-1], problem.goal, problem.goal_tolerance)
     if not exact:
         stats.motion_checks += 1
-        if world.path_free(sf.path(states[-1], problem.goal)):
+        join = sf.path(states[-1], problem.goal)
+        if world.path_free(join):
             states.append(problem.goal)
+            if legs is not None:
+                legs.append(join)
             exact = True
     if problem.smooth == "subdivision" and problem.planner != "subdivision":
         from planner.smoothing import subdivide
@@ -93,12 +100,14 @@ def plan(problem: Problem) -> Result:
         sub = subdivide(np.array(states), sf, world, deadline=ctx.deadline)
         stats.motion_checks += sub.checks
         if sub.ok:
-            states = sub.states
-    before = float(np.sum(sf.distance_many(np.array(states[:-1]), np.array(states[1:])))) if len(states) > 1 else 0.0
-    states, checks = shortcut(states, sf, world, ctx.deadline,
-                              rng=np.random.default_rng(problem.seed) if problem.shortcut == "random" else None)
+            states, legs = sub.states, None
+    if legs is None:
+        legs = [sf.path(a, b) for a, b in zip(states, states[1:])]
+    before = float(sum(p.cost for p in legs))
+    states, legs, checks = shortcut(states, sf, world, ctx.deadline, legs=legs,
+                                    rng=np.random.default_rng(problem.seed) if problem.shortcut == "random" else None)
     stats.motion_checks += checks
-    path = concatenate([sf.path(a, b) for a, b in zip(states, states[1:])])
+    path = concatenate(legs) if legs else sf.path(states[0], states[0])
     stats.shortcut_gain = max(0.0, before - path.cost)
     contact = world.first_collision(path)
     if contact is not None:
@@ -126,3 +135,6 @@ def warm_up() -> None:
         sf.distance_many(np.array([a, b]), np.array([b, a]))
     CollisionWorld(m, Footprint.circle(0.1)).are_free(np.array([(0.5, 0.5, 0.0)]))
     reference_path(Map.from_grid(np.zeros((10, 10), dtype=bool), 0.1), (0.2, 0.2, 0.0), (0.8, 0.7, 0.0), 0.05)
+    from planner.lattice.search import warm_up as lattice_warm_up
+
+    lattice_warm_up()

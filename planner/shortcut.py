@@ -7,29 +7,31 @@ import time
 import numpy as np
 
 from maps.collision import CollisionWorld
-from steering import SteeringFunction
+from steering import Path, SteeringFunction
 
 
 def shortcut(states: list[tuple], sf: SteeringFunction, world: CollisionWorld, deadline: float = float("inf"),
-             rng: np.random.Generator | None = None) -> tuple[list[tuple], int]:
+             rng: np.random.Generator | None = None, legs: list[Path] | None = None) -> tuple[list[tuple], list[Path], int]:
     """Fewer, cheaper waypoints: the same start and goal, never a costlier path.
 
     Deterministic (rng None): from each kept pose, jump to the farthest later
     pose whose direct steering path is collision-free and cheaper than the way
     through the poses between, and repeat passes until one improves nothing.
     With an rng: random pairs instead, as many as time allows.  Stops at
-    ``deadline`` (time.perf_counter seconds).  Returns the poses and the number
-    of exact motion checks made.
+    ``deadline`` (time.perf_counter seconds).  ``legs``: the path between each
+    pair of consecutive poses when it is not the steering function's own (a
+    lattice primitive, say); by default it is.  Returns the poses, the legs and
+    the number of exact motion checks made.
     """
     states = list(states)
+    legs = list(legs) if legs is not None else [sf.path(a, b) for a, b in zip(states, states[1:])]
     checks = 0
     improved = True
     while improved and len(states) > 2 and time.perf_counter() < deadline:
         improved = False
-        legs = sf.distance_many(np.array(states[:-1]), np.array(states[1:]))
-        prefix = np.concatenate([[0.0], np.cumsum(legs)])
+        prefix = np.concatenate([[0.0], np.cumsum([p.cost for p in legs])])
         if rng is None:
-            out = [states[0]]
+            out, out_legs = [states[0]], []
             i = 0
             n = len(states)
             while i < n - 1:
@@ -40,13 +42,15 @@ def shortcut(states: list[tuple], sf: SteeringFunction, world: CollisionWorld, d
                     direct = sf.distance(states[i], states[j])
                     if direct < prefix[j] - prefix[i] - 1e-9:
                         checks += 1
-                        if world.path_free(sf.path(states[i], states[j])):
+                        path = sf.path(states[i], states[j])
+                        if world.path_free(path):
                             nxt = j
                             improved = True
                             break
                 out.append(states[nxt])
+                out_legs.append(path if nxt > i + 1 else legs[i])
                 i = nxt
-            states = out
+            states, legs = out, out_legs
         else:
             for _ in range(4 * len(states)):
                 if time.perf_counter() >= deadline or len(states) < 3:
@@ -57,8 +61,10 @@ def shortcut(states: list[tuple], sf: SteeringFunction, world: CollisionWorld, d
                 direct = sf.distance(states[i], states[j])
                 if direct < prefix[j] - prefix[i] - 1e-9:
                     checks += 1
-                    if world.path_free(sf.path(states[i], states[j])):
+                    path = sf.path(states[i], states[j])
+                    if world.path_free(path):
                         states = states[:i + 1] + states[j:]
+                        legs = legs[:i] + [path] + legs[j:]
                         improved = True
                         break
-    return states, checks
+    return states, legs, checks

@@ -130,7 +130,7 @@ def se2_reference(problem, ctx, budget: float) -> np.ndarray | None:
                      for i in range(sol.getStateCount())])
 
 
-def search(problem, ctx) -> tuple[list[tuple] | None, str]:
+def search(problem, ctx) -> tuple[list[tuple] | None, str, None]:
     """The subdivision planner: a grid reference path (A* and line of sight on the map inflated by the
     footprint's circumscribed radius), then subdivision; where that finds no reference or stops, a
     reference from RRTConnect in plain SE(2) with the real footprint, then subdivision again."""
@@ -150,7 +150,7 @@ def search(problem, ctx) -> tuple[list[tuple] | None, str]:
             ctx.stats.motion_checks += sub.checks
             ctx.stats.states = len(se2)
     if sub is None:
-        return None, "no reference path: neither the grid nor RRTConnect in SE(2) joins start and goal for this footprint"
+        return None, "no reference path: neither the grid nor RRTConnect in SE(2) joins start and goal for this footprint", None
     if not sub.ok:
-        return None, f"subdivision stopped at reference piece s = {sub.failed_piece[0]:.4f} .. {sub.failed_piece[1]:.4f}: {sub.reason}"
-    return sub.states, ""
+        return None, f"subdivision stopped at reference piece s = {sub.failed_piece[0]:.4f} .. {sub.failed_piece[1]:.4f}: {sub.reason}", None
+    return sub.states, "", None

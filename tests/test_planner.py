@@ -179,7 +179,7 @@ def test_problem_validation():
 
 def test_cost_heuristics_are_lower_bounds(rng):
     """No steering path, and no chain of them through a random via pose, costs less than the heuristic."""
-    from planner.ompl_backend import lower_bound
+    from planner.bounds import lower_bound
     from steering import DiffDrive, Omni, ReedsShepp
 
     for sf in (Omni.four_mecanum(0.05, 0.3, 0.2, 10.0), Omni.three_omniwheel(0.05, 0.2, 8.0), DiffDrive(0.5, 1.0),

@@ -1,0 +1,374 @@
+"""The compiled core of the lattice search: A* over (cell, heading, gear) with lazy admissible heuristics.
+
+Everything here is numba and numpy arrays; planner.lattice.search drives it.
+The kernel runs until it needs Python (an analytic expansion to try, a table
+to grow, the clock to look at) and returns a code; its whole state lives in
+the arrays it is given, so the next call carries on where it stopped.
+
+States are int64 keys ((cell * H + heading) * G + gear), cell = row * nx + col.
+A hash table with linear probing maps a key to its slot (g, parent key,
+primitive); it is sized to what the search touches, not to the whole lattice.
+The open list is a binary heap of (f, g, key) with stale entries skipped.
+
+The heuristic is the larger of two lower bounds on the cost to the goal:
+- h2d, obstacle-aware: a Dijkstra from the goal over an 8-connected grid of
+  the cells whose points can be the reference point of a free footprint (the
+  inscribed disc fits), computed lazily as the search asks.  The robot's
+  reference point moves through such cells only, and a path of length L
+  through them lets the grid go from its first cell to its last in at most
+  OCTILE * L + 2 cells' diagonals (the 8-connected metric overestimates
+  Euclidean length by at most 1 / cos(pi / 8) = 1.0824), so D / OCTILE - SLACK
+  is a lower bound on the distance to drive, and times the cheapest cost
+  per metre a lower bound on the cost.
+- the obstacle-free steering cost from the state to the exact goal, computed
+  once per state as asked (kept for every state of lattices up to
+  planner.lattice.search.LUT_CAP states, else in a window around the goal): no motion among
+  obstacles beats the optimal one without them (for omni, whose constant
+  twist is not a proven optimum, the time at the fastest speed and turn rate
+  the wheels allow instead).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from steering.car import to_local
+from steering.diff_drive import _unit_args, dd_unit
+from steering.dubins import _best as dubins_best
+from steering.reeds_shepp import rs_best_into
+from steering.twist import relative_pose
+
+DUBINS, REEDS_SHEPP, DIFF_DRIVE, OMNI = 0, 1, 2, 3
+OCTILE = 1.0 / math.cos(math.pi / 8.0)
+INF = math.inf
+
+# return codes
+EMPTY, DONE, YIELD, REQUEST, GROW_TABLE, GROW_HEAP, LIMIT, CAP = range(8)
+# int counters I[...]
+I_HEAP, I_STATES, I_EXPANDED, I_SINCE, I_GOAL_KEY, I_REQ_KEY, I_HEAP2, I_LIMIT, I_CAP, I_GOAL_KIND = range(10)
+# float values F[...]
+F_GOAL_COST, F_WEIGHT, F_RATIO = range(3)
+
+
+@numba.njit(cache=True)
+def steer_bound(model, bp, x0, y0, t0, x1, y1, t1, raw, bk, bl, spin, val):
+    """A lower bound on the cost of any motion from (x0, y0, t0) to (x1, y1, t1) (see the module text)."""
+    if model == DUBINS:
+        x, y, phi = to_local(x0, y0, t0, x1, y1, t1, bp[0])
+        return dubins_best(x, y, phi)[2] * bp[0]
+    if model == REEDS_SHEPP:
+        x, y, phi = to_local(x0, y0, t0, x1, y1, t1, bp[0])
+        return rs_best_into(x, y, phi, 1.0, 0.0, raw, bk, bl)[1] * bp[0] * bp[1]
+    if model == DIFF_DRIVE:
+        x, y, phi = _unit_args(x0, y0, t0, x1, y1, t1, bp[0])
+        n = dd_unit(x, y, phi, spin, val)
+        t = 0.0
+        for k in range(n):
+            t += abs(val[k])
+        return t * 2.0 / bp[1]
+    dx, dy, dth = relative_pose(x0, y0, t0, x1, y1, t1)
+    return max(math.hypot(dx, dy) / bp[0], abs(dth) / bp[1])
+
+
+@numba.njit(cache=True, inline="always")
+def _hash(key, mask):
+    h = np.uint64(key) * np.uint64(11400714819323198485)
+    return np.int64(h >> np.uint64(40)) & mask
+
+
+@numba.njit(cache=True)
+def find(keys, key):
+    """The slot holding ``key``, or -1."""
+    mask = keys.shape[0] - 1
+    i = _hash(key, mask)
+    while True:
+        k = keys[i]
+        if k == key:
+            return i
+        if k == -1:
+            return -1
+        i = (i + 1) & mask
+
+
+@numba.njit(cache=True)
+def insert(keys, key):
+    """The slot of ``key``, claiming an empty one if it is new: (slot, new)."""
+    mask = keys.shape[0] - 1
+    i = _hash(key, mask)
+    while True:
+        k = keys[i]
+        if k == key:
+            return i, False
+        if k == -1:
+            keys[i] = key
+            return i, True
+        i = (i + 1) & mask
+
+
+@numba.njit(cache=True)
+def rehash(keys, g, par, prim, nkeys, ng, npar, nprim):
+    """Move every entry into the (larger, empty) new table."""
+    for i in range(keys.shape[0]):
+        if keys[i] != -1:
+            j, _ = insert(nkeys, keys[i])
+            ng[j], npar[j], nprim[j] = g[i], par[i], prim[i]
+
+
+@numba.njit(cache=True, inline="always")
+def _push(hf, hg, hk, n, f, g, key):
+    i = n
+    while i > 0:
+        p = (i - 1) >> 1
+        if hf[p] <= f:
+            break
+        hf[i], hg[i], hk[i] = hf[p], hg[p], hk[p]
+        i = p
+    hf[i], hg[i], hk[i] = f, g, key
+    return n + 1
+
+
+@numba.njit(cache=True, inline="always")
+def _pop(hf, hg, hk, n):
+    f, g, key = hf[0], hg[0], hk[0]
+    n -= 1
+    lf, lg, lk = hf[n], hg[n], hk[n]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= n:
+            break
+        if c + 1 < n and hf[c + 1] < hf[c]:
+            c += 1
+        if hf[c] >= lf:
+            break
+        hf[i], hg[i], hk[i] = hf[c], hg[c], hk[c]
+        i = c
+    if n > 0:
+        hf[i], hg[i], hk[i] = lf, lg, lk
+    return f, g, key, n
+
+
+@numba.njit(cache=True)
+def seed(keys, g, par, prim, hf, hg, hk, I, F, key, cost, h, edge):
+    """Put a start state (reached by start edge ``edge`` at ``cost``) in the table and the open list."""
+    s, new = insert(keys, key)
+    if new:
+        I[I_STATES] += 1
+    elif cost >= g[s]:
+        return
+    g[s], par[s], prim[s] = cost, -1, -(edge + 1)
+    I[I_HEAP] = _push(hf, hg, hk, I[I_HEAP], cost + F[F_WEIGHT] * h, cost, key)
+
+
+# ---- the lazy 2-D Dijkstra from the goal -------------------------------------------------------------
+
+@numba.njit(cache=True)
+def _h2_push(heap, pos, d2, n, c):
+    i = pos[c] if pos[c] >= 0 else n
+    if pos[c] < 0:
+        n += 1
+    while i > 0:
+        p = (i - 1) >> 1
+        if d2[heap[p]] <= d2[c]:
+            break
+        heap[i] = heap[p]
+        pos[heap[i]] = i
+        i = p
+    heap[i] = c
+    pos[c] = i
+    return n
+
+
+@numba.njit(cache=True)
+def _h2_pop(heap, pos, d2, n):
+    top = heap[0]
+    pos[top] = -2  # settled
+    n -= 1
+    if n > 0:
+        last = heap[n]
+        i = 0
+        while True:
+            c = 2 * i + 1
+            if c >= n:
+                break
+            if c + 1 < n and d2[heap[c + 1]] < d2[heap[c]]:
+                c += 1
+            if d2[heap[c]] >= d2[last]:
+                break
+            heap[i] = heap[c]
+            pos[heap[i]] = i
+            i = c
+        heap[i] = last
+        pos[last] = i
+    return top, n
+
+
+@numba.njit(cache=True)
+def h2_init(free2, nx2, d2, heap, pos, I, goal_cell):
+    """Start the Dijkstra at the goal's cell of the heuristic grid."""
+    d2[:] = INF
+    pos[:] = -1
+    I[I_HEAP2] = 0
+    if free2[goal_cell]:
+        d2[goal_cell] = 0.0
+        I[I_HEAP2] = _h2_push(heap, pos, d2, 0, goal_cell)
+
+
+@numba.njit(cache=True)
+def h2_query(free2, nx2, res2, d2, heap, pos, I, c):
+    """The grid distance (m) from the goal to heuristic cell ``c``, settling cells until it is known."""
+    n = I[I_HEAP2]
+    ny2 = free2.shape[0] // nx2
+    diag = res2 * math.sqrt(2.0)
+    while pos[c] != -2 and n > 0:
+        u, n = _h2_pop(heap, pos, d2, n)
+        uy, ux = u // nx2, u % nx2
+        du = d2[u]
+        for dy in range(-1, 2):
+            vy = uy + dy
+            if vy < 0 or vy >= ny2:
+                continue
+            for dx in range(-1, 2):
+                vx = ux + dx
+                if (dx == 0 and dy == 0) or vx < 0 or vx >= nx2:
+                    continue
+                v = vy * nx2 + vx
+                if not free2[v] or pos[v] == -2:
+                    continue
+                nd = du + (diag if dx != 0 and dy != 0 else res2)
+                if nd < d2[v]:
+                    d2[v] = nd
+                    n = _h2_push(heap, pos, d2, n, v)
+    I[I_HEAP2] = n
+    return d2[c]
+
+
+# ---- the search -------------------------------------------------------------------------------------
+
+@numba.njit(cache=True)
+def run(keys, g, par, prim, hf, hg, hk, I, F,
+        occ, clear, nx, ny, H, G, res, ox, oy, headings,
+        hptr, pdx, pdy, pend, pcost, pdir, pbox, sptr, scells, dptr, dcells, drad, gear_penalty,
+        free2, nx2, res2, fac2, d2, heap2, pos2, slack, unit,
+        model, bp, goal, tol_pos, tol_head, win, lut, gcx, gcy,
+        chunk, analytic):
+    """Expand states until the open list is empty or no open state can improve on the goal (DONE),
+    or Python is needed (YIELD after ``chunk`` expansions, REQUEST, GROW_*, LIMIT, CAP)."""
+    raw, bk, bl = np.zeros(5), np.zeros(5), np.zeros(5)
+    spin, val = np.zeros(4, dtype=np.bool_), np.zeros(4)
+    mask_states = keys.shape[0]
+    w = F[F_WEIGHT]
+    maxb = 0
+    for k in range(H):
+        maxb = max(maxb, hptr[k + 1] - hptr[k])
+    done_here = 0
+    while I[I_HEAP] > 0:
+        if I[I_EXPANDED] >= I[I_LIMIT]:
+            return LIMIT
+        if I[I_STATES] >= I[I_CAP]:
+            return CAP
+        if 2 * (I[I_STATES] + maxb) > mask_states:
+            return GROW_TABLE
+        if I[I_HEAP] + maxb >= hf.shape[0]:
+            return GROW_HEAP
+        if done_here >= chunk:
+            return YIELD
+        f, gp, key, I[I_HEAP] = _pop(hf, hg, hk, I[I_HEAP])
+        if f >= F[F_GOAL_COST]:
+            I[I_HEAP] = _push(hf, hg, hk, I[I_HEAP], f, gp, key)  # keep it for a later, looser bound
+            return DONE
+        s = find(keys, key)
+        if gp > g[s]:
+            continue  # stale
+        done_here += 1
+        I[I_EXPANDED] += 1
+        gear = key % G
+        k = (key // G) % H
+        cell = key // (G * H)
+        iy, ix = cell // nx, cell % nx
+        x = ox + (ix + 0.5) * res
+        y = oy + (iy + 0.5) * res
+        th = headings[k]
+        # a lattice state within the goal tolerance is a goal
+        dth = abs((th - goal[2] + math.pi) % (2 * math.pi) - math.pi)
+        if math.hypot(x - goal[0], y - goal[1]) <= tol_pos and dth <= tol_head and gp < F[F_GOAL_COST]:
+            F[F_GOAL_COST] = gp
+            I[I_GOAL_KEY] = key
+            I[I_GOAL_KIND] = 0
+        hs = 0.0
+        for p in range(hptr[k], hptr[k + 1]):
+            jx, jy = ix + pdx[p], iy + pdy[p]
+            if jx < 0 or jy < 0 or jx >= nx or jy >= ny:
+                continue
+            inside = ix + pbox[p, 0] >= 0 and iy + pbox[p, 1] >= 0 and ix + pbox[p, 2] < nx and iy + pbox[p, 3] < ny
+            quick = inside
+            if quick:
+                for q in range(dptr[p], dptr[p + 1]):
+                    cx, cy = ix + dcells[q, 0], iy + dcells[q, 1]
+                    if cx < 0 or cy < 0 or cx >= nx or cy >= ny or clear[cy, cx] <= drad[q]:
+                        quick = False
+                        break
+            if not quick:
+                blocked = False
+                for q in range(sptr[p], sptr[p + 1]):
+                    cx, cy = ix + scells[q, 0], iy + scells[q, 1]
+                    if cx < 0 or cy < 0 or cx >= nx or cy >= ny or occ[cy, cx]:
+                        blocked = True
+                        break
+                if blocked:
+                    continue
+            c = pcost[p]
+            ngear = gear
+            if pdir[p] == 1:
+                ngear = 0
+            elif pdir[p] == -1:
+                ngear = 1 % G
+            if G == 2 and pdir[p] != 0 and ngear != gear:
+                c += gear_penalty
+            gn = gp + c
+            if gn >= F[F_GOAL_COST]:
+                continue
+            # the heuristic of the new state
+            c2 = (jy // fac2) * nx2 + (jx // fac2)
+            dd = h2_query(free2, nx2, res2, d2, heap2, pos2, I, c2)
+            if dd == INF:
+                continue  # the goal is out of reach from there
+            h = max(0.0, dd / OCTILE - slack) * unit
+            ex, ey = ox + (jx + 0.5) * res - goal[0], oy + (jy + 0.5) * res - goal[1]
+            h = max(h, math.sqrt(ex * ex + ey * ey) * unit)  # no motion is shorter than the straight line
+            wx, wy = jx - gcx, jy - gcy
+            li = -1
+            if win < 0:  # one entry per lattice state
+                li = (jy * nx + jx) * H + pend[p]
+            elif abs(wx) <= win and abs(wy) <= win:
+                li = (((wy + win) * (2 * win + 1)) + (wx + win)) * H + pend[p]
+            if li >= 0:
+                if lut[li] != lut[li]:  # NaN: not yet computed
+                    # kept in float32: shaved so the rounding never lifts it above the bound
+                    lut[li] = steer_bound(model, bp, ox + (jx + 0.5) * res, oy + (jy + 0.5) * res, headings[pend[p]],
+                                          goal[0], goal[1], goal[2], raw, bk, bl, spin, val) * (1.0 - 1e-6)
+                h = max(h, lut[li])
+            if gn + h >= F[F_GOAL_COST]:
+                continue
+            nkey = ((jy * nx + jx) * H + pend[p]) * G + ngear
+            t, new = insert(keys, nkey)
+            if new:
+                I[I_STATES] += 1
+            elif gn >= g[t] - 1e-12:
+                continue
+            g[t], par[t], prim[t] = gn, key, p
+            I[I_HEAP] = _push(hf, hg, hk, I[I_HEAP], gn + w * h, gn, nkey)
+        # the analytic expansion: more often nearer the goal
+        if analytic:
+            I[I_SINCE] += 1
+            c2 = (iy // fac2) * nx2 + (ix // fac2)
+            cells_to_go = d2[c2] / res if d2[c2] < INF else 0.0
+            if I[I_SINCE] >= max(1.0, cells_to_go / F[F_RATIO]) and gp + steer_bound(
+                    model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val) < F[F_GOAL_COST]:
+                I[I_SINCE] = 0
+                I[I_REQ_KEY] = key
+                return REQUEST
+    return EMPTY

@@ -1,0 +1,382 @@
+"""The state-lattice planner (``lattice``, ``lattice-anytime``): set-up, the search loop, the plan.
+
+The start pose is joined to the lattice by exact steering paths to the
+nearest lattice states; the search (planner.lattice.kernel) runs A* over the
+lattice; every so often, more often nearer the goal, it asks for an analytic
+expansion: the steering path from the state it expanded straight to the exact
+goal, taken when it is collision-free by the exact check.  A lattice state
+within the goal tolerance ends a plan too (planner.run then tries to join it
+to the exact goal).  ``lattice`` is plain A* (optimal over the lattice and the
+analytic expansions it tried), or with ``heuristic_weight`` w > 1 weighted
+A*, whose plan costs at most w times that optimum and which expands far
+fewer states; ``lattice-anytime`` starts with the heuristic inflated by
+ANYTIME_WEIGHTS[0] (or w if larger) and lowers it while time remains, each
+search pruned by the best cost found so far, and returns the best plan at the
+limit, or sooner when the search with weight 1 has ended (then it is optimal).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from maps import Map
+from maps.collision import clearance_field
+from maps.convert import rasterize
+from planner.bounds import cost_per_metre, omni_limits
+from planner.errors import PlannerError
+from planner.lattice import kernel as K
+from planner.lattice.formats import load_primitives
+from planner.lattice.primitives import PrimitiveSet, cached, placed
+from planner.lattice.swept import swept_cells
+
+ANYTIME_WEIGHTS = (3.0, 2.0, 1.5, 1.2, 1.0)
+#: expansions between looks at the clock
+CHUNK = 2048
+#: analytic expansion every (grid cells to the goal) / RATIO expansions, every one within RATIO cells
+ANALYTIC_RATIO = 3.5
+#: default cap on stored lattice states (each about 40 bytes with the open list)
+MAX_STATES = 5_000_000
+#: the grid of a polygon map, when no primitive file says otherwise (m)
+POLYGON_RESOLUTION = 0.05
+_INITIAL_TABLE = 1 << 15
+#: a start near obstacles: joined to at most START_EDGES of the START_TRIES cheapest lattice states around it
+START_EDGES, START_TRIES = 8, 300
+#: the steering-cost heuristic is kept for every state of lattices up to this many states (4 bytes each)
+LUT_CAP = 16_000_000
+
+
+@dataclass
+class Lattice:
+    """A primitive set readied for one map and footprint: the kernel's arrays."""
+
+    ps: PrimitiveSet
+    order: list  # primitives sorted by start heading
+    hptr: np.ndarray
+    pdx: np.ndarray
+    pdy: np.ndarray
+    pend: np.ndarray
+    pcost: np.ndarray
+    pdir: np.ndarray
+    pbox: np.ndarray
+    sptr: np.ndarray
+    scells: np.ndarray
+    dptr: np.ndarray
+    dcells: np.ndarray
+    drad: np.ndarray
+
+
+def _direction(p) -> int:
+    d = [s.direction for s in p.path.segments if s.length > 1e-12]
+    return d[-1] if d else 0
+
+
+def prepare(ps: PrimitiveSet, footprint, non_straight_penalty: float = 1.0) -> Lattice:
+    """The kernel's primitive arrays for ``ps`` and ``footprint``."""
+    order = sorted(ps.primitives, key=lambda p: p.start)
+    ptr, cells, dptr, dcells, drad = swept_cells(PrimitiveSet(ps.model, ps.resolution, ps.headings, order), footprint)
+    hptr = np.searchsorted(np.array([p.start for p in order]), np.arange(ps.n_headings + 1), side="left").astype(np.int64)
+    box = np.array([[*cells[a:b].min(axis=0), *cells[a:b].max(axis=0)] if b > a else [0, 0, 0, 0]
+                    for a, b in zip(ptr[:-1], ptr[1:])], dtype=np.int64).reshape(-1, 4)
+    cost = np.array([p.cost * (non_straight_penalty if p.turning else 1.0) for p in order])
+    return Lattice(ps, order, hptr, np.array([p.cells[0] for p in order], np.int64),
+                   np.array([p.cells[1] for p in order], np.int64), np.array([p.end for p in order], np.int64),
+                   cost, np.array([_direction(p) for p in order], np.int64), box, ptr, cells, dptr, dcells, drad)
+
+
+def _grid(problem, res: float) -> Map:
+    m = problem.map
+    if m.is_grid:
+        if not math.isclose(m.resolution, res, rel_tol=1e-6):
+            raise PlannerError(f"the primitives' grid resolution {res:g} m is not the map's {m.resolution:g} m")
+        return m
+    return rasterize(m, res)
+
+
+def primitive_set(problem) -> PrimitiveSet:
+    """The problem's primitives: its file, or a generated set for its robot at the map's resolution."""
+    if problem.primitives:
+        return load_primitives(problem.primitives, problem.robot)
+    res = problem.map.resolution if problem.map.is_grid else POLYGON_RESOLUTION
+    return cached(problem.robot, res, problem.headings)
+
+
+class _Search:
+    """One problem's kernel arrays and the loop that drives them."""
+
+    def __init__(self, problem, ctx, lat: Lattice, grid: Map):
+        self.problem, self.ctx, self.lat, self.grid = problem, ctx, lat, grid
+        ps, robot, sf = lat.ps, problem.robot, ctx.sf
+        self.res = ps.resolution
+        self.ny, self.nx = grid.occupied.shape
+        self.ox, self.oy = grid.origin
+        self.H = ps.n_headings
+        self.headings = np.array([(a + math.pi) % (2 * math.pi) - math.pi for a in ps.headings])
+        rs = robot.model == "reeds-shepp"
+        self.G = 2 if rs and sf.gear_change_penalty > 0 else 1
+        self.gear_penalty = sf.gear_change_penalty if rs else 0.0
+        self.occ = np.ascontiguousarray(grid.occupied)
+        field = clearance_field(grid)  # lower bound from any point of a cell
+        self.clear = np.ascontiguousarray(np.where(np.isfinite(field), field, 1e300))
+        # the heuristic grid: a cell is free when some point of it has the inscribed disc's clearance
+        r_in = robot.footprint.inscribed_radius
+        centre = field + math.sqrt(2.0) * self.res  # centre-to-nearest-occupied-centre distance
+        self.free2 = np.ascontiguousarray((centre + self.res / math.sqrt(2.0) >= r_in).ravel())
+        self.res2 = self.res
+        self.slack = 2.0 * math.sqrt(2.0) * self.res2
+        self.unit = cost_per_metre(sf)
+        n2 = self.nx * self.ny
+        self.d2 = np.empty(n2)
+        self.heap2 = np.empty(n2, np.int32)
+        self.pos2 = np.empty(n2, np.int32)
+        self.I = np.zeros(10, np.int64)
+        self.F = np.zeros(3)
+        goal = problem.goal
+        self.goal = np.array(goal, dtype=np.float64)
+        self.gcx = int(math.floor((goal[0] - self.ox) / self.res))
+        self.gcy = int(math.floor((goal[1] - self.oy) / self.res))
+        K.h2_init(self.free2, self.nx, self.d2, self.heap2, self.pos2, self.I,
+                  min(max(self.gcy, 0), self.ny - 1) * self.nx + min(max(self.gcx, 0), self.nx - 1))
+        if robot.model == "dubins":
+            self.model, self.bp = K.DUBINS, np.array([sf.turning_radius, 1.0])
+        elif rs:
+            self.model, self.bp = K.REEDS_SHEPP, np.array([sf.turning_radius, min(1.0, sf.reverse_penalty)])
+        elif robot.model == "diff-drive":
+            self.model, self.bp = K.DIFF_DRIVE, np.array([2.0 * sf.v_max / sf.omega_max, sf.omega_max])
+        else:
+            self.model, self.bp = K.OMNI, np.array(omni_limits(sf))
+        if self.nx * self.ny * self.H <= LUT_CAP:
+            self.win = -1
+            self.lut = np.full(self.nx * self.ny * self.H, np.nan, dtype=np.float32)
+        else:
+            scale = sf.turning_radius if robot.model in ("dubins", "reeds-shepp") else 0.5
+            self.win = int(min(40, math.ceil(2.5 * scale / self.res)))
+            self.lut = np.full((2 * self.win + 1) ** 2 * self.H, np.nan, dtype=np.float32)
+        self.cap = int(problem.max_states or MAX_STATES)
+        self.limit = int(problem.max_iterations) if problem.max_iterations else 2 ** 62
+        self.start_paths: list = []
+        self.analytic: dict = {}
+        self.expanded = 0
+
+    # --- states and poses
+    def key(self, ix: int, iy: int, k: int, gear: int = 0) -> int:
+        return ((iy * self.nx + ix) * self.H + k) * self.G + gear
+
+    def pose(self, key: int) -> tuple[float, float, float]:
+        k = (key // self.G) % self.H
+        cell = key // (self.G * self.H)
+        iy, ix = divmod(cell, self.nx)
+        return (self.ox + (ix + 0.5) * self.res, self.oy + (iy + 0.5) * self.res, float(self.headings[k]))
+
+    def h_of(self, ix: int, iy: int) -> float:
+        c = iy * self.nx + ix
+        d = K.h2_query(self.free2, self.nx, self.res2, self.d2, self.heap2, self.pos2, self.I, c)
+        return math.inf if d == math.inf else max(0.0, d / K.OCTILE - self.slack) * self.unit
+
+    def start_edges(self) -> str:
+        """Steering paths from the exact start to lattice states near it; why not, if there are none.
+
+        First the states of the start's cell and its neighbours at the nearest
+        headings; when none of those paths is free (a start close to an
+        obstacle), the cheapest free ones among the states within a turning
+        radius (and a couple of cells), up to START_EDGES of them.
+        """
+        sf, world = self.ctx.sf, self.ctx.world
+        q = self.problem.start
+        cx = int(math.floor((q[0] - self.ox) / self.res))
+        cy = int(math.floor((q[1] - self.oy) / self.res))
+        k0 = self.lat.ps.heading_index(q[2])
+        near = [self.key(ix, iy, (k0 + dk) % self.H) for iy in range(cy - 1, cy + 2) for ix in range(cx - 1, cx + 2)
+                for dk in (-1, 0, 1) if 0 <= ix < self.nx and 0 <= iy < self.ny]
+        self._join(near, len(near))
+        if not self.seed_edges:
+            r = self.problem.robot
+            reach = 2 + (math.ceil(sf.turning_radius / self.res) if r.model in ("dubins", "reeds-shepp") else 2)
+            ring = np.array([self.key(ix, iy, k) for iy in range(max(cy - reach, 0), min(cy + reach + 1, self.ny))
+                             for ix in range(max(cx - reach, 0), min(cx + reach + 1, self.nx)) for k in range(self.H)])
+            poses = np.array([self.pose(int(k)) for k in ring])
+            free = world.are_free(poses)
+            ring, poses = ring[free], poses[free]
+            cost = sf.distance_many(np.array(q), poses) if len(ring) else np.zeros(0)
+            self._join([int(k) for k in ring[np.argsort(cost, kind="stable")][:START_TRIES]], START_EDGES)
+        if self.seed_edges:
+            return ""
+        if self.h_of(min(max(cx, 0), self.nx - 1), min(max(cy, 0), self.ny - 1)) == math.inf:
+            return (f"the goal cannot be reached: no corridor wide enough for the footprint's inscribed radius "
+                    f"({self.problem.robot.footprint.inscribed_radius:.3g} m) joins the start to it")
+        return "no collision-free steering path joins the start to any of the lattice states around it"
+
+    def _join(self, keys, wanted: int) -> None:
+        sf, world, q = self.ctx.sf, self.ctx.world, self.problem.start
+        for key0 in keys:
+            if len(self.seed_edges) >= wanted:
+                return
+            pose = self.pose(key0)
+            path = sf.path(q, pose)
+            self.ctx.stats.motion_checks += 1
+            if not world.path_free(path):
+                continue
+            cell = key0 // (self.G * self.H)
+            h = self.h_of(cell % self.nx, cell // self.nx)
+            if h == math.inf:
+                continue
+            dirs = [s.direction for s in path.segments if s.length > 1e-12]
+            gear = 1 if self.G == 2 and dirs and dirs[-1] < 0 else 0
+            self.start_paths.append(path)
+            self.seed_edges.append((key0 + gear, path.cost, h))
+
+    def fresh(self, weight: float, goal_cost: float) -> None:
+        n = _INITIAL_TABLE
+        self.keys = np.full(n, -1, np.int64)
+        self.g = np.empty(n)
+        self.par = np.empty(n, np.int64)
+        self.prim = np.empty(n, np.int64)
+        self.hf, self.hg, self.hk = np.empty(n), np.empty(n), np.empty(n, np.int64)
+        self.I[[K.I_HEAP, K.I_STATES, K.I_SINCE]] = 0
+        self.I[K.I_EXPANDED] = self.expanded
+        self.I[K.I_LIMIT], self.I[K.I_CAP] = self.limit, self.cap
+        self.F[K.F_GOAL_COST], self.F[K.F_WEIGHT], self.F[K.F_RATIO] = goal_cost, weight, ANALYTIC_RATIO
+        for e, (key, cost, h) in enumerate(self.seed_edges):
+            K.seed(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.I, self.F, key, cost, h, e)
+
+    def grow_table(self) -> None:
+        n = 2 * len(self.keys)
+        keys, g, par, prim = np.full(n, -1, np.int64), np.empty(n), np.empty(n, np.int64), np.empty(n, np.int64)
+        K.rehash(self.keys, self.g, self.par, self.prim, keys, g, par, prim)
+        self.keys, self.g, self.par, self.prim = keys, g, par, prim
+
+    def grow_heap(self) -> None:
+        n = 2 * len(self.hf)
+        for name, dt in (("hf", np.float64), ("hg", np.float64), ("hk", np.int64)):
+            a = np.empty(n, dt)
+            a[:len(getattr(self, name))] = getattr(self, name)
+            setattr(self, name, a)
+
+    def step(self, analytic: bool) -> int:
+        L = self.lat
+        return K.run(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.I, self.F,
+                     self.occ, self.clear, self.nx, self.ny, self.H, self.G, self.res, self.ox, self.oy, self.headings,
+                     L.hptr, L.pdx, L.pdy, L.pend, L.pcost, L.pdir, L.pbox, L.sptr, L.scells, L.dptr, L.dcells, L.drad,
+                     self.gear_penalty, self.free2, self.nx, self.res2, 1, self.d2, self.heap2, self.pos2,
+                     self.slack, self.unit, self.model, self.bp, self.goal,
+                     self.problem.goal_tolerance[0], self.problem.goal_tolerance[1],
+                     self.win, self.lut, self.gcx, self.gcy, CHUNK, analytic)
+
+    def try_analytic(self) -> None:
+        key = int(self.I[K.I_REQ_KEY])
+        s = K.find(self.keys, key)
+        g = self.g[s]
+        sf, world = self.ctx.sf, self.ctx.world
+        path = sf.path(self.pose(key), self.problem.goal)
+        if g + path.cost < self.F[K.F_GOAL_COST] - 1e-12:
+            self.ctx.stats.motion_checks += 1
+            if world.path_free(path):
+                self.F[K.F_GOAL_COST] = g + path.cost
+                self.I[K.I_GOAL_KEY] = key
+                self.I[K.I_GOAL_KIND] = 1
+                self.analytic[key] = path
+
+    def run(self, weight: float, goal_cost: float, deadline: float, analytic: bool = True) -> str:
+        """One (weighted) A* to the end, the deadline or a limit: '' when it ended, else why it stopped."""
+        self.fresh(weight, goal_cost)
+        while True:
+            code = self.step(analytic)
+            self.expanded = int(self.I[K.I_EXPANDED])
+            if code == K.REQUEST:
+                self.try_analytic()
+            elif code == K.GROW_TABLE:
+                self.grow_table()
+            elif code == K.GROW_HEAP:
+                self.grow_heap()
+            elif code == K.LIMIT:
+                return f"stopped at the limit of {self.limit} expansions"
+            elif code == K.CAP:
+                return f"stopped at the cap of {self.cap} lattice states (max_states)"
+            elif code in (K.DONE, K.EMPTY):
+                return ""
+            if time.perf_counter() >= deadline:
+                return "ran out of time"
+
+    def plan(self) -> tuple[list, list]:
+        """The best plan found: its states (start first) and the exact path of each leg."""
+        key = int(self.I[K.I_GOAL_KEY])
+        legs, states = [], []
+        tail = self.analytic.get(key) if self.I[K.I_GOAL_KIND] == 1 else None
+        while True:
+            s = K.find(self.keys, key)
+            p = int(self.prim[s])
+            x, y, _ = self.pose(key)
+            states.append(self.pose(key))
+            if p < 0:
+                legs.append(self.start_paths[-p - 1])
+                break
+            parent = int(self.par[s])
+            prim = self.lat.order[p]
+            px, py, _ = self.pose(parent)
+            legs.append(placed(prim.path, px, py))
+            key = parent
+        states.append(self.problem.start)
+        states.reverse()
+        legs.reverse()
+        if tail is not None:
+            states.append(self.problem.goal)
+            legs.append(tail)
+        return states, legs
+
+
+def search(problem, ctx):
+    """The lattice planners' search: (states, why, legs) for planner.run."""
+    ps = primitive_set(problem)
+    grid = _grid(problem, ps.resolution)
+    lat = prepare(ps, problem.robot.footprint, problem.non_straight_penalty)
+    s = _Search(problem, ctx, lat, grid)
+    s.seed_edges = []
+    why = s.start_edges()
+    if why:
+        return None, why, None
+    deadline = time.perf_counter() + ctx.search_budget()
+    w0 = problem.heuristic_weight
+    weights = tuple(w for w in ANYTIME_WEIGHTS if w < max(w0, ANYTIME_WEIGHTS[0])) if problem.planner == "lattice-anytime" else (w0,)
+    if problem.planner == "lattice-anytime":
+        weights = (max(w0, ANYTIME_WEIGHTS[0]),) + weights
+    best, note = None, ""
+    for w in weights:
+        stop = s.run(w, best[0] if best else math.inf, deadline)
+        if s.F[K.F_GOAL_COST] < (best[0] if best else math.inf):
+            best = (float(s.F[K.F_GOAL_COST]), *s.plan())
+        if stop:
+            note = stop
+            break
+    ctx.stats.states = int(s.I[K.I_STATES])
+    ctx.stats.expansions = s.expanded
+    if best is None:
+        if note:
+            return None, f"{problem.planner} found no path: {note} after {s.expanded} expansions", None
+        return None, f"{problem.planner} found no path: the lattice holds none from the start to the goal " \
+                     f"({s.expanded} expansions)", None
+    return best[1], "", best[2]
+
+
+def warm_up() -> None:
+    """Load the lattice planner's compiled kernels (a tiny plan, a sweep, a table growth)."""
+    from maps.footprint import Footprint
+    from maps.gridcheck import pack_pieces
+    from planner.lattice.swept import _sweep
+    from planner.problem import Problem
+    from planner.robot import Robot
+    from planner.run import plan
+
+    occ = np.zeros((24, 24), dtype=bool)
+    occ[8:16, 12] = True
+    m = Map.from_grid(occ, 0.1)
+    plan(Problem(m, Robot("reeds-shepp", {"turning_radius": 0.3}, Footprint.box(0.3, 0.2)), (0.5, 1.2, 0.0),
+                 (2.0, 1.2, 0.0), planner="lattice", time_limit=5.0, headings=8))
+    pieces, counts = pack_pieces(Footprint.box(0.3, 0.2))
+    _sweep(np.zeros((2, 3)), 0.01, pieces, counts, -1.0, 0.2, 0.1, 4)
+    keys = np.full(4, -1, np.int64)
+    keys[1] = 7
+    K.rehash(keys, np.zeros(4), np.zeros(4, np.int64), np.zeros(4, np.int64), np.full(8, -1, np.int64),
+             np.zeros(8), np.zeros(8, np.int64), np.zeros(8, np.int64))
