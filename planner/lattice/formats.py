@@ -84,7 +84,8 @@ def _reversed(robot, ps_headings, res, p: Primitive, poses: np.ndarray, where: s
     back = poses[::-1].copy()
     back[:, 0] -= dx * res
     back[:, 1] -= dy * res
-    return Primitive(p.end, p.start, (-dx, -dy), path_through(robot, back, where + " (reversed)", res), p.cost_factor)
+    return Primitive(p.end, p.start, (-dx, -dy), path_through(robot, back, where + " (reversed)", res), p.cost_factor,
+                     tuple(map(tuple, back)))
 
 
 def _finish(robot, res, headings, raw, source, add_reverse) -> PrimitiveSet:
@@ -102,10 +103,16 @@ def _finish(robot, res, headings, raw, source, add_reverse) -> PrimitiveSet:
         poses[-1] = last
         poses[:, 2] = (poses[:, 2] + math.pi) % (2 * math.pi) - math.pi
         where = f"{source}: primitive {name}"
-        p = Primitive(start, end, cells, path_through(robot, poses, where, res), factor)
-        prims.append(p)
+        p = Primitive(start, end, cells, path_through(robot, poses, where, res), factor, tuple(map(tuple, poses)))
+        prims.append((p, where))
+    if add_reverse and any(p.direction == -1 for p, _ in prims):
+        add_reverse = False  # the file has its reverse moves already
+    out = []
+    for p, where in prims:
+        out.append(p)
         if add_reverse and p.direction == 1:
-            prims.append(_reversed(robot, headings, res, p, poses, where))
+            out.append(_reversed(robot, headings, res, p, np.array(p.poses), where))
+    prims = out
     if not prims:
         raise PlannerError(f"{source}: the file holds no primitives")
     return PrimitiveSet(robot.model, res, headings, prims, dict(robot.params), source)
@@ -218,7 +225,10 @@ def write_nav2(ps: PrimitiveSet, path: str, step: float | None = None) -> None:
     for i, p in enumerate(ps.primitives):
         segs = p.path.segments
         arcs = [s for s in segs if s.kind in ("L", "R")]
-        poses = p.path.sample(step)[1:] if segs else np.array([ps.end_pose(p)])
+        if p.poses is not None:
+            poses = np.array(p.poses)[1:]
+        else:
+            poses = p.path.sample(step)[1:] if segs else np.array([ps.end_pose(p)])
         poses[:, 2] = np.mod(poses[:, 2], 2 * math.pi)
         rows.append({
             "trajectory_id": i, "start_angle_index": p.start, "end_angle_index": p.end,
@@ -226,7 +236,7 @@ def write_nav2(ps: PrimitiveSet, path: str, step: float | None = None) -> None:
             "trajectory_radius": float(abs(arcs[0].length / arcs[0].angle)) if arcs and arcs[0].angle else 0.0,
             "trajectory_length": float(p.path.length), "arc_length": float(sum(s.length for s in arcs)),
             "straight_length": float(sum(s.length for s in segs if s.kind == "S")),
-            "cost_factor": p.cost_factor, "poses": np.round(poses, 6).tolist()})
+            "cost_factor": p.cost_factor, "poses": poses.tolist()})
     model = NAV2_MODELS[ps.model]
     doc = {"version": 1.0, "date_generated": datetime.date.today().isoformat(),
            "lattice_metadata": {"motion_model": model,

@@ -246,6 +246,34 @@ def h2_query(free2, nx2, res2, d2, heap, pos, I, c):
     return d2[c]
 
 
+@numba.njit(cache=True)
+def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, res2, fac2, d2, heap2, pos2, I,
+            slack, unit, model, bp, goal, win, lut, gcx, gcy, raw, bk, bl, spin, val):
+    """The heuristic of lattice state (column jx, row jy, heading k): the larger of the lower bounds
+    of the module text, inf when the goal is out of reach."""
+    c2 = (jy // fac2) * nx2 + (jx // fac2)
+    dd = h2_query(free2, nx2, res2, d2, heap2, pos2, I, c2)
+    if dd == INF:
+        return INF
+    h = max(0.0, dd / OCTILE - slack) * unit
+    x, y = ox + (jx + 0.5) * res, oy + (jy + 0.5) * res
+    ex, ey = x - goal[0], y - goal[1]
+    h = max(h, math.sqrt(ex * ex + ey * ey) * unit)  # no motion is shorter than the straight line
+    wx, wy = jx - gcx, jy - gcy
+    li = -1
+    if win < 0:  # one entry per lattice state
+        li = (jy * nx + jx) * H + k
+    elif abs(wx) <= win and abs(wy) <= win:
+        li = (((wy + win) * (2 * win + 1)) + (wx + win)) * H + k
+    if li >= 0:
+        if lut[li] != lut[li]:  # NaN: not yet computed
+            # kept in float32: shaved so the rounding never lifts it above the bound
+            lut[li] = steer_bound(model, bp, x, y, headings[k], goal[0], goal[1], goal[2],
+                                  raw, bk, bl, spin, val) * (1.0 - 1e-6)
+        h = max(h, lut[li])
+    return h
+
+
 # ---- the search -------------------------------------------------------------------------------------
 
 @numba.njit(cache=True)
@@ -331,26 +359,10 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
             gn = gp + c
             if gn >= F[F_GOAL_COST]:
                 continue
-            # the heuristic of the new state
-            c2 = (jy // fac2) * nx2 + (jx // fac2)
-            dd = h2_query(free2, nx2, res2, d2, heap2, pos2, I, c2)
-            if dd == INF:
+            h = state_h(jx, jy, pend[p], nx, H, res, ox, oy, headings, free2, nx2, res2, fac2, d2, heap2, pos2, I,
+                        slack, unit, model, bp, goal, win, lut, gcx, gcy, raw, bk, bl, spin, val)
+            if h == INF:
                 continue  # the goal is out of reach from there
-            h = max(0.0, dd / OCTILE - slack) * unit
-            ex, ey = ox + (jx + 0.5) * res - goal[0], oy + (jy + 0.5) * res - goal[1]
-            h = max(h, math.sqrt(ex * ex + ey * ey) * unit)  # no motion is shorter than the straight line
-            wx, wy = jx - gcx, jy - gcy
-            li = -1
-            if win < 0:  # one entry per lattice state
-                li = (jy * nx + jx) * H + pend[p]
-            elif abs(wx) <= win and abs(wy) <= win:
-                li = (((wy + win) * (2 * win + 1)) + (wx + win)) * H + pend[p]
-            if li >= 0:
-                if lut[li] != lut[li]:  # NaN: not yet computed
-                    # kept in float32: shaved so the rounding never lifts it above the bound
-                    lut[li] = steer_bound(model, bp, ox + (jx + 0.5) * res, oy + (jy + 0.5) * res, headings[pend[p]],
-                                          goal[0], goal[1], goal[2], raw, bk, bl, spin, val) * (1.0 - 1e-6)
-                h = max(h, lut[li])
             if gn + h >= F[F_GOAL_COST]:
                 continue
             nkey = ((jy * nx + jx) * H + pend[p]) * G + ngear

@@ -90,6 +90,7 @@ class Primitive:
     cells: tuple[int, int]
     path: Path
     cost_factor: float = 1.0
+    poses: tuple | None = None  # an imported primitive's own poses (K, 3), which an export writes back
 
     @property
     def cost(self) -> float:

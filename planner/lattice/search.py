@@ -38,8 +38,10 @@ ANYTIME_WEIGHTS = (3.0, 2.0, 1.5, 1.2, 1.0)
 CHUNK = 2048
 #: analytic expansion every (grid cells to the goal) / RATIO expansions, every one within RATIO cells
 ANALYTIC_RATIO = 3.5
-#: default cap on stored lattice states (each about 40 bytes with the open list)
-MAX_STATES = 5_000_000
+#: default cap on stored lattice states: the table takes at most 64 bytes a state (32 a slot, half full)
+#: and the open list at most 24 bytes an entry, HEAP_PER_STATE entries a state: 2 M states, under 300 MB
+MAX_STATES = 2_000_000
+HEAP_PER_STATE = 4
 #: the grid of a polygon map, when no primitive file says otherwise (m)
 POLYGON_RESOLUTION = 0.05
 _INITIAL_TABLE = 1 << 15
@@ -176,6 +178,15 @@ class _Search:
         d = K.h2_query(self.free2, self.nx, self.res2, self.d2, self.heap2, self.pos2, self.I, c)
         return math.inf if d == math.inf else max(0.0, d / K.OCTILE - self.slack) * self.unit
 
+    def heuristic(self, key: int) -> float:
+        """The search's heuristic of lattice state ``key`` (a lower bound on its cost to the goal)."""
+        k = (key // self.G) % self.H
+        iy, ix = divmod(key // (self.G * self.H), self.nx)
+        return float(K.state_h(ix, iy, k, self.nx, self.H, self.res, self.ox, self.oy, self.headings, self.free2,
+                               self.nx, self.res2, 1, self.d2, self.heap2, self.pos2, self.I, self.slack, self.unit,
+                               self.model, self.bp, self.goal, self.win, self.lut, self.gcx, self.gcy, np.zeros(5),
+                               np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4)))
+
     def start_edges(self) -> str:
         """Steering paths from the exact start to lattice states near it; why not, if there are none.
 
@@ -290,6 +301,8 @@ class _Search:
             elif code == K.GROW_TABLE:
                 self.grow_table()
             elif code == K.GROW_HEAP:
+                if len(self.hf) >= HEAP_PER_STATE * self.cap:
+                    return f"stopped at the open list's cap of {len(self.hf)} entries ({HEAP_PER_STATE} x max_states)"
                 self.grow_heap()
             elif code == K.LIMIT:
                 return f"stopped at the limit of {self.limit} expansions"
