@@ -35,11 +35,12 @@ import math
 import numba
 import numpy as np
 
+from maps.gridcheck import _pose_free
 from steering.car import to_local
 from steering.diff_drive import _unit_args, dd_unit
-from steering.dubins import _best as dubins_best
+from steering.dubins import KAPPA, _best as dubins_best
 from steering.reeds_shepp import rs_best_into
-from steering.twist import relative_pose
+from steering.twist import relative_pose, twist_between, twist_pose
 
 DUBINS, REEDS_SHEPP, DIFF_DRIVE, OMNI = 0, 1, 2, 3
 OCTILE = 1.0 / math.cos(math.pi / 8.0)
@@ -248,9 +249,10 @@ def h2_query(free2, nx2, res2, d2, heap, pos, I, c):
 
 @numba.njit(cache=True)
 def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, res2, fac2, d2, heap2, pos2, I,
-            slack, unit, model, bp, goal, win, lut, gcx, gcy, raw, bk, bl, spin, val):
+            slack, unit, model, bp, goal, win, lut, gcx, gcy, full, raw, bk, bl, spin, val):
     """The heuristic of lattice state (column jx, row jy, heading k): the larger of the lower bounds
-    of the module text, inf when the goal is out of reach."""
+    of the module text, inf when the goal is out of reach.  Without ``full`` the steering cost is
+    used only if it is known already (the search computes it when it pops the state)."""
     c2 = (jy // fac2) * nx2 + (jx // fac2)
     dd = h2_query(free2, nx2, res2, d2, heap2, pos2, I, c2)
     if dd == INF:
@@ -266,12 +268,79 @@ def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, res2, fac2, d2,
     elif abs(wx) <= win and abs(wy) <= win:
         li = (((wy + win) * (2 * win + 1)) + (wx + win)) * H + k
     if li >= 0:
-        if lut[li] != lut[li]:  # NaN: not yet computed
+        if lut[li] != lut[li] and full:  # NaN: not yet computed
             # kept in float32: shaved so the rounding never lifts it above the bound
             lut[li] = steer_bound(model, bp, x, y, headings[k], goal[0], goal[1], goal[2],
                                   raw, bk, bl, spin, val) * (1.0 - 1e-6)
-        h = max(h, lut[li])
+        if lut[li] == lut[li]:
+            h = max(h, lut[li])
     return h
+
+
+@numba.njit(cache=True)
+def _twist_samples_free(x, y, th, vx, vy, w, t, step, reach, occ, res, ox, oy, bounds, pieces, counts, radius,
+                        masks, mcounts):
+    """Whether the poses every ``step`` m (and step / reach rad) along a constant twist are all free."""
+    extent = max(abs(math.hypot(vx, vy) * t), abs(w * t) * reach)
+    n = max(1, int(math.ceil(extent / step)))
+    for i in range(1, n + 1):
+        px, py, pt = twist_pose(x, y, th, vx, vy, w, t * i / n)
+        if not _pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3], pieces, counts,
+                          radius, masks, mcounts, masks.shape[0]):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def steer_samples_free(model, pp, x, y, th, goal, occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts,
+                       reach, raw, bk, bl, spin, val):
+    """Whether the steering path from (x, y, th) to the goal, as the steering function makes it (``pp``: its
+    parameters), has all its poses free, sampled every half cell: a cheap refusal of analytic expansions
+    that collide, before the exact continuous check."""
+    step = 0.5 * res
+    gx, gy, gt = goal[0], goal[1], goal[2]
+    if model == DUBINS or model == REEDS_SHEPP:
+        r = pp[0]
+        lx, ly, phi = to_local(x, y, th, gx, gy, gt, r)
+        if model == DUBINS:
+            best, lengths, _ = dubins_best(lx, ly, phi)
+            n = 3
+            for i in range(3):
+                bk[i], bl[i] = KAPPA[best, i], lengths[i]
+        else:
+            n = rs_best_into(lx, ly, phi, pp[1], pp[2], raw, bk, bl)[0]
+        for i in range(n):
+            d = 1.0 if bl[i] >= 0.0 else -1.0
+            t = abs(bl[i]) * r
+            if t <= 1e-12:
+                continue
+            if not _twist_samples_free(x, y, th, d, 0.0, bk[i] * d / r, t, step, reach, occ, res, ox, oy, bounds,
+                                       pieces, counts, radius, masks, mcounts):
+                return False
+            x, y, th = twist_pose(x, y, th, d, 0.0, bk[i] * d / r, t)
+        return True
+    if model == DIFF_DRIVE:
+        two_b = pp[0]
+        ux, uy, uphi = _unit_args(x, y, th, gx, gy, gt, two_b)
+        n = dd_unit(ux, uy, uphi, spin, val)
+        for i in range(n):
+            t = val[i]
+            if abs(t) <= 1e-12:
+                continue
+            sign = 1.0 if t > 0.0 else -1.0
+            if spin[i]:
+                vx, w, dur = 0.0, sign, 2.0 * abs(t)
+            else:
+                vx, w, dur = sign, 0.0, abs(t) * two_b
+            if not _twist_samples_free(x, y, th, vx, 0.0, w, dur, step, reach, occ, res, ox, oy, bounds, pieces,
+                                       counts, radius, masks, mcounts):
+                return False
+            x, y, th = twist_pose(x, y, th, vx, 0.0, w, dur)
+        return True
+    dx, dy, dth = relative_pose(x, y, th, gx, gy, gt)
+    vx, vy, w = twist_between(dx, dy, dth)
+    return _twist_samples_free(x, y, th, vx, vy, w, 1.0, step, reach, occ, res, ox, oy, bounds, pieces, counts,
+                               radius, masks, mcounts)
 
 
 # ---- the search -------------------------------------------------------------------------------------
@@ -282,7 +351,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         hptr, pdx, pdy, pend, pcost, pdir, pbox, sptr, scells, dptr, dcells, drad, gear_penalty,
         free2, nx2, res2, fac2, d2, heap2, pos2, slack, unit,
         model, bp, goal, tol_pos, tol_head, win, lut, gcx, gcy,
-        chunk, analytic):
+        chunk, analytic, pp, bounds, pieces, counts, radius, masks, mcounts, reach, prefilter):
     """Expand states until the open list is empty or no open state can improve on the goal (DONE),
     or Python is needed (YIELD after ``chunk`` expansions, REQUEST, GROW_*, LIMIT, CAP)."""
     raw, bk, bl = np.zeros(5), np.zeros(5), np.zeros(5)
@@ -311,12 +380,19 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         s = find(keys, key)
         if gp > g[s]:
             continue  # stale
-        done_here += 1
-        I[I_EXPANDED] += 1
         gear = key % G
         k = (key // G) % H
         cell = key // (G * H)
         iy, ix = cell // nx, cell % nx
+        # the steering-cost heuristic, computed now that the state is popped: back in with it if it raised f
+        hf_full = state_h(ix, iy, k, nx, H, res, ox, oy, headings, free2, nx2, res2, fac2, d2, heap2, pos2, I,
+                          slack, unit, model, bp, goal, win, lut, gcx, gcy, True, raw, bk, bl, spin, val)
+        if gp + w * hf_full > f + 1e-12:
+            if gp + hf_full < F[F_GOAL_COST]:
+                I[I_HEAP] = _push(hf, hg, hk, I[I_HEAP], gp + w * hf_full, gp, key)
+            continue
+        done_here += 1
+        I[I_EXPANDED] += 1
         x = ox + (ix + 0.5) * res
         y = oy + (iy + 0.5) * res
         th = headings[k]
@@ -360,7 +436,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
             if gn >= F[F_GOAL_COST]:
                 continue
             h = state_h(jx, jy, pend[p], nx, H, res, ox, oy, headings, free2, nx2, res2, fac2, d2, heap2, pos2, I,
-                        slack, unit, model, bp, goal, win, lut, gcx, gcy, raw, bk, bl, spin, val)
+                        slack, unit, model, bp, goal, win, lut, gcx, gcy, False, raw, bk, bl, spin, val)
             if h == INF:
                 continue  # the goal is out of reach from there
             if gn + h >= F[F_GOAL_COST]:
@@ -381,6 +457,9 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
             if I[I_SINCE] >= max(1.0, cells_to_go / F[F_RATIO]) and gp + steer_bound(
                     model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val) < F[F_GOAL_COST]:
                 I[I_SINCE] = 0
+                if prefilter and not steer_samples_free(model, pp, x, y, th, goal, occ, res, ox, oy, bounds, pieces,
+                                                        counts, radius, masks, mcounts, reach, raw, bk, bl, spin, val):
+                    continue
                 I[I_REQ_KEY] = key
                 return REQUEST
     return EMPTY

@@ -47,7 +47,8 @@ POLYGON_RESOLUTION = 0.05
 _INITIAL_TABLE = 1 << 15
 #: a start near obstacles: joined to at most START_EDGES of the START_TRIES cheapest lattice states around it
 START_EDGES, START_TRIES = 8, 300
-#: the steering-cost heuristic is kept for every state of lattices up to this many states (4 bytes each)
+#: the steering-cost heuristic is kept for every state of lattices up to LUT_CAP states (4 bytes
+#: each), else for a window of that many about the goal
 LUT_CAP = 16_000_000
 
 
@@ -151,12 +152,29 @@ class _Search:
         else:
             self.model, self.bp = K.OMNI, np.array(omni_limits(sf))
         if self.nx * self.ny * self.H <= LUT_CAP:
-            self.win = -1
+            self.win = -1  # one entry per lattice state
             self.lut = np.full(self.nx * self.ny * self.H, np.nan, dtype=np.float32)
         else:
-            scale = sf.turning_radius if robot.model in ("dubins", "reeds-shepp") else 0.5
-            self.win = int(min(40, math.ceil(2.5 * scale / self.res)))
+            self.win = int((math.sqrt(LUT_CAP / self.H) - 1) // 2)
             self.lut = np.full((2 * self.win + 1) ** 2 * self.H, np.nan, dtype=np.float32)
+        # the analytic expansions' cheap refusal samples the path against the map's own grid (grid maps only)
+        world = ctx.world
+        if rs:
+            pp = np.array([sf.turning_radius, sf.reverse_penalty, sf.gear_change_penalty / sf.turning_radius])
+        elif robot.model == "dubins":
+            pp = np.array([sf.turning_radius, 1.0, 0.0])
+        elif robot.model == "diff-drive":
+            pp = np.array([2.0 * sf.v_max / sf.omega_max, 0.0, 0.0])
+        else:
+            pp = np.zeros(3)
+        if problem.map.is_grid:
+            m = problem.map
+            _, _, _, _, bounds, pieces, counts, radius, masks, mcounts = world._grid_args()
+            self.prefilter = (pp, bounds, pieces, counts, radius, masks, mcounts,
+                              max(robot.footprint.circumscribed_radius, 1e-9), True)
+        else:
+            self.prefilter = (pp, np.zeros(4), np.zeros((1, 3, 2)), np.zeros(1, np.int64), -1.0,
+                              np.zeros((1, 1, 2), np.int64), np.zeros(1, np.int64), 1.0, False)
         self.cap = int(problem.max_states or MAX_STATES)
         self.limit = int(problem.max_iterations) if problem.max_iterations else 2 ** 62
         self.start_paths: list = []
@@ -184,7 +202,7 @@ class _Search:
         iy, ix = divmod(key // (self.G * self.H), self.nx)
         return float(K.state_h(ix, iy, k, self.nx, self.H, self.res, self.ox, self.oy, self.headings, self.free2,
                                self.nx, self.res2, 1, self.d2, self.heap2, self.pos2, self.I, self.slack, self.unit,
-                               self.model, self.bp, self.goal, self.win, self.lut, self.gcx, self.gcy, np.zeros(5),
+                               self.model, self.bp, self.goal, self.win, self.lut, self.gcx, self.gcy, True, np.zeros(5),
                                np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4)))
 
     def start_edges(self) -> str:
@@ -274,7 +292,7 @@ class _Search:
                      self.gear_penalty, self.free2, self.nx, self.res2, 1, self.d2, self.heap2, self.pos2,
                      self.slack, self.unit, self.model, self.bp, self.goal,
                      self.problem.goal_tolerance[0], self.problem.goal_tolerance[1],
-                     self.win, self.lut, self.gcx, self.gcy, CHUNK, analytic)
+                     self.win, self.lut, self.gcx, self.gcy, CHUNK, analytic, *self.prefilter)
 
     def try_analytic(self) -> None:
         key = int(self.I[K.I_REQ_KEY])
