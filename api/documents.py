@@ -33,6 +33,7 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05) -> dict:
             "states": result.stats.states,
             "collision_checks": result.stats.collision_checks,
             "motion_checks": result.stats.motion_checks,
+            "expansions": result.stats.expansions,
         },
     }
     if path is not None:

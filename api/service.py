@@ -148,6 +148,10 @@ class PlanRequest(BaseModel):
     goal_tolerance: list[float] = Field([0.01, 0.01], min_length=2, max_length=2, description="[m, rad]")
     smooth: Literal["subdivision"] | None = None
     shortcut: Literal["deterministic", "random"] = "deterministic"
+    headings: int = Field(16, ge=4, description="lattice planners: headings of the generated primitive set")
+    heuristic_weight: float = Field(1.0, ge=1.0, description="lattice: weighted A*, within this factor of the optimum")
+    non_straight_penalty: float = Field(1.0, ge=1.0, description="lattice: cost factor on turning primitives")
+    max_iterations: int | None = Field(None, ge=1, description="lattice: stop after this many expansions")
 
 
 class MapInfo(BaseModel):
@@ -297,9 +301,6 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                fault_hook: bool = False) -> FastAPI:
     """The service.  ``fault_hook`` (tests only): a plan request with header 'X-Wheelplan-Fault: segfault' crashes its worker."""
     limits = limits or Limits()
-    from planner.isolation import set_spares
-
-    set_spares(workers)  # one warm worker per concurrent plan
     store = Store(db)
     store.fail_unfinished("the service stopped while this plan was queued or running")
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="plan")
@@ -310,6 +311,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     @contextlib.asynccontextmanager
     async def lifespan(app):
+        from planner.isolation import start
+
+        threading.Thread(target=start, name="zygote-start", daemon=True).start()  # warm before the first plan
         yield
         for ev in list(cancels.values()):  # stop the running plans' workers
             ev.set()
@@ -488,10 +492,13 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             raise Problem9457(422, "Invalid robot", str(e), "robot") from None
         try:
             p = Problem(m, robot, tuple(req.start), tuple(req.goal), planner=req.planner, time_limit=req.time_limit,
-                        seed=req.seed, goal_tolerance=tuple(req.goal_tolerance), smooth=req.smooth, shortcut=req.shortcut)
+                        seed=req.seed, goal_tolerance=tuple(req.goal_tolerance), smooth=req.smooth, shortcut=req.shortcut,
+                        headings=req.headings, heuristic_weight=req.heuristic_weight,
+                        non_straight_penalty=req.non_straight_penalty, max_iterations=req.max_iterations)
         except ValueError as e:
             msg = str(e)
-            field = next((f for f in ("planner", "start", "goal", "time_limit", "seed", "goal_tolerance") if f in msg), None)
+            field = next((f for f in ("planner", "start", "goal", "time_limit", "seed", "goal_tolerance", "headings",
+                                      "heuristic_weight", "non_straight_penalty", "max_iterations") if f in msg), None)
             extra = {"error_code": NAV2_CODES["INVALID_PLANNER"]} if field == "planner" else {}
             raise Problem9457(422, "Invalid request", msg, field, **extra) from None
         return p, req.map_id

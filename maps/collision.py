@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import fcl
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 import shapely
 
 from maps.convert import rectangles
@@ -120,6 +121,11 @@ class CollisionWorld:
 
     # -- the world in FCL ------------------------------------------------------------------------
 
+    @property
+    def distance_field(self) -> np.ndarray | None:
+        """Grid maps: :func:`clearance_field` of the map (m per cell, a lower bound); None for polygon maps."""
+        return self._field
+
     def _build_obstacles(self):
         """The obstacles as tiles: bounding boxes now, FCL objects when a query first needs each one."""
         m = self.map
@@ -210,10 +216,12 @@ class CollisionWorld:
         """(N,) bool for (N, 3) poses.  Grid maps use the exact numba check of maps.gridcheck, polygon maps FCL."""
         q = as_poses(poses)
         if self._field is not None:
-            return poses_free(q, *self._grid_args())
+            return poses_free(q, *self.grid_args())
         return np.array([self._fcl_free(p) for p in q], dtype=bool)
 
-    def _grid_args(self):
+    def grid_args(self):
+        """Grid maps: the arguments of maps.gridcheck's pose checks (occupancy, resolution, origin, bounds,
+        footprint pieces and radius, per-heading cell masks)."""
         m = self.map
         return (m.occupied, m.resolution, m.origin[0], m.origin[1], self._bounds, self._pieces, self._counts,
                 -1.0 if self.footprint.radius is None else self.footprint.radius, self._masks, self._mcounts)
@@ -221,7 +229,7 @@ class CollisionWorld:
     def _start_free(self, pose) -> bool:
         p = as_pose(pose)
         if self._field is not None:
-            return first_hit(np.array([p]), *self._grid_args()) < 0
+            return first_hit(np.array([p]), *self.grid_args()) < 0
         return self._fcl_free(p)
 
     def is_free_fcl(self, pose) -> bool:
@@ -331,7 +339,7 @@ class CollisionWorld:
         speed = math.hypot(vx, vy) + abs(w) * self._reach
         n = max(2, math.ceil(speed * seg.duration / (0.5 * self.map.resolution)) + 1)
         ts = np.linspace(0.0, seg.duration, n)
-        i = first_hit(twist_poses(*seg.start, vx, vy, w, ts), *self._grid_args())
+        i = first_hit(twist_poses(*seg.start, vx, vy, w, ts), *self.grid_args())
         return float(ts[i]) if i >= 0 else None
 
     def _segment_contact(self, seg, stop_at_first_sample: bool) -> float | None:
@@ -377,7 +385,7 @@ class CollisionWorld:
         if self._field is None:
             return all(self._segment_contact(_segment(s, w, d), stop_at_first_sample=True) is None
                        for s, w, d in zip(starts, twists, durations))
-        occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts = self._grid_args()
+        occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts = self.grid_args()
         verdict = segments_verdict(starts, twists, durations, self._reach, self._field, res, ox, oy, bounds,
                                    occ, pieces, counts, radius, masks, mcounts)
         if (verdict == 1).any():
@@ -407,8 +415,6 @@ def clearance_field(m: Map) -> np.ndarray:
     is within half a diagonal of its cell's centre and a cell's points within
     half a diagonal of the occupied centre, hence the sqrt(2) cells taken off.
     """
-    from scipy.ndimage import distance_transform_edt
-
     if not m.occupied.any():
         return np.full(m.occupied.shape, np.inf)
     return distance_transform_edt(~m.occupied) * m.resolution - math.sqrt(2.0) * m.resolution

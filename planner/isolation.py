@@ -1,13 +1,13 @@
-"""Run each plan in a fresh worker process: OMPL holds the GIL and can crash; the caller must not.
+"""Run each plan in a fresh process: OMPL holds the GIL and can crash; the caller must not.
 
-A worker is ``python -m planner.worker``; spares are kept warm (imports done,
-compiled kernels loaded; one by default, set_spares(n)) so a plan need not
-wait for start-up.  Each
-worker plans once and exits, so OMPL's seed always takes effect (it does only
-before the RNG's first use).  The time limit counts from when the worker
-starts planning; a worker that crashes gives a 'failed' result naming the
+Every plan runs in its own fork of a warm zygote (planner.zygote: imports
+done and compiled kernels loaded once), so a plan costs a fork, not a start-up.
+A child plans once and exits, so OMPL's seed always takes effect (it does
+only before the RNG's first use).  The time limit counts from when the child
+starts planning; a child that crashes gives a 'failed' result naming the
 signal, one that overruns its time limit by GRACE seconds is killed and gives
-'timeout'.
+'timeout'.  The zygote is started on first use (or by :func:`start`) and
+restarted if it dies.
 """
 
 from __future__ import annotations
@@ -16,128 +16,182 @@ import atexit
 import os
 import pickle
 import select
+import shutil
 import signal
+import socket
+import struct
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 
 from planner.problem import Problem, Result, Stats
 
-#: the byte a worker writes when it is ready for its job
+#: the byte the zygote writes when it is ready for jobs
 READY = b"R"
 
-#: seconds past the time limit before a worker is killed
+#: seconds past the time limit before a plan is killed
 GRACE = 2.0
-#: seconds a worker may take to start (imports, and compiling kernels on a fresh clone's first run)
+#: seconds the zygote may take to start (imports, and compiling kernels on a fresh clone's first run)
 STARTUP = 300.0
+
 _lock = threading.Lock()
-_spares: list[subprocess.Popen] = []
-_want = 1  # spare workers to keep warm
-
-
-def set_spares(n: int) -> None:
-    """Keep ``n`` spare workers warm (a service planning n at once wants n; a script one)."""
-    global _want
-    _want = max(0, int(n))
-
-
-def _start_worker() -> subprocess.Popen:
-    env = dict(os.environ)
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    return subprocess.Popen([sys.executable, "-m", "planner.worker"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, env=env)
-
-
-def _take_worker(keep_warm: bool) -> subprocess.Popen:
-    with _lock:
-        _spares[:] = [w for w in _spares if w.poll() is None]
-        w = _spares.pop(0) if _spares else None
-        while keep_warm and len(_spares) < _want:
-            _spares.append(_start_worker())
-    return w if w is not None else _start_worker()
-
-
-@atexit.register
-def _drop_spares():
-    with _lock:
-        for w in _spares:
-            if w.poll() is None:
-                w.kill()
-                w.wait()
-        _spares.clear()
+_zygote: dict = {}
 
 
 class Cancelled(Exception):
     """The caller cancelled the plan."""
 
 
-def _read(fd: int, deadline: float, until_eof: bool, limit: int = 1, cancel=None) -> bytes | None:
-    """Bytes from fd until EOF (or ``limit`` bytes), or None if the deadline passes first."""
-    chunks, n = [], 0
-    while until_eof or n < limit:
+def _start_zygote() -> dict:
+    env = dict(os.environ)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env["NUMBA_THREADING_LAYER"] = "workqueue"  # fork-safe, unlike GNU OpenMP
+    tmp = tempfile.mkdtemp(prefix="wheelplan-")
+    path = os.path.join(tmp, "zygote.sock")
+    proc = subprocess.Popen([sys.executable, "-m", "planner.zygote", path], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    return {"proc": proc, "path": path, "dir": tmp, "ready": False}
+
+
+def _ready_zygote(cancel=None) -> dict:
+    """The running zygote, started (and waited for) if need be; RuntimeError if it cannot start."""
+    with _lock:
+        z = _zygote.get("z")
+        if z is None or z["proc"].poll() is not None:
+            if z is not None:
+                _stop(z)
+            z = _zygote["z"] = _start_zygote()
+        if not z["ready"]:
+            out = z["proc"].stdout.fileno()
+            deadline = time.perf_counter() + STARTUP
+            while True:
+                if cancel is not None and cancel.is_set():
+                    raise Cancelled
+                left = deadline - time.perf_counter()
+                if left <= 0:
+                    raise RuntimeError(f"the planning zygote did not start within {STARTUP:g} s")
+                if select.select([out], [], [], min(left, 0.05))[0]:
+                    b = os.read(out, 1)
+                    if b != READY:
+                        err = z["proc"].stderr.read().decode(errors="replace").strip().splitlines()[-1:]
+                        _zygote.pop("z", None)
+                        raise RuntimeError("the planning zygote failed to start" + (f": {err[0]}" if err else ""))
+                    z["ready"] = True
+                    break
+        return z
+
+
+def start() -> None:
+    """Start the zygote now (a service does, so that its first plan does not wait for it)."""
+    _ready_zygote()
+
+
+def _stop(z: dict) -> None:
+    p = z["proc"]
+    if p.poll() is None:
+        try:
+            p.stdin.close()  # the zygote leaves when its stdin closes
+            p.wait(timeout=2)
+        except (OSError, subprocess.TimeoutExpired):
+            p.kill()
+            p.wait()
+    for f in (p.stdout, p.stderr):
+        if f and not f.closed:
+            f.close()
+    shutil.rmtree(z["dir"], ignore_errors=True)
+
+
+@atexit.register
+def _stop_zygote():
+    with _lock:
+        z = _zygote.pop("z", None)
+        if z is not None:
+            _stop(z)
+
+
+def _read(conn: socket.socket, n: int | None, deadline: float, cancel=None) -> bytes | None:
+    """``n`` bytes (or all until EOF when n is None) from conn, or None if the deadline passes first."""
+    chunks, got = [], 0
+    while n is None or got < n:
         if cancel is not None and cancel.is_set():
             raise Cancelled
         left = deadline - time.perf_counter()
         if left <= 0:
             return None
-        if not select.select([fd], [], [], min(left, 0.05))[0]:
+        if not select.select([conn], [], [], min(left, 0.05))[0]:
             continue
-        b = os.read(fd, 1 << 16 if until_eof else limit - n)
+        b = conn.recv(1 << 16 if n is None else n - got)
         if not b:
             break
         chunks.append(b)
-        n += len(b)
+        got += len(b)
     return b"".join(chunks)
 
 
-def _crash(worker: subprocess.Popen, problem: Problem) -> Result:
-    code = worker.wait()
-    err = worker.stderr.read().decode(errors="replace").strip().splitlines()[-1:] if worker.stderr else []
-    why = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit status {code}"
-    return Result("failed", f"the planning worker crashed ({why})" + (f": {err[0]}" if err else ""), None, problem.planner)
+def _exit_status(z: dict, pid: int) -> int | None:
+    f = f"{z['path']}.{pid}.exit"
+    for _ in range(40):  # the zygote reaps within its 0.2 s loop
+        try:
+            with open(f) as fh:
+                code = int(fh.read().strip())
+            os.unlink(f)
+            return code
+        except (OSError, ValueError):
+            time.sleep(0.025)
+    return None
+
+
+def _kill(pid: int) -> None:
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
 
 
 def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | None = None,
           _fault: str | None = None) -> Result:
-    """Plan in a worker process; always returns a Result, never raises for the planner's failure.
+    """Plan in a fresh fork of the zygote; always returns a Result, never raises for the planner's failure.
 
-    keep_warm: start the next spare worker now, for the next call (batch use).
-    cancel: when set, the worker is stopped and the result is 'failed' with reason 'cancelled'.
+    keep_warm: leave the zygote running for the next call (False: stop it after this plan, for one-off use).
+    cancel: when set, the plan is stopped and the result is 'failed' with reason 'cancelled'.
     stats.wall_time is the wall-clock time of this call, start-up and hand-over included.
     """
     t0 = time.perf_counter()
-    worker = _take_worker(keep_warm)
-    out = worker.stdout.fileno()
+    pid = None
+    z = None
     try:
-        ready = _read(out, time.perf_counter() + STARTUP, until_eof=False, cancel=cancel)
-        if ready != READY:
-            result = _crash(worker, problem) if ready is not None else Result(
-                "failed", f"the planning worker did not start within {STARTUP:g} s", None, problem.planner)
-        else:
-            try:
-                worker.stdin.write(pickle.dumps((problem, _fault)))
-                worker.stdin.close()
-            except BrokenPipeError:
-                pass
-            data = _read(out, time.perf_counter() + problem.time_limit + GRACE, until_eof=True, cancel=cancel)
+        z = _ready_zygote(cancel)
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
+            conn.connect(z["path"])
+            job = pickle.dumps((problem, _fault))
+            conn.sendall(struct.pack("<Q", len(job)) + job)
+            head = _read(conn, 8, time.perf_counter() + 60.0, cancel)
+            if not head or len(head) < 8:
+                raise RuntimeError("the planning zygote did not take the job")
+            pid = struct.unpack("<Q", head)[0]
+            data = _read(conn, None, time.perf_counter() + problem.time_limit + GRACE, cancel)
             if data is None:
+                _kill(pid)
                 result = Result("timeout", f"the planner overran its {problem.time_limit:g} s limit by {GRACE:g} s "
                                            "and was stopped", None, problem.planner)
             elif data:
                 result = pickle.loads(data)
             else:
-                result = _crash(worker, problem)
+                code = _exit_status(z, pid)
+                why = (f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else
+                       f"exit status {code}" if code is not None else "it died")
+                result = Result("failed", f"the planning worker crashed ({why})", None, problem.planner)
     except Cancelled:
+        if pid is not None:
+            _kill(pid)
         result = Result("failed", "cancelled", None, problem.planner)
-    finally:
-        if worker.poll() is None:
-            worker.kill()
-        worker.wait()
-        for f in (worker.stdin, worker.stdout, worker.stderr):
-            if f and not f.closed:
-                f.close()
+    except (RuntimeError, OSError) as e:
+        result = Result("failed", f"the planning worker could not run: {e}", None, problem.planner)
+    if not keep_warm:
+        _stop_zygote()
     if result.stats is None:
         result.stats = Stats()
     result.stats.wall_time = time.perf_counter() - t0

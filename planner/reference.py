@@ -12,6 +12,7 @@ import math
 
 import numba
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 
 from maps import Map, rasterize
 from planner.errors import PlannerError
@@ -134,8 +135,6 @@ def shorten(blocked: np.ndarray, route: np.ndarray) -> np.ndarray:
 
 def inflated(m: Map, radius: float) -> np.ndarray:
     """The grid's cells within ``radius`` (m) of an occupied cell, or of the map's edge, are blocked."""
-    from scipy.ndimage import distance_transform_edt
-
     occ = np.pad(m.occupied, 1, constant_values=True)  # the edge blocks too
     d = distance_transform_edt(~occ) * m.resolution
     return (d <= radius)[1:-1, 1:-1]

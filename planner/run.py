@@ -135,6 +135,7 @@ def warm_up() -> None:
         sf.distance_many(np.array([a, b]), np.array([b, a]))
     CollisionWorld(m, Footprint.circle(0.1)).are_free(np.array([(0.5, 0.5, 0.0)]))
     reference_path(Map.from_grid(np.zeros((10, 10), dtype=bool), 0.1), (0.2, 0.2, 0.0), (0.8, 0.7, 0.0), 0.05)
+    from planner import metrics, smoothing  # noqa: F401  (imported now, not in the first plan's time)
     from planner.lattice.search import warm_up as lattice_warm_up
 
     lattice_warm_up()

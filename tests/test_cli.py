@@ -183,3 +183,37 @@ def test_solve_bad_flags_exit_2(args, needle):
     r = wheelplan(*(base + args))
     assert r.returncode == 2, r.stderr
     assert needle in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_primitives_generate_show_and_solve_with_them(tmp_path):
+    out = tmp_path / "set.json"
+    env_cache = {"WHEELPLAN_CACHE": str(tmp_path / "cache")}
+    r = subprocess.run(_command() + ["primitives", "generate", "--robot", "reeds-shepp", "--turning-radius", "1.0",
+                                     "--resolution", "0.1", "-o", str(out)], capture_output=True, text=True,
+                       timeout=120, env={**os.environ, **env_cache})
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(out.read_text())
+    assert doc["lattice_metadata"]["grid_resolution"] == 0.1 and doc["lattice_metadata"]["num_of_headings"] == 16
+    assert len(doc["primitives"]) > 64 and all(p["poses"] for p in doc["primitives"])
+    r = wheelplan("primitives", "show", "--robot", "reeds-shepp", "--turning-radius", "1.0", str(out))
+    assert r.returncode == 0 and f"{len(doc['primitives'])} primitives" in r.stdout
+    plan = tmp_path / "plan.json"
+    r = wheelplan("solve", LOT, "--robot", "reeds-shepp", "--turning-radius", "1.0", "--footprint", "box:1.0x0.6,0.3",
+                  "--start", "1.8,8.0,0", "--goal", "15.85,2.5,-90", "--degrees", "--planner", "lattice",
+                  "--primitives", str(out), "--time-limit", "3", "--out", str(plan))
+    assert r.returncode == 0, r.stderr
+    res = json.loads(plan.read_text())
+    assert res["status"] == "exact" and res["planner"] == "lattice" and res["stats"]["expansions"] > 0
+    assert pose_error(res["poses"][-1], (15.85, 2.5, -math.pi / 2)) < 1e-6
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--primitives", "nowhere.json"], "nowhere.json"),
+    (["--primitives", "set.txt"], "primitive files are .json (nav2) or .mprim (SBPL)"),
+    (["--heuristic-weight", "0.5"], "heuristic_weight must be a factor >= 1"),
+    (["--headings", "6"], "headings must be a multiple of 4"),
+])
+def test_solve_bad_lattice_flags_exit_2(tmp_path, args, needle):
+    r = wheelplan("solve", LOT, "--robot", "diff-drive", "--start", "1.8,8.0,0", "--goal", "15.85,2.5,0",
+                  "--planner", "lattice", *args)
+    assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr

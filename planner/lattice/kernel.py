@@ -80,33 +80,31 @@ def _hash(key, mask):
     return np.int64(h >> np.uint64(40)) & mask
 
 
+@numba.njit(cache=True, inline="always")
+def _probe(keys, key):
+    # linear probing: the slot holding key, or the empty slot where it would go
+    mask = keys.shape[0] - 1
+    i = _hash(key, mask)
+    while keys[i] != key and keys[i] != -1:
+        i = (i + 1) & mask
+    return i
+
+
 @numba.njit(cache=True)
 def find(keys, key):
     """The slot holding ``key``, or -1."""
-    mask = keys.shape[0] - 1
-    i = _hash(key, mask)
-    while True:
-        k = keys[i]
-        if k == key:
-            return i
-        if k == -1:
-            return -1
-        i = (i + 1) & mask
+    i = _probe(keys, key)
+    return i if keys[i] == key else -1
 
 
 @numba.njit(cache=True)
 def insert(keys, key):
     """The slot of ``key``, claiming an empty one if it is new: (slot, new)."""
-    mask = keys.shape[0] - 1
-    i = _hash(key, mask)
-    while True:
-        k = keys[i]
-        if k == key:
-            return i, False
-        if k == -1:
-            keys[i] = key
-            return i, True
-        i = (i + 1) & mask
+    i = _probe(keys, key)
+    if keys[i] == key:
+        return i, False
+    keys[i] = key
+    return i, True
 
 
 @numba.njit(cache=True)

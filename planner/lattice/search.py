@@ -122,7 +122,9 @@ class _Search:
         self.G = 2 if rs and sf.gear_change_penalty > 0 else 1
         self.gear_penalty = sf.gear_change_penalty if rs else 0.0
         self.occ = np.ascontiguousarray(grid.occupied)
-        field = clearance_field(grid)  # lower bound from any point of a cell
+        # lower bound from any point of a cell; the collision world has it already for grid maps
+        own = ctx.world.distance_field if grid is problem.map else None
+        field = own if own is not None else clearance_field(grid)
         self.clear = np.ascontiguousarray(np.where(np.isfinite(field), field, 1e300))
         # the heuristic grid: a cell is free when some point of it has the inscribed disc's clearance
         r_in = robot.footprint.inscribed_radius
@@ -169,7 +171,7 @@ class _Search:
             pp = np.zeros(3)
         if problem.map.is_grid:
             m = problem.map
-            _, _, _, _, bounds, pieces, counts, radius, masks, mcounts = world._grid_args()
+            _, _, _, _, bounds, pieces, counts, radius, masks, mcounts = world.grid_args()
             self.prefilter = (pp, bounds, pieces, counts, radius, masks, mcounts,
                               max(robot.footprint.circumscribed_radius, 1e-9), True)
         else:
