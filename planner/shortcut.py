@@ -34,13 +34,14 @@ def shortcut(states: list[tuple], sf: SteeringFunction, world: CollisionWorld, d
             out, out_legs = [states[0]], []
             i = 0
             n = len(states)
+            arr = np.array(states)
             while i < n - 1:
                 nxt = i + 1
+                direct = sf.distance_many(arr[i], arr[i + 2:]) if i + 2 < n else np.zeros(0)  # to states i+2 ..
                 for j in range(n - 1, i + 1, -1):
                     if time.perf_counter() >= deadline:
                         break
-                    direct = sf.distance(states[i], states[j])
-                    if direct < prefix[j] - prefix[i] - 1e-9:
+                    if direct[j - i - 2] < prefix[j] - prefix[i] - 1e-9:
                         checks += 1
                         path = sf.path(states[i], states[j])
                         if world.path_free(path):

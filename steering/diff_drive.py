@@ -87,18 +87,28 @@ def _unit_args(q0x, q0y, q0t, q1x, q1y, q1t, two_b):
 
 
 @numba.njit(cache=True)
+def _time(q0x, q0y, q0t, q1x, q1y, q1t, two_b, omega_max, spin, val) -> float:
+    x, y, phi = _unit_args(q0x, q0y, q0t, q1x, q1y, q1t, two_b)
+    n = dd_unit(x, y, phi, spin, val)
+    t = 0.0
+    for k in range(n):
+        if abs(val[k]) > ZERO_TIME:  # as path() drops them
+            t += abs(val[k])
+    return t * 2.0 / omega_max
+
+
+@numba.njit(cache=True)
+def _distance_one(q0x, q0y, q0t, q1x, q1y, q1t, two_b, omega_max) -> float:
+    return _time(q0x, q0y, q0t, q1x, q1y, q1t, two_b, omega_max, np.zeros(4, dtype=np.bool_), np.zeros(4))
+
+
+@numba.njit(cache=True)
 def _distance_many(q0: np.ndarray, q1: np.ndarray, two_b: float, omega_max: float) -> np.ndarray:
     out = np.empty(q0.shape[0])
     spin = np.zeros(4, dtype=np.bool_)
     val = np.zeros(4)
     for i in range(q0.shape[0]):
-        x, y, phi = _unit_args(q0[i, 0], q0[i, 1], q0[i, 2], q1[i, 0], q1[i, 1], q1[i, 2], two_b)
-        n = dd_unit(x, y, phi, spin, val)
-        t = 0.0
-        for k in range(n):
-            if abs(val[k]) > ZERO_TIME:  # as path() drops them
-                t += abs(val[k])
-        out[i] = t * 2.0 / omega_max
+        out[i] = _time(q0[i, 0], q0[i, 1], q0[i, 2], q1[i, 0], q1[i, 1], q1[i, 2], two_b, omega_max, spin, val)
     return out
 
 
@@ -168,6 +178,10 @@ class DiffDrive(SteeringFunction):
     def distance_many(self, Q0, Q1) -> np.ndarray:
         a, b = pose_pairs(Q0, Q1)
         return _distance_many(a, b, 2.0 * self.v_max / self.omega_max, self.omega_max)
+
+    def distance(self, q0, q1) -> float:
+        q0, q1 = as_pose(q0, "q0"), as_pose(q1, "q1")
+        return float(_distance_one(*q0, *q1, 2.0 * self.v_max / self.omega_max, self.omega_max))
 
     def wheel_speeds(self, path: Path) -> np.ndarray:
         """(K, 2) per segment: left and right wheel speeds (u_L, u_R) in rad/s (13.15).

@@ -19,6 +19,8 @@ TWO_PI = 2.0 * math.pi
 _NAN = math.nan
 #: a word whose tangent condition fails by less than this (round-off on a tangency) still exists
 EPS = 1e-12
+#: distance_many runs on threads from this many pairs on; fewer run in the caller's thread
+PARALLEL_MIN = 256
 
 # curvature signs of the six words, in the order the kernel evaluates them
 WORDS = ("LSL", "RSR", "LSR", "RSL", "RLR", "LRL")
@@ -107,6 +109,15 @@ def _distance_many(q0: np.ndarray, q1: np.ndarray, r: float) -> np.ndarray:
     return out
 
 
+@numba.njit(cache=True)
+def _distance_few(q0: np.ndarray, q1: np.ndarray, r: float) -> np.ndarray:
+    out = np.empty(q0.shape[0])
+    for i in range(q0.shape[0]):
+        x, y, phi = to_local(q0[i, 0], q0[i, 1], q0[i, 2], q1[i, 0], q1[i, 1], q1[i, 2], r)
+        out[i] = _best(x, y, phi)[2] * r
+    return out
+
+
 class Dubins(CarSteering):
     """Shortest forward-only paths of a car with ``turning_radius`` (m), driven at ``speed`` (m/s).
 
@@ -123,7 +134,12 @@ class Dubins(CarSteering):
 
     def distance_many(self, Q0, Q1) -> np.ndarray:
         a, b = pose_pairs(Q0, Q1)
-        return _distance_many(a, b, self.turning_radius)
+        kernel = _distance_many if len(a) >= PARALLEL_MIN else _distance_few  # threads cost more than a few pairs
+        return kernel(a, b, self.turning_radius)
+
+    def distance(self, q0, q1) -> float:
+        _, (x, y, phi) = self._local(q0, q1)
+        return float(_best(x, y, phi)[2] * self.turning_radius)
 
     def __repr__(self) -> str:
         return f"Dubins(turning_radius={self.turning_radius})"

@@ -26,6 +26,8 @@ PI = math.pi
 HALF_PI = 0.5 * math.pi
 TWO_PI = 2.0 * math.pi
 ZERO = 10.0 * np.finfo(np.float64).eps
+#: distance_many runs on threads from this many pairs on; fewer run in the caller's thread
+PARALLEL_MIN = 256
 
 # curvature patterns of the base formulas (L = +1, S = 0, R = -1)
 _PATTERNS = np.array(
@@ -250,16 +252,28 @@ def rs_best(x: float, y: float, phi: float, reverse_penalty: float, cusp_cost: f
     return n, best_k, best_l, c
 
 
+@numba.njit(cache=True)
+def _distance_rows(q0, q1, r, reverse_penalty, cusp_cost, out, lo, hi) -> None:
+    raw, bk, bl = np.zeros(5), np.zeros(5), np.zeros(5)
+    for i in range(lo, hi):
+        x, y, phi = to_local(q0[i, 0], q0[i, 1], q0[i, 2], q1[i, 0], q1[i, 1], q1[i, 2], r)
+        out[i] = rs_best_into(x, y, phi, reverse_penalty, cusp_cost, raw, bk, bl)[1] * r
+
+
 @numba.njit(cache=True, parallel=True)
 def _distance_many(q0: np.ndarray, q1: np.ndarray, r: float, reverse_penalty: float, cusp_cost: float) -> np.ndarray:
     n = q0.shape[0]
     out = np.empty(n)
     chunks = min(n, 64)
     for c in numba.prange(chunks):
-        raw, bk, bl = np.zeros(5), np.zeros(5), np.zeros(5)
-        for i in range(c * n // chunks, (c + 1) * n // chunks):
-            x, y, phi = to_local(q0[i, 0], q0[i, 1], q0[i, 2], q1[i, 0], q1[i, 1], q1[i, 2], r)
-            out[i] = rs_best_into(x, y, phi, reverse_penalty, cusp_cost, raw, bk, bl)[1] * r
+        _distance_rows(q0, q1, r, reverse_penalty, cusp_cost, out, c * n // chunks, (c + 1) * n // chunks)
+    return out
+
+
+@numba.njit(cache=True)
+def _distance_few(q0: np.ndarray, q1: np.ndarray, r: float, reverse_penalty: float, cusp_cost: float) -> np.ndarray:
+    out = np.empty(q0.shape[0])
+    _distance_rows(q0, q1, r, reverse_penalty, cusp_cost, out, 0, q0.shape[0])
     return out
 
 
@@ -299,7 +313,13 @@ class ReedsShepp(CarSteering):
     def distance_many(self, Q0, Q1) -> np.ndarray:
         a, b = pose_pairs(Q0, Q1)
         r = self.turning_radius
-        return _distance_many(a, b, r, self.reverse_penalty, self.gear_change_penalty / r)
+        kernel = _distance_many if len(a) >= PARALLEL_MIN else _distance_few  # threads cost more than a few pairs
+        return kernel(a, b, r, self.reverse_penalty, self.gear_change_penalty / r)
+
+    def distance(self, q0, q1) -> float:
+        q0, (x, y, phi) = self._local(q0, q1)
+        r = self.turning_radius
+        return float(rs_best(x, y, phi, self.reverse_penalty, self.gear_change_penalty / r)[3] * r)
 
     def __repr__(self) -> str:
         return (f"ReedsShepp(turning_radius={self.turning_radius}, reverse_penalty={self.reverse_penalty}, "
