@@ -28,6 +28,7 @@ from planner.errors import PlannerError
 from steering import SteeringFunction
 
 MIN_PIECE = 0.02  # m of reference length
+LEAD = (0.6, 0.3, 0.15)  # m of straight drive tried at a wedged end of a car's reference
 MAX_DEPTH = 14
 
 
@@ -130,10 +131,26 @@ def se2_reference(problem, ctx, budget: float) -> np.ndarray | None:
                      for i in range(sol.getStateCount())])
 
 
+def lead(q, ctx, robot, sense: int):
+    """The first pose a straight drive along ``q``'s heading (forward or back, up to LEAD m) reaches freely,
+    for a car whose reference would start (sense +1) or end (-1) at ``q``; None if no such drive is free."""
+    sf, world = ctx.sf, ctx.world
+    gears = (1, -1) if robot.model == "reeds-shepp" else (sense,)  # a Dubins car drives forward only
+    for d in LEAD:
+        for gear in gears:
+            p = (q[0] + gear * d * math.cos(q[2]), q[1] + gear * d * math.sin(q[2]), q[2])
+            path = sf.path(q, p) if sense > 0 else sf.path(p, q)
+            ctx.stats.motion_checks += 1
+            if world.path_free(path) and len(path.segments) == 1:
+                return p
+    return None
+
+
 def search(problem, ctx) -> tuple[list[tuple] | None, str, None]:
     """The subdivision planner: a grid reference path (A* and line of sight on the map inflated by the
-    footprint's circumscribed radius), then subdivision; where that finds no reference or stops, a
-    reference from RRTConnect in plain SE(2) with the real footprint, then subdivision again."""
+    footprint's circumscribed radius), then subdivision; for a car where that stops, the grid reference
+    from the end of a straight drive along the start's heading to the start of one into the goal's; where
+    that fails too, a reference from RRTConnect in plain SE(2) with the real footprint, then subdivision again."""
     from planner.reference import reference_path
 
     fp = problem.robot.footprint
@@ -143,6 +160,15 @@ def search(problem, ctx) -> tuple[list[tuple] | None, str, None]:
         sub = subdivide(ref, ctx.sf, ctx.world, problem.start, problem.goal, deadline=ctx.deadline)
         ctx.stats.motion_checks += sub.checks
         ctx.stats.states = len(ref)
+    if ref is not None and not sub.ok and problem.robot.model in ("dubins", "reeds-shepp"):
+        # a car wedged in at an end must first drive along its heading: the reference gets a lead-in / lead-out
+        a, b = lead(problem.start, ctx, problem.robot, +1), lead(problem.goal, ctx, problem.robot, -1)
+        if a is not None or b is not None:
+            inner = reference_path(problem.map, a or problem.start, b or problem.goal, fp.circumscribed_radius)
+            if inner is not None:
+                poses = np.vstack([[problem.start[:2]]] * (a is not None) + [inner] + [[problem.goal[:2]]] * (b is not None))
+                sub = subdivide(poses, ctx.sf, ctx.world, problem.start, problem.goal, deadline=ctx.deadline)
+                ctx.stats.motion_checks += sub.checks
     if sub is None or not sub.ok:
         se2 = se2_reference(problem, ctx, 0.5 * ctx.search_budget())
         if se2 is not None:
