@@ -166,3 +166,16 @@ def test_metrics_with_spins_and_twists():
     tw = Omni.four_mecanum(0.05, 0.3, 0.2, 10).path((0, 0, 0), (1, 0, 1.0))
     vx, vy, w = tw.segments[0].twist
     assert curvature_figures(tw)["max_curvature"] == pytest.approx(abs(w) / math.hypot(vx, vy))
+
+
+@needs_shared
+def test_a_car_wedged_in_at_the_start_is_led_out_along_its_heading():
+    # Denver_1_256 at 0.1 m: the start faces across the grid route with 6 cm to spare; subdividing the
+    # route from the start stops, the route from the end of a straight drive along the heading does not
+    m = maps.load(os.path.join(SHARED, "movingai", "Denver_1_256.map"), cell_size=0.1)
+    fp = Footprint.box(0.6, 0.4)
+    p = Problem(m, Robot("reeds-shepp", {"turning_radius": 0.5}, fp), (5.1176499833627735, 1.0841741204522777, -2.020409997523626),
+                (17.020181928756024, 4.432072868416083, 2.5923338359884163), planner="subdivision", time_limit=2.0, seed=12)
+    assert CollisionWorld(m, fp).clearance(p.start) < 0.06
+    r = solve(p)
+    check_plan(m, box_corners(0.6, 0.4, 0.3), r, p)
