@@ -363,7 +363,10 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     @app.get("/readyz")
     def readyz():
-        return {"status": "ok", "workers": workers, "queue": state["pending"]}
+        from planner.isolation import is_ready
+
+        return {"status": "ok", "workers": workers, "queue": state["pending"],
+                "planning": "ready" if is_ready() else "starting"}
 
     @app.get("/metrics", response_class=PlainTextResponse, dependencies=[Depends(auth)])
     def prometheus():

@@ -84,6 +84,12 @@ def _ready_zygote(cancel=None) -> dict:
         return z
 
 
+def is_ready() -> bool:
+    """Whether the zygote is up and warm (a plan now need not wait for start-up)."""
+    z = _zygote.get("z")
+    return bool(z and z["ready"] and z["proc"].poll() is None)
+
+
 def start() -> None:
     """Start the zygote now (a service does, so that its first plan does not wait for it)."""
     _ready_zygote()

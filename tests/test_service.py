@@ -196,6 +196,7 @@ def test_worker_crash_leaves_the_service_answering(server, lot_id):
         assert r.json()["error_code"] == 200
         assert c.get("/livez").status_code == 200
         assert c.post("/v1/plans", json=plan_request(lot_id, "omni", {})).json()["status"] == "exact"
+        assert c.get("/readyz").json()["planning"] == "ready"  # the zygote survived its child's crash
         text = c.get("/metrics").text
         assert "wheelplan_worker_crashes_total 1" in text or "wheelplan_worker_crashes_total" in text
         assert "wheelplan_http_requests_total{" in text and "wheelplan_plan_duration_seconds_sum{" in text
