@@ -8,7 +8,9 @@ the arrays it is given, so the next call carries on where it stopped.
 States are int64 keys ((cell * H + heading) * G + gear), cell = row * nx + col.
 A hash table with linear probing maps a key to its slot (g, parent key,
 primitive); it is sized to what the search touches, not to the whole lattice.
-The open list is a binary heap of (f, g, key) with stale entries skipped.
+The open list is a binary heap of (f, g, key) with stale entries skipped; a
+state whose cost improves is reopened, since the maximum below is admissible
+but, by the grid bound's fixed slack, not strictly consistent.
 
 The heuristic is the larger of two lower bounds on the cost to the goal:
 - h2d, obstacle-aware: a Dijkstra from the goal over an 8-connected grid of
