@@ -416,12 +416,12 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
                         quick = False
                         break
             if not quick:
-                blocked = False
-                for q in range(sptr[p], sptr[p + 1]):
-                    cx, cy = ix + scells[q, 0], iy + scells[q, 1]
-                    if cx < 0 or cy < 0 or cx >= nx or cy >= ny or occ[cy, cx]:
-                        blocked = True
-                        break
+                blocked = not inside
+                if inside:  # every swept cell is on the grid: no bounds to check
+                    for q in range(sptr[p], sptr[p + 1]):
+                        if occ[iy + scells[q, 1], ix + scells[q, 0]]:
+                            blocked = True
+                            break
                 if blocked:
                     continue
             c = pcost[p]
