@@ -63,6 +63,7 @@ class Store:
         with self._lock:
             if path != ":memory:":
                 self._db.execute("PRAGMA journal_mode=WAL")
+                self._db.execute("PRAGMA synchronous=NORMAL")  # WAL's usual setting: no fsync per statement
             self._db.executescript(SCHEMA)
         self._maps: dict[str, Map] = {}
 

@@ -2,13 +2,14 @@
 
     .venv/bin/python bench/http_load.py [--requests 64] [--workers 2]
 
-A real uvicorn server on 127.0.0.1 (a free port) with --workers planning
-workers; small problems on the example lot (a diff drive, 4 m across the lane,
+A real server on 127.0.0.1 (a free port): ``wheelplan serve --workers N`` in its
+own process, as a user runs it; small problems on the example lot (a diff drive, 4 m across the lane,
 where the direct motion is free, so a plan is mostly hand-over and checking).
 The same problems through planner.solve in this process, one after another,
 give the in-process time; 'overhead' is the HTTP p50 latency at one client
 minus the in-process median.  Requests are bounded in count; traffic goes to
-127.0.0.1 only.
+127.0.0.1 only.  'server CPU' is the serving process's own CPU per plan (the
+plans themselves run in forked processes, counted apart).
 """
 
 from __future__ import annotations
@@ -17,18 +18,16 @@ import argparse
 import os
 import socket
 import statistics
+import subprocess
 import sys
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
 import httpx
 import numpy as np
-import uvicorn
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import maps  # noqa: E402
-from api.service import Limits, create_app  # noqa: E402
 from maps.footprint import Footprint  # noqa: E402
 from planner import Problem, Robot, solve  # noqa: E402
 
@@ -37,17 +36,33 @@ LOT = os.path.join(ROOT, "examples", "parking_lot.yaml")
 
 
 def start_server(db, workers):
+    """``wheelplan serve`` in its own process, as a user runs it; its URL once its planning is warm."""
     s = socket.socket()
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
     s.close()
-    app = create_app(db=db, workers=workers, limits=Limits(queue=256))
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="error"))
-    t = threading.Thread(target=server.run, daemon=True)
-    t.start()
-    while not server.started:
-        time.sleep(0.02)
-    return server, t, f"http://127.0.0.1:{port}"
+    env = dict(os.environ, PYTHONPATH=os.path.abspath(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, "-m", "api.cli", "serve", "--host", "127.0.0.1", "--port", str(port),
+                             "--db", db, "--workers", str(workers), "--queue", "256"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        try:
+            if httpx.get(url + "/readyz", timeout=1).json().get("planning") == "ready":
+                return proc, url
+        except (httpx.HTTPError, ValueError):
+            pass
+        time.sleep(0.1)
+    proc.kill()
+    raise SystemExit("the server did not start")
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU of a process and its children that have been waited for (Linux /proc)."""
+    f = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    tick = os.sysconf("SC_CLK_TCK")
+    return sum(int(v) for v in f[11:15]) / tick
 
 
 def requests_for(n, mid):
@@ -69,7 +84,7 @@ def main():
 
     m = maps.load(LOT)
     with tempfile.TemporaryDirectory() as d:
-        server, thread, url = start_server(os.path.join(d, "bench.db"), args.workers)
+        server, url = start_server(os.path.join(d, "bench.db"), args.workers)
         with httpx.Client(base_url=url, timeout=120) as c:
             mid = c.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb"))),
                                             ("file", ("parking_lot.pgm", open(LOT.replace(".yaml", ".pgm"), "rb")))]).json()["id"]
@@ -86,7 +101,7 @@ def main():
         inproc_med = statistics.median(inproc)
         print(f"{args.requests} plans per level, {args.workers} workers, {os.cpu_count()} cores; "
               f"in-process: median {inproc_med * 1e3:.1f} ms, {1 / statistics.mean(inproc):.1f} plans/s")
-        hdr = f"{'clients':>7s} {'plans/s':>8s} {'p50 ms':>8s} {'p99 ms':>8s} {'errors':>7s}"
+        hdr = f"{'clients':>7s} {'plans/s':>8s} {'p50 ms':>8s} {'p99 ms':>8s} {'errors':>7s} {'server CPU ms/plan':>19s}"
         print(hdr)
         print("-" * len(hdr))
         p50_one = None
@@ -102,17 +117,18 @@ def main():
                     if resp.status_code != 200 or resp.json().get("status") != "exact":
                         errors += 1
 
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), cpu_seconds(server.pid)
             with ThreadPoolExecutor(clients) as ex:
                 list(ex.map(one, reqs))
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, cpu_seconds(server.pid) - c0
             p50, p99 = float(np.percentile(lat, 50)), float(np.percentile(lat, 99))
             if clients == 1:
                 p50_one = p50
-            print(f"{clients:7d} {len(reqs) / wall:8.1f} {p50 * 1e3:8.1f} {p99 * 1e3:8.1f} {errors:7d}", flush=True)
+            print(f"{clients:7d} {len(reqs) / wall:8.1f} {p50 * 1e3:8.1f} {p99 * 1e3:8.1f} {errors:7d} "
+                  f"{cpu / len(reqs) * 1e3:19.1f}", flush=True)
         print(f"overhead per request at 1 client (HTTP p50 - in-process median): {(p50_one - inproc_med) * 1e3:.1f} ms")
-        server.should_exit = True
-        thread.join(10)
+        server.terminate()
+        server.wait(10)
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ went away).
 
 from __future__ import annotations
 
+import gc
 import os
 import pickle
 import select
@@ -91,6 +92,10 @@ def main() -> None:
     from planner.isolation import READY
 
     run.warm_up()
+    # the warm state moves to the collector's permanent generation, so a child's collections do not write
+    # to (and so copy) every page the zygote holds
+    gc.collect()
+    gc.freeze()
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     listener.bind(path)
     listener.listen(64)

@@ -46,12 +46,16 @@ from steering.twist import relative_pose, twist_between, twist_pose
 
 DUBINS, REEDS_SHEPP, DIFF_DRIVE, OMNI = 0, 1, 2, 3
 OCTILE = 1.0 / math.cos(math.pi / 8.0)
+#: cells the lazy Dijkstra settles at most per query, and per call of the search before it yields to the
+#: clock, so that a large map's Dijkstra does not hold the clock up
+H2_BUDGET = 4096
+H2_CHUNK = 200_000
 INF = math.inf
 
 # return codes
 EMPTY, DONE, YIELD, REQUEST, GROW_TABLE, GROW_HEAP, LIMIT, CAP = range(8)
 # int counters I[...]
-I_HEAP, I_STATES, I_EXPANDED, I_SINCE, I_GOAL_KEY, I_REQ_KEY, I_HEAP2, I_LIMIT, I_CAP, I_GOAL_KIND = range(10)
+I_HEAP, I_STATES, I_EXPANDED, I_SINCE, I_GOAL_KEY, I_REQ_KEY, I_HEAP2, I_LIMIT, I_CAP, I_GOAL_KIND, I_POPS2 = range(11)
 # float values F[...]
 F_GOAL_COST, F_WEIGHT, F_RATIO = range(3)
 
@@ -220,11 +224,17 @@ def h2_init(free2, nx2, d2, heap, pos, I, goal_cell):
 
 @numba.njit(cache=True)
 def h2_query(free2, nx2, res2, d2, heap, pos, I, c):
-    """The grid distance (m) from the goal to heuristic cell ``c``, settling cells until it is known."""
+    """The grid distance (m) from the goal to heuristic cell ``c``, settling up to H2_BUDGET cells to learn it;
+    when that is not enough, the least distance on the Dijkstra's frontier, which no unsettled cell beats
+    (so the bound stays admissible while the search, which yields to the clock, completes it); inf when
+    the Dijkstra has ended without reaching ``c``."""
     n = I[I_HEAP2]
     ny2 = free2.shape[0] // nx2
     diag = res2 * math.sqrt(2.0)
-    while pos[c] != -2 and n > 0:
+    pops = 0
+    while pos[c] != -2 and n > 0 and pops < H2_BUDGET:
+        pops += 1
+        I[I_POPS2] += 1
         u, n = _h2_pop(heap, pos, d2, n)
         uy, ux = u // nx2, u % nx2
         du = d2[u]
@@ -244,7 +254,9 @@ def h2_query(free2, nx2, res2, d2, heap, pos, I, c):
                     d2[v] = nd
                     n = _h2_push(heap, pos, d2, n, v)
     I[I_HEAP2] = n
-    return d2[c]
+    if pos[c] == -2:
+        return d2[c]
+    return d2[heap[0]] if n > 0 else INF
 
 
 @numba.njit(cache=True)
@@ -362,6 +374,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
     for k in range(H):
         maxb = max(maxb, hptr[k + 1] - hptr[k])
     done_here = 0
+    pops0 = I[I_POPS2]
     while I[I_HEAP] > 0:
         if I[I_EXPANDED] >= I[I_LIMIT]:
             return LIMIT
@@ -371,7 +384,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
             return GROW_TABLE
         if I[I_HEAP] + maxb >= hf.shape[0]:
             return GROW_HEAP
-        if done_here >= chunk:
+        if done_here >= chunk or I[I_POPS2] - pops0 > H2_CHUNK:
             return YIELD
         f, gp, key, I[I_HEAP] = _pop(hf, hg, hk, I[I_HEAP])
         if f >= F[F_GOAL_COST]:

@@ -137,7 +137,7 @@ class _Search:
         self.d2 = np.empty(n2)
         self.heap2 = np.empty(n2, np.int32)
         self.pos2 = np.empty(n2, np.int32)
-        self.I = np.zeros(10, np.int64)
+        self.I = np.zeros(11, np.int64)
         self.F = np.zeros(3)
         goal = problem.goal
         self.goal = np.array(goal, dtype=np.float64)
@@ -235,10 +235,19 @@ class _Search:
             self._join([int(k) for k in ring[np.argsort(cost, kind="stable")][:START_TRIES]], START_EDGES)
         if self.seed_edges:
             return ""
-        if self.h_of(min(max(cx, 0), self.nx - 1), min(max(cy, 0), self.ny - 1)) == math.inf:
+        return self.unreachable() or "no collision-free steering path joins the start to any of the lattice states around it"
+
+    def unreachable(self) -> str:
+        """Why the goal cannot be reached, if the grid heuristic has proved it (its Dijkstra ended short of the start)."""
+        q = self.problem.start
+        cx = min(max(int(math.floor((q[0] - self.ox) / self.res)), 0), self.nx - 1)
+        cy = min(max(int(math.floor((q[1] - self.oy) / self.res)), 0), self.ny - 1)
+        while self.I[K.I_HEAP2] > 0 and self.pos2[cy * self.nx + cx] != -2:
+            self.h_of(cx, cy)
+        if self.h_of(cx, cy) == math.inf:
             return (f"the goal cannot be reached: no corridor wide enough for the footprint's inscribed radius "
                     f"({self.problem.robot.footprint.inscribed_radius:.3g} m) joins the start to it")
-        return "no collision-free steering path joins the start to any of the lattice states around it"
+        return ""
 
     def _join(self, keys, wanted: int) -> None:
         sf, world, q = self.ctx.sf, self.ctx.world, self.problem.start
@@ -388,8 +397,8 @@ def search(problem, ctx):
     if best is None:
         if note:
             return None, f"{problem.planner} found no path: {note} after {s.expanded} expansions", None
-        return None, f"{problem.planner} found no path: the lattice holds none from the start to the goal " \
-                     f"({s.expanded} expansions)", None
+        return None, s.unreachable() or f"{problem.planner} found no path: the lattice holds none from the start " \
+                     f"to the goal ({s.expanded} expansions)", None
     return best[1], "", best[2]
 
 
