@@ -108,19 +108,23 @@ def main():
         for clients in (1, 8, 32):
             lat, errors = [], 0
 
+            # one client (its connection pool shared by the threads): making an httpx.Client builds an SSL
+            # context, some 20 ms of the client process's CPU, which would be the bottleneck otherwise
+            shared = httpx.Client(base_url=url, timeout=120, limits=httpx.Limits(max_connections=64))
+
             def one(body):
                 nonlocal errors
-                with httpx.Client(base_url=url, timeout=120) as cc:
-                    t0 = time.perf_counter()
-                    resp = cc.post("/v1/plans", json=body)
-                    lat.append(time.perf_counter() - t0)
-                    if resp.status_code != 200 or resp.json().get("status") != "exact":
-                        errors += 1
+                t0 = time.perf_counter()
+                resp = shared.post("/v1/plans", json=body)
+                lat.append(time.perf_counter() - t0)
+                if resp.status_code != 200 or resp.json().get("status") != "exact":
+                    errors += 1
 
             t0, c0 = time.perf_counter(), cpu_seconds(server.pid)
             with ThreadPoolExecutor(clients) as ex:
                 list(ex.map(one, reqs))
             wall, cpu = time.perf_counter() - t0, cpu_seconds(server.pid) - c0
+            shared.close()
             p50, p99 = float(np.percentile(lat, 50)), float(np.percentile(lat, 99))
             if clients == 1:
                 p50_one = p50
