@@ -28,6 +28,7 @@ from planner.errors import PlannerError
 from steering import SteeringFunction
 
 MIN_PIECE = 0.02  # m of reference length
+LATTICE_STEP = 0.05  # m between the poses of a lattice reference
 LEAD = (0.6, 0.3, 0.15)  # m of straight drive tried at a wedged end of a car's reference
 MAX_DEPTH = 14
 
@@ -146,11 +147,28 @@ def lead(q, ctx, robot, sense: int):
     return None
 
 
+def lattice_reference(problem, ctx) -> np.ndarray | None:
+    """A reference that keeps the motion constraints: the lattice planner's path (weighted A*, w = 1.5,
+    with half the time left), poses every LATTICE_STEP m, for where no grid route subdivides."""
+    import dataclasses
+
+    from planner.lattice.search import search as lattice_search
+    from steering.path import concatenate
+
+    sub = dataclasses.replace(problem, planner="lattice", heuristic_weight=max(1.5, problem.heuristic_weight))
+    half = dataclasses.replace(ctx, deadline=time.perf_counter() + 0.5 * (ctx.deadline - time.perf_counter()))
+    states, _, legs = lattice_search(sub, half)
+    if not states:
+        return None
+    return concatenate(legs).sample(LATTICE_STEP)
+
+
 def search(problem, ctx) -> tuple[list[tuple] | None, str, None]:
     """The subdivision planner: a grid reference path (A* and line of sight on the map inflated by the
     footprint's circumscribed radius), then subdivision; for a car where that stops, the grid reference
     from the end of a straight drive along the start's heading to the start of one into the goal's; where
-    that fails too, a reference from RRTConnect in plain SE(2) with the real footprint, then subdivision again."""
+    that fails too (grid maps), the lattice planner's path as the reference; then a reference from
+    RRTConnect in plain SE(2) with the real footprint, then subdivision again."""
     from planner.reference import reference_path
 
     fp = problem.robot.footprint
@@ -169,6 +187,12 @@ def search(problem, ctx) -> tuple[list[tuple] | None, str, None]:
                 poses = np.vstack([[problem.start[:2]]] * (a is not None) + [inner] + [[problem.goal[:2]]] * (b is not None))
                 sub = subdivide(poses, ctx.sf, ctx.world, problem.start, problem.goal, deadline=ctx.deadline)
                 ctx.stats.motion_checks += sub.checks
+    if (sub is None or not sub.ok) and problem.map.is_grid:
+        lat = lattice_reference(problem, ctx)
+        if lat is not None:
+            sub = subdivide(lat, ctx.sf, ctx.world, problem.start, problem.goal, deadline=ctx.deadline)
+            ctx.stats.motion_checks += sub.checks
+            ctx.stats.states = len(lat)
     if sub is None or not sub.ok:
         se2 = se2_reference(problem, ctx, 0.5 * ctx.search_budget())
         if se2 is not None:
