@@ -179,3 +179,20 @@ def test_a_car_wedged_in_at_the_start_is_led_out_along_its_heading():
     assert CollisionWorld(m, fp).clearance(p.start) < 0.06
     r = solve(p)
     check_plan(m, box_corners(0.6, 0.4, 0.3), r, p)
+
+
+@needs_shared
+def test_where_no_grid_route_subdivides_the_lattice_path_is_the_reference():
+    # depot: the goal has 3 cm to spare, no route keeps the circumscribed radius, the inscribed one
+    # does not subdivide; the lattice plan's path does, at about the lattice's cost
+    m = maps.load(os.path.join(SHARED, "ros", "depot.yaml"))
+    fp = Footprint.box(0.6, 0.4)
+    start = (20.228382639411816, 9.67068181424772, 0.09162801734100512)
+    goal = (13.201987949944389, 13.064862381345703, -3.063242099727239)
+    for model, params in (("reeds-shepp", {"turning_radius": 0.5}), ("diff-drive", {"v_max": 0.5, "omega_max": 1.0})):
+        robot = Robot(model, params, fp)
+        p = Problem(m, robot, start, goal, planner="subdivision", time_limit=2.0, seed=15)
+        r = solve(p)
+        check_plan(m, box_corners(0.6, 0.4, 0.3), r, p)
+        lat = solve(Problem(m, robot, start, goal, planner="lattice", time_limit=5.0))
+        assert r.cost <= 1.15 * lat.cost, (r.cost, lat.cost)
