@@ -64,6 +64,11 @@ class Path:
         dirs = [s.direction for s in self.segments if s.length > 0.0]
         return sum(1 for a, b in zip(dirs, dirs[1:]) if a != b)
 
+    @property
+    def gear(self) -> int:
+        """The gear the path ends in: the direction of its last translating segment, 0 if none translates."""
+        return next((s.direction for s in reversed(self.segments) if s.length > 1e-12), 0)
+
     def sample(self, step: float) -> np.ndarray:
         """(N, 3) poses along the path, both ends included.
 

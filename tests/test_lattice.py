@@ -289,7 +289,6 @@ def ready(problem):
     ps = LS.primitive_set(problem)
     lat = LS.prepare(ps, problem.robot.footprint)
     s = LS._Search(problem, ctx, lat, problem.map)
-    s.seed_edges = []
     assert s.start_edges() == ""
     return s, lat, world
 

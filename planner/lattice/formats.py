@@ -26,8 +26,8 @@ import numpy as np
 
 from maps.files import read_text
 from planner.errors import PlannerError
-from planner.lattice.primitives import Primitive, PrimitiveSet, lattice_headings
-from steering.base import wrap_angle
+from planner.lattice.primitives import Primitive, PrimitiveSet, lattice_headings, steered
+from steering.base import wrap_angle, wrap_angles
 from steering.path import concatenate
 
 #: a step's steering cost over its lower bound beyond which the robot cannot follow the file
@@ -79,7 +79,7 @@ def path_through(robot, poses: np.ndarray, where: str, res: float):
     raise PlannerError(f"{where}: {why}")
 
 
-def _reversed(robot, ps_headings, res, p: Primitive, poses: np.ndarray, where: str) -> Primitive:
+def _reversed(robot, res, p: Primitive, poses: np.ndarray, where: str) -> Primitive:
     dx, dy = p.cells
     back = poses[::-1].copy()
     back[:, 0] -= dx * res
@@ -101,7 +101,7 @@ def _finish(robot, res, headings, raw, source, add_reverse) -> PrimitiveSet:
         if len(poses) == 1 or math.hypot(poses[-1, 0] - last[0], poses[-1, 1] - last[1]) > 0.5 * res:
             poses = np.vstack([poses, last])
         poses[-1] = last
-        poses[:, 2] = (poses[:, 2] + math.pi) % (2 * math.pi) - math.pi
+        poses[:, 2] = wrap_angles(poses[:, 2])
         where = f"{source}: primitive {name}"
         p = Primitive(start, end, cells, path_through(robot, poses, where, res), factor, tuple(map(tuple, poses)))
         prims.append((p, where))
@@ -111,7 +111,7 @@ def _finish(robot, res, headings, raw, source, add_reverse) -> PrimitiveSet:
     for p, where in prims:
         out.append(p)
         if add_reverse and p.direction == 1:
-            out.append(_reversed(robot, headings, res, p, np.array(p.poses), where))
+            out.append(_reversed(robot, res, p, np.array(p.poses), where))
     prims = out
     if not prims:
         raise PlannerError(f"{source}: the file holds no primitives")
@@ -137,10 +137,8 @@ def read_nav2(path: str, robot) -> PrimitiveSet:
         prims = []
         for i, p in enumerate(rows):
             s, e = int(p["start_angle_index"]), int(p["end_angle_index"])
-            dx, dy = (int(round(v / res)) for v in p["poses"][-1][:2]) if p["poses"] else (0, 0)
-            prims.append(Primitive(s, e, (dx, dy), sf.path((0.0, 0.0, wrap_angle(headings[s])),
-                                                           (dx * res, dy * res, wrap_angle(headings[e]))),
-                                   float(p.get("cost_factor", 1.0))))
+            cells = tuple(int(round(v / res)) for v in p["poses"][-1][:2]) if p["poses"] else (0, 0)
+            prims.append(steered(sf, headings, res, s, e, cells, float(p.get("cost_factor", 1.0))))
         return PrimitiveSet(robot.model, res, headings, prims, dict(robot.params), path)
     raw = []
     for i, p in enumerate(rows):

@@ -12,9 +12,9 @@ The open list is a binary heap of (f, g, key) with stale entries skipped; a
 state whose cost improves is reopened, since the maximum below is admissible
 but, by the grid bound's fixed slack, not strictly consistent.
 
-The heuristic is the larger of two lower bounds on the cost to the goal:
-- h2d, obstacle-aware: a Dijkstra from the goal over an 8-connected grid of
-  the cells whose points can be the reference point of a free footprint (the
+The heuristic is the largest of three lower bounds on the cost to the goal:
+- h2d, obstacle-aware: a Dijkstra from the goal over the 8-connected grid of
+  the lattice's cells whose points can be the reference point of a free footprint (the
   inscribed disc fits), computed lazily as the search asks.  The robot's
   reference point moves through such cells only, and a path of length L
   through them lets the grid go from its first cell to its last in at most
@@ -22,6 +22,7 @@ The heuristic is the larger of two lower bounds on the cost to the goal:
   Euclidean length by at most 1 / cos(pi / 8) = 1.0824), so D / OCTILE - SLACK
   is a lower bound on the distance to drive, and times the cheapest cost
   per metre a lower bound on the cost.
+- the straight-line distance, times the same cost per metre.
 - the obstacle-free steering cost from the state to the exact goal, computed
   once per state as asked (kept for every state of lattices up to
   planner.lattice.search.LUT_CAP states, else in a window around the goal): no motion among
@@ -212,8 +213,8 @@ def _h2_pop(heap, pos, d2, n):
 
 
 @numba.njit(cache=True)
-def h2_init(free2, nx2, d2, heap, pos, I, goal_cell):
-    """Start the Dijkstra at the goal's cell of the heuristic grid."""
+def h2_init(free2, d2, heap, pos, I, goal_cell):
+    """Start the Dijkstra at the goal's cell."""
     d2[:] = INF
     pos[:] = -1
     I[I_HEAP2] = 0
@@ -223,33 +224,33 @@ def h2_init(free2, nx2, d2, heap, pos, I, goal_cell):
 
 
 @numba.njit(cache=True)
-def h2_query(free2, nx2, res2, d2, heap, pos, I, c):
-    """The grid distance (m) from the goal to heuristic cell ``c``, settling up to H2_BUDGET cells to learn it;
+def h2_query(free2, nx, res, d2, heap, pos, I, c):
+    """The grid distance (m) from the goal to cell ``c``, settling up to H2_BUDGET cells to learn it;
     when that is not enough, the least distance on the Dijkstra's frontier, which no unsettled cell beats
     (so the bound stays admissible while the search, which yields to the clock, completes it); inf when
     the Dijkstra has ended without reaching ``c``."""
     n = I[I_HEAP2]
-    ny2 = free2.shape[0] // nx2
-    diag = res2 * math.sqrt(2.0)
+    ny = free2.shape[0] // nx
+    diag = res * math.sqrt(2.0)
     pops = 0
     while pos[c] != -2 and n > 0 and pops < H2_BUDGET:
         pops += 1
         I[I_POPS2] += 1
         u, n = _h2_pop(heap, pos, d2, n)
-        uy, ux = u // nx2, u % nx2
+        uy, ux = u // nx, u % nx
         du = d2[u]
         for dy in range(-1, 2):
             vy = uy + dy
-            if vy < 0 or vy >= ny2:
+            if vy < 0 or vy >= ny:
                 continue
             for dx in range(-1, 2):
                 vx = ux + dx
-                if (dx == 0 and dy == 0) or vx < 0 or vx >= nx2:
+                if (dx == 0 and dy == 0) or vx < 0 or vx >= nx:
                     continue
-                v = vy * nx2 + vx
+                v = vy * nx + vx
                 if not free2[v] or pos[v] == -2:
                     continue
-                nd = du + (diag if dx != 0 and dy != 0 else res2)
+                nd = du + (diag if dx != 0 and dy != 0 else res)
                 if nd < d2[v]:
                     d2[v] = nd
                     n = _h2_push(heap, pos, d2, n, v)
@@ -260,13 +261,12 @@ def h2_query(free2, nx2, res2, d2, heap, pos, I, c):
 
 
 @numba.njit(cache=True)
-def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, res2, fac2, d2, heap2, pos2, I,
+def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, d2, heap2, pos2, I,
             slack, unit, model, bp, goal, win, lut, gcx, gcy, full, raw, bk, bl, spin, val):
     """The heuristic of lattice state (column jx, row jy, heading k): the larger of the lower bounds
     of the module text, inf when the goal is out of reach.  Without ``full`` the steering cost is
     used only if it is known already (the search computes it when it pops the state)."""
-    c2 = (jy // fac2) * nx2 + (jx // fac2)
-    dd = h2_query(free2, nx2, res2, d2, heap2, pos2, I, c2)
+    dd = h2_query(free2, nx, res, d2, heap2, pos2, I, jy * nx + jx)
     if dd == INF:
         return INF
     h = max(0.0, dd / OCTILE - slack) * unit
@@ -361,7 +361,7 @@ def steer_samples_free(model, pp, x, y, th, goal, occ, res, ox, oy, bounds, piec
 def run(keys, g, par, prim, hf, hg, hk, I, F,
         occ, clear, nx, ny, H, G, res, ox, oy, headings,
         hptr, pdx, pdy, pend, pcost, pdir, pbox, sptr, scells, dptr, dcells, drad, gear_penalty,
-        free2, nx2, res2, fac2, d2, heap2, pos2, slack, unit,
+        free2, d2, heap2, pos2, slack, unit,
         model, bp, goal, tol_pos, tol_head, win, lut, gcx, gcy,
         chunk, analytic, pp, bounds, pieces, counts, radius, masks, mcounts, reach, prefilter):
     """Expand states until the open list is empty or no open state can improve on the goal (DONE),
@@ -398,7 +398,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         cell = key // (G * H)
         iy, ix = cell // nx, cell % nx
         # the steering-cost heuristic, computed now that the state is popped: back in with it if it raised f
-        hf_full = state_h(ix, iy, k, nx, H, res, ox, oy, headings, free2, nx2, res2, fac2, d2, heap2, pos2, I,
+        hf_full = state_h(ix, iy, k, nx, H, res, ox, oy, headings, free2, d2, heap2, pos2, I,
                           slack, unit, model, bp, goal, win, lut, gcx, gcy, True, raw, bk, bl, spin, val)
         if gp + w * hf_full > f + 1e-12:
             if gp + hf_full < F[F_GOAL_COST]:
@@ -415,7 +415,6 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
             F[F_GOAL_COST] = gp
             I[I_GOAL_KEY] = key
             I[I_GOAL_KIND] = 0
-        hs = 0.0
         for p in range(hptr[k], hptr[k + 1]):
             jx, jy = ix + pdx[p], iy + pdy[p]
             if jx < 0 or jy < 0 or jx >= nx or jy >= ny:
@@ -448,7 +447,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
             gn = gp + c
             if gn >= F[F_GOAL_COST]:
                 continue
-            h = state_h(jx, jy, pend[p], nx, H, res, ox, oy, headings, free2, nx2, res2, fac2, d2, heap2, pos2, I,
+            h = state_h(jx, jy, pend[p], nx, H, res, ox, oy, headings, free2, d2, heap2, pos2, I,
                         slack, unit, model, bp, goal, win, lut, gcx, gcy, False, raw, bk, bl, spin, val)
             if h == INF:
                 continue  # the goal is out of reach from there
@@ -465,8 +464,8 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         # the analytic expansion: more often nearer the goal
         if analytic:
             I[I_SINCE] += 1
-            c2 = (iy // fac2) * nx2 + (ix // fac2)
-            cells_to_go = d2[c2] / res if d2[c2] < INF else 0.0
+            c = iy * nx + ix
+            cells_to_go = d2[c] / res if d2[c] < INF else 0.0
             if I[I_SINCE] >= max(1.0, cells_to_go / F[F_RATIO]) and gp + steer_bound(
                     model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val) < F[F_GOAL_COST]:
                 I[I_SINCE] = 0

@@ -137,6 +137,14 @@ class PrimitiveSet:
         return [p for p in self.primitives if p.start == k]
 
 
+def steered(sf: SteeringFunction, headings: np.ndarray, resolution: float, start: int, end: int,
+            cells: tuple[int, int], cost_factor: float = 1.0) -> Primitive:
+    """The primitive that is the steering function's own optimal path from heading ``start`` to the state
+    ``cells`` away at heading ``end``."""
+    path = sf.path((0.0, 0.0, headings[start]), (cells[0] * resolution, cells[1] * resolution, headings[end]))
+    return Primitive(start, end, (int(cells[0]), int(cells[1])), path, cost_factor)
+
+
 def _monotone_single_gear(path: Path, gear: int) -> bool:
     """The path drives in one gear only and turns one way only (its turning adds up to its heading change)."""
     segs = [s for s in path.segments if s.length > 1e-12 or abs(s.angle) > 1e-12]
@@ -213,10 +221,8 @@ def generate(robot, resolution: float, n_headings: int = 16) -> PrimitiveSet:
     for k in range(quarter):  # the other quadrants are exact quarter-turn rotations of these
         for cells, k1 in _moves(robot.model, sf, resolution, headings, k):
             for q in range(4):
-                d = _rotate(cells, q)
-                ks, ke = k + q * quarter, (k1 + q * quarter) % n_headings
-                path = sf.path((0.0, 0.0, headings[ks]), (d[0] * resolution, d[1] * resolution, headings[ke]))
-                prims.append(Primitive(ks, ke, d, path))
+                prims.append(steered(sf, headings, resolution, k + q * quarter, (k1 + q * quarter) % n_headings,
+                                     _rotate(cells, q)))
     out = PrimitiveSet(robot.model, float(resolution), headings, prims, dict(robot.params))
     return prune(out)
 
@@ -282,21 +288,31 @@ def cached(robot, resolution: float, n_headings: int = 16) -> PrimitiveSet:
         with open(path) as f:
             moves = json.load(f)["moves"]
         sf = robot.steering
-        prims = [Primitive(s, e, (dx, dy), sf.path((0.0, 0.0, headings[s]), (dx * resolution, dy * resolution, headings[e])))
-                 for s, e, dx, dy in moves]
+        prims = [steered(sf, headings, resolution, s, e, (dx, dy)) for s, e, dx, dy in moves]
         return PrimitiveSet(robot.model, float(resolution), headings, prims, dict(robot.params), "cache")
     except (OSError, ValueError, KeyError, TypeError):
         pass
     ps = generate(robot, resolution, n_headings)
-    try:
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        tmp = f"{path}.{os.getpid()}.tmp"
+
+    def write(tmp):
         with open(tmp, "w") as f:
             json.dump({"moves": [[p.start, p.end, p.cells[0], p.cells[1]] for p in ps.primitives]}, f)
+
+    cache_write(path, write)
+    return ps
+
+
+def cache_write(path: str, write) -> None:
+    """``write(tmp)`` a cache file, then move it to ``path`` at once (concurrent planners never read half a file);
+    a cache that cannot be written only costs the work again next time."""
+    try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        root, ext = os.path.splitext(path)
+        tmp = f"{root}.{os.getpid()}.tmp{ext}"  # the extension kept: numpy's savez would append one
+        write(tmp)
         os.replace(tmp, path)
     except OSError:
-        pass  # a read-only home only costs the generation next time
-    return ps
+        pass
 
 
 def placed(path: Path, dx: float, dy: float) -> Path:

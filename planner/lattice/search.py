@@ -72,11 +72,6 @@ class Lattice:
     drad: np.ndarray
 
 
-def _direction(p) -> int:
-    d = [s.direction for s in p.path.segments if s.length > 1e-12]
-    return d[-1] if d else 0
-
-
 def prepare(ps: PrimitiveSet, footprint, non_straight_penalty: float = 1.0) -> Lattice:
     """The kernel's primitive arrays for ``ps`` and ``footprint``."""
     order = sorted(ps.primitives, key=lambda p: p.start)
@@ -87,7 +82,7 @@ def prepare(ps: PrimitiveSet, footprint, non_straight_penalty: float = 1.0) -> L
     cost = np.array([p.cost * (non_straight_penalty if p.turning else 1.0) for p in order])
     return Lattice(ps, order, hptr, np.array([p.cells[0] for p in order], np.int64),
                    np.array([p.cells[1] for p in order], np.int64), np.array([p.end for p in order], np.int64),
-                   cost, np.array([_direction(p) for p in order], np.int64), box, ptr, cells, dptr, dcells, drad)
+                   cost, np.array([p.path.gear for p in order], np.int64), box, ptr, cells, dptr, dcells, drad)
 
 
 def _grid(problem, res: float) -> Map:
@@ -130,8 +125,7 @@ class _Search:
         r_in = robot.footprint.inscribed_radius
         centre = field + math.sqrt(2.0) * self.res  # centre-to-nearest-occupied-centre distance
         self.free2 = np.ascontiguousarray((centre + self.res / math.sqrt(2.0) >= r_in).ravel())
-        self.res2 = self.res
-        self.slack = 2.0 * math.sqrt(2.0) * self.res2
+        self.slack = 2.0 * math.sqrt(2.0) * self.res
         self.unit = cost_per_metre(sf)
         n2 = self.nx * self.ny
         self.d2 = np.empty(n2)
@@ -143,16 +137,21 @@ class _Search:
         self.goal = np.array(goal, dtype=np.float64)
         self.gcx = int(math.floor((goal[0] - self.ox) / self.res))
         self.gcy = int(math.floor((goal[1] - self.oy) / self.res))
-        K.h2_init(self.free2, self.nx, self.d2, self.heap2, self.pos2, self.I,
+        K.h2_init(self.free2, self.d2, self.heap2, self.pos2, self.I,
                   min(max(self.gcy, 0), self.ny - 1) * self.nx + min(max(self.gcx, 0), self.nx - 1))
+        # bp: the kernel's lower-bound parameters; pp: the steering function's own, to remake its paths
         if robot.model == "dubins":
             self.model, self.bp = K.DUBINS, np.array([sf.turning_radius, 1.0])
+            pp = np.array([sf.turning_radius, 1.0, 0.0])
         elif rs:
             self.model, self.bp = K.REEDS_SHEPP, np.array([sf.turning_radius, min(1.0, sf.reverse_penalty)])
+            pp = np.array([sf.turning_radius, sf.reverse_penalty, sf.gear_change_penalty / sf.turning_radius])
         elif robot.model == "diff-drive":
             self.model, self.bp = K.DIFF_DRIVE, np.array([2.0 * sf.v_max / sf.omega_max, sf.omega_max])
+            pp = np.array([2.0 * sf.v_max / sf.omega_max, 0.0, 0.0])
         else:
             self.model, self.bp = K.OMNI, np.array(omni_limits(sf))
+            pp = np.zeros(3)
         if self.nx * self.ny * self.H <= LUT_CAP:
             self.win = -1  # one entry per lattice state
             self.lut = np.full(self.nx * self.ny * self.H, np.nan, dtype=np.float32)
@@ -160,18 +159,8 @@ class _Search:
             self.win = int((math.sqrt(LUT_CAP / self.H) - 1) // 2)
             self.lut = np.full((2 * self.win + 1) ** 2 * self.H, np.nan, dtype=np.float32)
         # the analytic expansions' cheap refusal samples the path against the map's own grid (grid maps only)
-        world = ctx.world
-        if rs:
-            pp = np.array([sf.turning_radius, sf.reverse_penalty, sf.gear_change_penalty / sf.turning_radius])
-        elif robot.model == "dubins":
-            pp = np.array([sf.turning_radius, 1.0, 0.0])
-        elif robot.model == "diff-drive":
-            pp = np.array([2.0 * sf.v_max / sf.omega_max, 0.0, 0.0])
-        else:
-            pp = np.zeros(3)
         if problem.map.is_grid:
-            m = problem.map
-            _, _, _, _, bounds, pieces, counts, radius, masks, mcounts = world.grid_args()
+            _, _, _, _, bounds, pieces, counts, radius, masks, mcounts = ctx.world.grid_args()
             self.prefilter = (pp, bounds, pieces, counts, radius, masks, mcounts,
                               max(robot.footprint.circumscribed_radius, 1e-9), True)
         else:
@@ -179,7 +168,8 @@ class _Search:
                               np.zeros((1, 1, 2), np.int64), np.zeros(1, np.int64), 1.0, False)
         self.cap = int(problem.max_states or MAX_STATES)
         self.limit = int(problem.max_iterations) if problem.max_iterations else 2 ** 62
-        self.start_paths: list = []
+        self.start_paths: list = []  # the start edges' paths, by edge index
+        self.seed_edges: list = []  # (key, cost, heuristic) of each start edge
         self.analytic: dict = {}
         self.expanded = 0
 
@@ -195,7 +185,7 @@ class _Search:
 
     def h_of(self, ix: int, iy: int) -> float:
         c = iy * self.nx + ix
-        d = K.h2_query(self.free2, self.nx, self.res2, self.d2, self.heap2, self.pos2, self.I, c)
+        d = K.h2_query(self.free2, self.nx, self.res, self.d2, self.heap2, self.pos2, self.I, c)
         return math.inf if d == math.inf else max(0.0, d / K.OCTILE - self.slack) * self.unit
 
     def heuristic(self, key: int) -> float:
@@ -203,7 +193,7 @@ class _Search:
         k = (key // self.G) % self.H
         iy, ix = divmod(key // (self.G * self.H), self.nx)
         return float(K.state_h(ix, iy, k, self.nx, self.H, self.res, self.ox, self.oy, self.headings, self.free2,
-                               self.nx, self.res2, 1, self.d2, self.heap2, self.pos2, self.I, self.slack, self.unit,
+                               self.d2, self.heap2, self.pos2, self.I, self.slack, self.unit,
                                self.model, self.bp, self.goal, self.win, self.lut, self.gcx, self.gcy, True, np.zeros(5),
                                np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4)))
 
@@ -263,8 +253,7 @@ class _Search:
             h = self.h_of(cell % self.nx, cell // self.nx)
             if h == math.inf:
                 continue
-            dirs = [s.direction for s in path.segments if s.length > 1e-12]
-            gear = 1 if self.G == 2 and dirs and dirs[-1] < 0 else 0
+            gear = 1 if self.G == 2 and path.gear < 0 else 0
             self.start_paths.append(path)
             self.seed_edges.append((key0 + gear, path.cost, h))
 
@@ -300,7 +289,7 @@ class _Search:
         return K.run(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.I, self.F,
                      self.occ, self.clear, self.nx, self.ny, self.H, self.G, self.res, self.ox, self.oy, self.headings,
                      L.hptr, L.pdx, L.pdy, L.pend, L.pcost, L.pdir, L.pbox, L.sptr, L.scells, L.dptr, L.dcells, L.drad,
-                     self.gear_penalty, self.free2, self.nx, self.res2, 1, self.d2, self.heap2, self.pos2,
+                     self.gear_penalty, self.free2, self.d2, self.heap2, self.pos2,
                      self.slack, self.unit, self.model, self.bp, self.goal,
                      self.problem.goal_tolerance[0], self.problem.goal_tolerance[1],
                      self.win, self.lut, self.gcx, self.gcy, CHUNK, analytic, *self.prefilter)
@@ -350,7 +339,6 @@ class _Search:
         while True:
             s = K.find(self.keys, key)
             p = int(self.prim[s])
-            x, y, _ = self.pose(key)
             states.append(self.pose(key))
             if p < 0:
                 legs.append(self.start_paths[-p - 1])
@@ -375,15 +363,14 @@ def search(problem, ctx):
     grid = _grid(problem, ps.resolution)
     lat = prepare(ps, problem.robot.footprint, problem.non_straight_penalty)
     s = _Search(problem, ctx, lat, grid)
-    s.seed_edges = []
     why = s.start_edges()
     if why:
         return None, why, None
     deadline = time.perf_counter() + ctx.search_budget()
-    w0 = problem.heuristic_weight
-    weights = tuple(w for w in ANYTIME_WEIGHTS if w < max(w0, ANYTIME_WEIGHTS[0])) if problem.planner == "lattice-anytime" else (w0,)
+    weights = (problem.heuristic_weight,)
     if problem.planner == "lattice-anytime":
-        weights = (max(w0, ANYTIME_WEIGHTS[0]),) + weights
+        top = max(problem.heuristic_weight, ANYTIME_WEIGHTS[0])
+        weights = (top,) + tuple(w for w in ANYTIME_WEIGHTS if w < top)
     best, note = None, ""
     for w in weights:
         stop = s.run(w, best[0] if best else math.inf, deadline)
@@ -417,7 +404,7 @@ def warm_up() -> None:
     plan(Problem(m, Robot("reeds-shepp", {"turning_radius": 0.3}, Footprint.box(0.3, 0.2)), (0.5, 1.2, 0.0),
                  (2.0, 1.2, 0.0), planner="lattice", time_limit=5.0, headings=8))
     pieces, counts = pack_pieces(Footprint.box(0.3, 0.2))
-    _sweep(np.zeros((2, 3)), 0.01, pieces, counts, -1.0, 0.2, 0.1, 4)
+    _sweep(np.zeros((2, 3)), 0.01, pieces, counts, -1.0, 0.1, 4)
     keys = np.full(4, -1, np.int64)
     keys[1] = 7
     K.rehash(keys, np.zeros(4), np.zeros(4, np.int64), np.zeros(4, np.int64), np.full(8, -1, np.int64),

@@ -21,7 +21,8 @@ import numpy as np
 
 from maps.footprint import Footprint
 from maps.gridcheck import _poly_hits_box, pack_pieces
-from planner.lattice.primitives import PrimitiveSet, cache_dir
+from planner.lattice.primitives import PrimitiveSet, cache_dir, cache_write
+from steering.base import wrap_angles
 
 #: bump when the sweep changes, so cached sweeps are made anew
 SWEEP_VERSION = 2
@@ -30,7 +31,7 @@ DISC_SPACING = 0.5
 
 
 @numba.njit(cache=True)
-def _sweep(poses, grow, pieces, counts, radius, reach, res, span):
+def _sweep(poses, grow, pieces, counts, radius, res, span):
     """Cell offsets (dx, dy) swept by the footprint at ``poses`` (relative to the start cell centre)."""
     side = 2 * span + 1
     hit = np.zeros((side, side), dtype=np.bool_)
@@ -116,17 +117,11 @@ def swept_cells(ps: PrimitiveSet, footprint: Footprint) -> tuple[np.ndarray, ...
     except (OSError, ValueError, KeyError):
         pass
     out = _swept_cells(ps, footprint)
-    try:
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        tmp = f"{path}.{os.getpid()}.npz"
-        np.savez(tmp, **dict(zip(names, out)))
-        os.replace(tmp, path)
-    except OSError:
-        pass
+    cache_write(path, lambda tmp: np.savez(tmp, **dict(zip(names, out))))
     return out
 
 
-def _swept_cells(ps: PrimitiveSet, footprint: Footprint) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _swept_cells(ps: PrimitiveSet, footprint: Footprint) -> tuple[np.ndarray, ...]:
     res = ps.resolution
     radius = footprint.circumscribed_radius
     step = min(0.25 * res, 0.25 * res / max(radius, 1e-9))
@@ -137,13 +132,13 @@ def _swept_cells(ps: PrimitiveSet, footprint: Footprint) -> tuple[np.ndarray, np
     for p in ps.primitives:
         poses = p.path.sample(step) if p.path.segments else np.array([p.path.start], dtype=np.float64)
         if len(poses) > 1:
-            turn = np.abs((np.diff(poses[:, 2]) + math.pi) % (2 * math.pi) - math.pi)
+            turn = np.abs(wrap_angles(np.diff(poses[:, 2])))
             grow = float(np.max(np.hypot(*np.diff(poses[:, :2], axis=0).T) + radius * turn)) + 1e-9
         else:
             grow = 1e-9
         far = float(np.max(np.hypot(poses[:, 0], poses[:, 1]))) + radius + grow
         span = int(math.ceil(far / res)) + 2
-        cells = _sweep(np.ascontiguousarray(poses), grow, pieces, counts, circle, radius, res, span)
+        cells = _sweep(np.ascontiguousarray(poses), grow, pieces, counts, circle, res, span)
         out.append(cells)
         ptr.append(ptr[-1] + len(cells))
         centres = p.path.sample(spacing)[:, :2] if p.path.segments else np.zeros((1, 2))
