@@ -104,7 +104,7 @@ def plan(problem: Problem) -> Result:
     if legs is None:
         legs = [sf.path(a, b) for a, b in zip(states, states[1:])]
     before = float(sum(p.cost for p in legs))
-    states, legs, checks = shortcut(states, sf, world, ctx.deadline, legs=legs,
+    states, legs, checks = shortcut(states, legs, sf, world, ctx.deadline,
                                     rng=np.random.default_rng(problem.seed) if problem.shortcut == "random" else None)
     stats.motion_checks += checks
     path = concatenate(legs) if legs else sf.path(states[0], states[0])

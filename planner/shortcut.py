@@ -10,8 +10,8 @@ from maps.collision import CollisionWorld
 from steering import Path, SteeringFunction
 
 
-def shortcut(states: list[tuple], sf: SteeringFunction, world: CollisionWorld, deadline: float = float("inf"),
-             rng: np.random.Generator | None = None, legs: list[Path] | None = None) -> tuple[list[tuple], list[Path], int]:
+def shortcut(states: list[tuple], legs: list[Path], sf: SteeringFunction, world: CollisionWorld,
+             deadline: float = float("inf"), rng: np.random.Generator | None = None) -> tuple[list[tuple], list[Path], int]:
     """Fewer, cheaper waypoints: the same start and goal, never a costlier path.
 
     Deterministic (rng None): from each kept pose, jump to the farthest later
@@ -19,12 +19,11 @@ def shortcut(states: list[tuple], sf: SteeringFunction, world: CollisionWorld, d
     through the poses between, and repeat passes until one improves nothing.
     With an rng: random pairs instead, as many as time allows.  Stops at
     ``deadline`` (time.perf_counter seconds).  ``legs``: the path between each
-    pair of consecutive poses when it is not the steering function's own (a
-    lattice primitive, say); by default it is.  Returns the poses, the legs and
-    the number of exact motion checks made.
+    pair of consecutive poses (the steering function's own, or a lattice
+    primitive).  Returns the poses, the legs and the number of exact motion
+    checks made.
     """
-    states = list(states)
-    legs = list(legs) if legs is not None else [sf.path(a, b) for a, b in zip(states, states[1:])]
+    states, legs = list(states), list(legs)
     checks = 0
     improved = True
     while improved and len(states) > 2 and time.perf_counter() < deadline:

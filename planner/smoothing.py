@@ -172,33 +172,31 @@ def search(problem, ctx) -> tuple[list[tuple] | None, str, None]:
     from planner.reference import reference_path
 
     fp = problem.robot.footprint
-    ref = reference_path(problem.map, problem.start, problem.goal, fp.circumscribed_radius)
-    sub = None
-    if ref is not None:
-        sub = subdivide(ref, ctx.sf, ctx.world, problem.start, problem.goal, deadline=ctx.deadline)
-        ctx.stats.motion_checks += sub.checks
+
+    def follow(ref):
+        out = subdivide(ref, ctx.sf, ctx.world, problem.start, problem.goal, deadline=ctx.deadline)
+        ctx.stats.motion_checks += out.checks
         ctx.stats.states = len(ref)
+        return out
+
+    ref = reference_path(problem.map, problem.start, problem.goal, fp.circumscribed_radius)
+    sub = None if ref is None else follow(ref)
     if ref is not None and not sub.ok and problem.robot.model in ("dubins", "reeds-shepp"):
         # a car wedged in at an end must first drive along its heading: the reference gets a lead-in / lead-out
         a, b = lead(problem.start, ctx, problem.robot, +1), lead(problem.goal, ctx, problem.robot, -1)
         if a is not None or b is not None:
             inner = reference_path(problem.map, a or problem.start, b or problem.goal, fp.circumscribed_radius)
             if inner is not None:
-                poses = np.vstack([[problem.start[:2]]] * (a is not None) + [inner] + [[problem.goal[:2]]] * (b is not None))
-                sub = subdivide(poses, ctx.sf, ctx.world, problem.start, problem.goal, deadline=ctx.deadline)
-                ctx.stats.motion_checks += sub.checks
+                sub = follow(np.vstack([[problem.start[:2]]] * (a is not None) + [inner]
+                                       + [[problem.goal[:2]]] * (b is not None)))
     if (sub is None or not sub.ok) and problem.map.is_grid:
         lat = lattice_reference(problem, ctx)
         if lat is not None:
-            sub = subdivide(lat, ctx.sf, ctx.world, problem.start, problem.goal, deadline=ctx.deadline)
-            ctx.stats.motion_checks += sub.checks
-            ctx.stats.states = len(lat)
+            sub = follow(lat)
     if sub is None or not sub.ok:
         se2 = se2_reference(problem, ctx, 0.5 * ctx.search_budget())
         if se2 is not None:
-            sub = subdivide(se2, ctx.sf, ctx.world, problem.start, problem.goal, deadline=ctx.deadline)
-            ctx.stats.motion_checks += sub.checks
-            ctx.stats.states = len(se2)
+            sub = follow(se2)
     if sub is None:
         return None, "no reference path: neither the grid nor RRTConnect in SE(2) joins start and goal for this footprint", None
     if not sub.ok:
