@@ -14,6 +14,7 @@ import maps
 from maps.collision import CollisionWorld
 from maps.footprint import Footprint
 from planner import PlannerError, Problem, Robot, solve
+from planner.lattice import prepared
 from planner.lattice import search as LS
 from planner.lattice.formats import load_primitives, read_nav2, read_sbpl, write_nav2
 from planner.lattice.primitives import PRUNE_CELLS, PRUNE_COST, cached, generate, lattice_headings, placed
@@ -129,6 +130,31 @@ def test_generated_sets_are_cached_on_disk_by_their_parameters(tmp_path):
     cached(Robot("reeds-shepp", {"turning_radius": 0.6}), 0.05)
     assert len(list((tmp_path / "cache" / "primitives").iterdir())) == 2
 
+
+
+def test_a_readied_lattice_is_kept_and_loads_to_the_same_arrays_and_paths(tmp_path, monkeypatch):
+    m = small_world()
+    problem = Problem(m, SMALL, SMALL_START, SMALL_GOAL, planner="lattice", headings=8)
+    monkeypatch.setattr(prepared, "_MEMO", type(prepared._MEMO)())
+    fresh = prepared.prepare(prepared.primitive_set(problem), SMALL.footprint)
+    first = prepared.lattice_for(problem)
+    assert prepared.lattice_for(problem) is first  # kept in the process
+    assert len(list((tmp_path / "cache" / "lattice").iterdir())) == 1
+    monkeypatch.setattr(prepared, "_MEMO", type(prepared._MEMO)())
+    loaded = prepared.lattice_for(problem)  # from the disk, without its Primitive objects
+    assert loaded.primitives is None
+    for name in ("hptr", "pstart", "pdx", "pdy", "pend", "pcost", "pturn", "pdir", "pbox", "sptr", "scells", "dptr",
+                 "dcells", "drad"):
+        assert np.array_equal(getattr(loaded, name), getattr(fresh, name)), name
+    for p in range(len(fresh.pcost)):
+        a, b = fresh.primitive(p), loaded.primitive(p)
+        assert (a.start, a.end, a.cells) == (b.start, b.end, b.cells)
+        assert np.allclose(a.path.sample(0.01), b.path.sample(0.01), atol=1e-12)
+    # another footprint is another lattice
+    other = Problem(m, Robot("reeds-shepp", {"turning_radius": 0.3}, Footprint.box(0.3, 0.3)), SMALL_START,
+                    SMALL_GOAL, planner="lattice", headings=8)
+    assert prepared.lattice_for(other) is not loaded
+    assert len(list((tmp_path / "cache" / "lattice").iterdir())) == 2
 
 # ---- imports and exports ----------------------------------------------------------------------------
 
@@ -286,8 +312,7 @@ SMALL_START, SMALL_GOAL = (0.45, 0.45, 0.0), (2.55, 0.45, 0.0)
 def ready(problem):
     world = CollisionWorld(problem.map, problem.robot.footprint)
     ctx = Context(problem.robot.steering, world, Stats(), 0.0, 1e18)
-    ps = LS.primitive_set(problem)
-    lat = LS.prepare(ps, problem.robot.footprint)
+    lat = prepared.prepare(prepared.primitive_set(problem), problem.robot.footprint)
     s = LS._Search(problem, ctx, lat, problem.map)
     assert s.start_edges() == ""
     return s, lat, world
@@ -370,7 +395,7 @@ def test_lattice_astar_cost_equals_a_brute_force_dijkstra(small_graph, monkeypat
     # states of its cell and the neighbouring ones at the nearest headings that is free), then the
     # cheapest lattice state + analytic expansion
     sf = SMALL.steering
-    k0 = int(np.argmin(np.abs(wrap(s.lat.ps.headings - SMALL_START[2]))))
+    k0 = int(np.argmin(np.abs(wrap(s.lat.headings - SMALL_START[2]))))
     cx, cy = int(SMALL_START[0] / 0.1), int(SMALL_START[1] / 0.1)
     dist, heap = {}, []
     for iy in range(cy - 1, cy + 2):

@@ -51,12 +51,20 @@ OCTILE = 1.0 / math.cos(math.pi / 8.0)
 #: clock, so that a large map's Dijkstra does not hold the clock up
 H2_BUDGET = 4096
 H2_CHUNK = 200_000
+#: the Dijkstra's step costs in units of a cell / H2_STRAIGHT: 41 / 29 = 1.41379 is just under sqrt(2), so
+#: a distance in these units times res / 29 never exceeds the 8-connected path's length (a lower bound,
+#: 0.03 % short of it), and integer costs let the open list be Dial's ring of buckets (H2_RING + 1 of
+#: them, more than the largest step, so each holds one distance)
+H2_STRAIGHT, H2_DIAGONAL, H2_RING = 29, 41, 63
+H2_FAR = np.int32(2 ** 31 - 1)
+UNSEEN, SETTLED = -3, -2
 INF = math.inf
 
 # return codes
 EMPTY, DONE, YIELD, REQUEST, GROW_TABLE, GROW_HEAP, LIMIT, CAP = range(8)
 # int counters I[...]
-I_HEAP, I_STATES, I_EXPANDED, I_SINCE, I_GOAL_KEY, I_REQ_KEY, I_HEAP2, I_LIMIT, I_CAP, I_GOAL_KIND, I_POPS2 = range(11)
+(I_HEAP, I_STATES, I_EXPANDED, I_SINCE, I_GOAL_KEY, I_REQ_KEY, I_HEAP2, I_LIMIT, I_CAP, I_GOAL_KIND, I_POPS2,
+ I_CUR2) = range(12)
 # float values F[...]
 F_GOAL_COST, F_WEIGHT, F_RATIO = range(3)
 
@@ -170,75 +178,62 @@ def seed(keys, g, par, prim, hf, hg, hk, I, F, key, cost, h, edge):
 
 
 # ---- the lazy 2-D Dijkstra from the goal -------------------------------------------------------------
+# Dial's algorithm: integer step costs, so the open list is a ring of buckets, one per distance, each a
+# doubly linked list of cells (nxt2, prv2); prv2 also holds a cell's state: UNSEEN, SETTLED, else open.
 
-@numba.njit(cache=True)
-def _h2_push(heap, pos, d2, n, c):
-    i = pos[c] if pos[c] >= 0 else n
-    if pos[c] < 0:
-        n += 1
-    while i > 0:
-        p = (i - 1) >> 1
-        if d2[heap[p]] <= d2[c]:
-            break
-        heap[i] = heap[p]
-        pos[heap[i]] = i
-        i = p
-    heap[i] = c
-    pos[c] = i
-    return n
+@numba.njit(cache=True, inline="always")
+def _link(head, nxt, prv, c, b):
+    h = head[b]
+    nxt[c], prv[c] = h, -1
+    if h >= 0:
+        prv[h] = c
+    head[b] = c
 
 
-@numba.njit(cache=True)
-def _h2_pop(heap, pos, d2, n):
-    top = heap[0]
-    pos[top] = -2  # settled
-    n -= 1
-    if n > 0:
-        last = heap[n]
-        i = 0
-        while True:
-            c = 2 * i + 1
-            if c >= n:
-                break
-            if c + 1 < n and d2[heap[c + 1]] < d2[heap[c]]:
-                c += 1
-            if d2[heap[c]] >= d2[last]:
-                break
-            heap[i] = heap[c]
-            pos[heap[i]] = i
-            i = c
-        heap[i] = last
-        pos[last] = i
-    return top, n
+@numba.njit(cache=True, inline="always")
+def _unlink(head, nxt, prv, c, b):
+    p, q = prv[c], nxt[c]
+    if p >= 0:
+        nxt[p] = q
+    else:
+        head[b] = q
+    if q >= 0:
+        prv[q] = p
 
 
 @numba.njit(cache=True)
-def h2_init(free2, d2, heap, pos, I, goal_cell):
+def h2_init(free2, d2, nxt2, prv2, head2, I, goal_cell):
     """Start the Dijkstra at the goal's cell."""
-    d2[:] = INF
-    pos[:] = -1
+    d2[:] = H2_FAR
+    prv2[:] = UNSEEN
+    head2[:] = -1
     I[I_HEAP2] = 0
+    I[I_CUR2] = 0
     if free2[goal_cell]:
-        d2[goal_cell] = 0.0
-        I[I_HEAP2] = _h2_push(heap, pos, d2, 0, goal_cell)
+        d2[goal_cell] = 0
+        _link(head2, nxt2, prv2, goal_cell, 0)
+        I[I_HEAP2] = 1
 
 
 @numba.njit(cache=True)
-def h2_query(free2, nx, res, d2, heap, pos, I, c):
+def h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c):
     """The grid distance (m) from the goal to cell ``c``, settling up to H2_BUDGET cells to learn it;
     when that is not enough, the least distance on the Dijkstra's frontier, which no unsettled cell beats
     (so the bound stays admissible while the search, which yields to the clock, completes it); inf when
     the Dijkstra has ended without reaching ``c``."""
-    n = I[I_HEAP2]
+    n, cur = I[I_HEAP2], I[I_CUR2]
     ny = free2.shape[0] // nx
-    diag = res * math.sqrt(2.0)
+    unit = res / H2_STRAIGHT
     pops = 0
-    while pos[c] != -2 and n > 0 and pops < H2_BUDGET:
+    while prv2[c] != SETTLED and n > 0 and pops < H2_BUDGET:
+        while head2[cur & H2_RING] < 0:
+            cur += 1
+        u = head2[cur & H2_RING]
+        _unlink(head2, nxt2, prv2, u, cur & H2_RING)
+        prv2[u] = SETTLED
+        n -= 1
         pops += 1
-        I[I_POPS2] += 1
-        u, n = _h2_pop(heap, pos, d2, n)
         uy, ux = u // nx, u % nx
-        du = d2[u]
         for dy in range(-1, 2):
             vy = uy + dy
             if vy < 0 or vy >= ny:
@@ -248,25 +243,33 @@ def h2_query(free2, nx, res, d2, heap, pos, I, c):
                 if (dx == 0 and dy == 0) or vx < 0 or vx >= nx:
                     continue
                 v = vy * nx + vx
-                if not free2[v] or pos[v] == -2:
+                if not free2[v] or prv2[v] == SETTLED:
                     continue
-                nd = du + (diag if dx != 0 and dy != 0 else res)
+                nd = cur + (H2_DIAGONAL if dx != 0 and dy != 0 else H2_STRAIGHT)
                 if nd < d2[v]:
+                    if prv2[v] == UNSEEN:
+                        n += 1
+                    else:
+                        _unlink(head2, nxt2, prv2, v, d2[v] & H2_RING)
                     d2[v] = nd
-                    n = _h2_push(heap, pos, d2, n, v)
-    I[I_HEAP2] = n
-    if pos[c] == -2:
-        return d2[c]
-    return d2[heap[0]] if n > 0 else INF
+                    _link(head2, nxt2, prv2, v, nd & H2_RING)
+    I[I_POPS2] += pops
+    if n > 0:
+        while head2[cur & H2_RING] < 0:
+            cur += 1
+    I[I_HEAP2], I[I_CUR2] = n, cur
+    if prv2[c] == SETTLED:
+        return d2[c] * unit
+    return cur * unit if n > 0 else INF
 
 
 @numba.njit(cache=True)
-def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, d2, heap2, pos2, I,
+def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, d2, nxt2, prv2, head2, I,
             slack, unit, model, bp, goal, win, lut, gcx, gcy, full, raw, bk, bl, spin, val):
     """The heuristic of lattice state (column jx, row jy, heading k): the larger of the lower bounds
     of the module text, inf when the goal is out of reach.  Without ``full`` the steering cost is
     used only if it is known already (the search computes it when it pops the state)."""
-    dd = h2_query(free2, nx, res, d2, heap2, pos2, I, jy * nx + jx)
+    dd = h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, jy * nx + jx)
     if dd == INF:
         return INF
     h = max(0.0, dd / OCTILE - slack) * unit
@@ -280,12 +283,12 @@ def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, d2, heap2, pos2, I,
     elif abs(wx) <= win and abs(wy) <= win:
         li = (((wy + win) * (2 * win + 1)) + (wx + win)) * H + k
     if li >= 0:
-        if lut[li] != lut[li] and full:  # NaN: not yet computed
-            # kept in float32: shaved so the rounding never lifts it above the bound
-            lut[li] = steer_bound(model, bp, x, y, headings[k], goal[0], goal[1], goal[2],
-                                  raw, bk, bl, spin, val) * (1.0 - 1e-6)
-        if lut[li] == lut[li]:
-            h = max(h, lut[li])
+        if lut[li] == 0.0 and full:  # 0: not yet computed (the table starts as zeroed pages, untouched)
+            # kept in float32: shaved so the rounding never lifts it above the bound; a bound of 0 is kept as
+            # 1e-30, which no cost comparison of the search (1e-12 apart) can tell from 0
+            lut[li] = max(steer_bound(model, bp, x, y, headings[k], goal[0], goal[1], goal[2],
+                                      raw, bk, bl, spin, val) * (1.0 - 1e-6), 1e-30)
+        h = max(h, lut[li])
     return h
 
 
@@ -361,7 +364,7 @@ def steer_samples_free(model, pp, x, y, th, goal, occ, res, ox, oy, bounds, piec
 def run(keys, g, par, prim, hf, hg, hk, I, F,
         occ, clear, nx, ny, H, G, res, ox, oy, headings,
         hptr, pdx, pdy, pend, pcost, pdir, pbox, sptr, scells, dptr, dcells, drad, gear_penalty,
-        free2, d2, heap2, pos2, slack, unit,
+        free2, d2, nxt2, prv2, head2, slack, unit,
         model, bp, goal, tol_pos, tol_head, win, lut, gcx, gcy,
         chunk, analytic, pp, bounds, pieces, counts, radius, masks, mcounts, reach, prefilter):
     """Expand states until the open list is empty or no open state can improve on the goal (DONE),
@@ -398,7 +401,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         cell = key // (G * H)
         iy, ix = cell // nx, cell % nx
         # the steering-cost heuristic, computed now that the state is popped: back in with it if it raised f
-        hf_full = state_h(ix, iy, k, nx, H, res, ox, oy, headings, free2, d2, heap2, pos2, I,
+        hf_full = state_h(ix, iy, k, nx, H, res, ox, oy, headings, free2, d2, nxt2, prv2, head2, I,
                           slack, unit, model, bp, goal, win, lut, gcx, gcy, True, raw, bk, bl, spin, val)
         if gp + w * hf_full > f + 1e-12:
             if gp + hf_full < F[F_GOAL_COST]:
@@ -447,7 +450,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
             gn = gp + c
             if gn >= F[F_GOAL_COST]:
                 continue
-            h = state_h(jx, jy, pend[p], nx, H, res, ox, oy, headings, free2, d2, heap2, pos2, I,
+            h = state_h(jx, jy, pend[p], nx, H, res, ox, oy, headings, free2, d2, nxt2, prv2, head2, I,
                         slack, unit, model, bp, goal, win, lut, gcx, gcy, False, raw, bk, bl, spin, val)
             if h == INF:
                 continue  # the goal is out of reach from there
@@ -465,7 +468,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         if analytic:
             I[I_SINCE] += 1
             c = iy * nx + ix
-            cells_to_go = d2[c] / res if d2[c] < INF else 0.0
+            cells_to_go = d2[c] / H2_STRAIGHT if d2[c] < H2_FAR else 0.0
             if I[I_SINCE] >= max(1.0, cells_to_go / F[F_RATIO]) and gp + steer_bound(
                     model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val) < F[F_GOAL_COST]:
                 I[I_SINCE] = 0

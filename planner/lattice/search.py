@@ -19,19 +19,15 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from maps import Map
 from maps.collision import clearance_field
-from maps.convert import rasterize
 from planner.bounds import cost_per_metre, omni_limits
-from planner.errors import PlannerError
 from planner.lattice import kernel as K
-from planner.lattice.formats import load_primitives
-from planner.lattice.primitives import PrimitiveSet, cached, placed
-from planner.lattice.swept import swept_cells
+from planner.lattice.prepared import Lattice, lattice_for, lattice_grid
+from planner.lattice.primitives import placed
 
 ANYTIME_WEIGHTS = (3.0, 2.0, 1.5, 1.2, 1.0)
 #: expansions between looks at the clock
@@ -42,8 +38,6 @@ ANALYTIC_RATIO = 3.5
 #: and the open list at most 24 bytes an entry, HEAP_PER_STATE entries a state: 2 M states, under 300 MB
 MAX_STATES = 2_000_000
 HEAP_PER_STATE = 4
-#: the grid of a polygon map, when no primitive file says otherwise (m)
-POLYGON_RESOLUTION = 0.05
 _INITIAL_TABLE = 1 << 15
 #: a start near obstacles: joined to at most START_EDGES of the START_TRIES cheapest lattice states around it
 START_EDGES, START_TRIES = 8, 300
@@ -52,67 +46,18 @@ START_EDGES, START_TRIES = 8, 300
 LUT_CAP = 16_000_000
 
 
-@dataclass
-class Lattice:
-    """A primitive set readied for one map and footprint: the kernel's arrays."""
-
-    ps: PrimitiveSet
-    order: list  # primitives sorted by start heading
-    hptr: np.ndarray
-    pdx: np.ndarray
-    pdy: np.ndarray
-    pend: np.ndarray
-    pcost: np.ndarray
-    pdir: np.ndarray
-    pbox: np.ndarray
-    sptr: np.ndarray
-    scells: np.ndarray
-    dptr: np.ndarray
-    dcells: np.ndarray
-    drad: np.ndarray
-
-
-def prepare(ps: PrimitiveSet, footprint, non_straight_penalty: float = 1.0) -> Lattice:
-    """The kernel's primitive arrays for ``ps`` and ``footprint``."""
-    order = sorted(ps.primitives, key=lambda p: p.start)
-    ptr, cells, dptr, dcells, drad = swept_cells(PrimitiveSet(ps.model, ps.resolution, ps.headings, order), footprint)
-    hptr = np.searchsorted(np.array([p.start for p in order]), np.arange(ps.n_headings + 1), side="left").astype(np.int64)
-    box = np.array([[*cells[a:b].min(axis=0), *cells[a:b].max(axis=0)] if b > a else [0, 0, 0, 0]
-                    for a, b in zip(ptr[:-1], ptr[1:])], dtype=np.int64).reshape(-1, 4)
-    cost = np.array([p.cost * (non_straight_penalty if p.turning else 1.0) for p in order])
-    return Lattice(ps, order, hptr, np.array([p.cells[0] for p in order], np.int64),
-                   np.array([p.cells[1] for p in order], np.int64), np.array([p.end for p in order], np.int64),
-                   cost, np.array([p.path.gear for p in order], np.int64), box, ptr, cells, dptr, dcells, drad)
-
-
-def _grid(problem, res: float) -> Map:
-    m = problem.map
-    if m.is_grid:
-        if not math.isclose(m.resolution, res, rel_tol=1e-6):
-            raise PlannerError(f"the primitives' grid resolution {res:g} m is not the map's {m.resolution:g} m")
-        return m
-    return rasterize(m, res)
-
-
-def primitive_set(problem) -> PrimitiveSet:
-    """The problem's primitives: its file, or a generated set for its robot at the map's resolution."""
-    if problem.primitives:
-        return load_primitives(problem.primitives, problem.robot)
-    res = problem.map.resolution if problem.map.is_grid else POLYGON_RESOLUTION
-    return cached(problem.robot, res, problem.headings)
-
-
 class _Search:
     """One problem's kernel arrays and the loop that drives them."""
 
     def __init__(self, problem, ctx, lat: Lattice, grid: Map):
         self.problem, self.ctx, self.lat, self.grid = problem, ctx, lat, grid
-        ps, robot, sf = lat.ps, problem.robot, ctx.sf
-        self.res = ps.resolution
+        robot, sf = problem.robot, ctx.sf
+        self.res = lat.resolution
         self.ny, self.nx = grid.occupied.shape
         self.ox, self.oy = grid.origin
-        self.H = ps.n_headings
-        self.headings = np.array([(a + math.pi) % (2 * math.pi) - math.pi for a in ps.headings])
+        self.H = lat.n_headings
+        self.headings = (lat.headings + math.pi) % (2 * math.pi) - math.pi
+        self.pcost = lat.costs(problem.non_straight_penalty)
         rs = robot.model == "reeds-shepp"
         self.G = 2 if rs and sf.gear_change_penalty > 0 else 1
         self.gear_penalty = sf.gear_change_penalty if rs else 0.0
@@ -128,16 +73,15 @@ class _Search:
         self.slack = 2.0 * math.sqrt(2.0) * self.res
         self.unit = cost_per_metre(sf)
         n2 = self.nx * self.ny
-        self.d2 = np.empty(n2)
-        self.heap2 = np.empty(n2, np.int32)
-        self.pos2 = np.empty(n2, np.int32)
-        self.I = np.zeros(11, np.int64)
+        self.d2, self.nxt2, self.prv2 = np.empty(n2, np.int32), np.empty(n2, np.int32), np.empty(n2, np.int32)
+        self.head2 = np.empty(K.H2_RING + 1, np.int32)
+        self.I = np.zeros(12, np.int64)
         self.F = np.zeros(3)
         goal = problem.goal
         self.goal = np.array(goal, dtype=np.float64)
         self.gcx = int(math.floor((goal[0] - self.ox) / self.res))
         self.gcy = int(math.floor((goal[1] - self.oy) / self.res))
-        K.h2_init(self.free2, self.d2, self.heap2, self.pos2, self.I,
+        K.h2_init(self.free2, self.d2, self.nxt2, self.prv2, self.head2, self.I,
                   min(max(self.gcy, 0), self.ny - 1) * self.nx + min(max(self.gcx, 0), self.nx - 1))
         # bp: the kernel's lower-bound parameters; pp: the steering function's own, to remake its paths
         if robot.model == "dubins":
@@ -154,10 +98,10 @@ class _Search:
             pp = np.zeros(3)
         if self.nx * self.ny * self.H <= LUT_CAP:
             self.win = -1  # one entry per lattice state
-            self.lut = np.full(self.nx * self.ny * self.H, np.nan, dtype=np.float32)
+            self.lut = np.zeros(self.nx * self.ny * self.H, dtype=np.float32)
         else:
             self.win = int((math.sqrt(LUT_CAP / self.H) - 1) // 2)
-            self.lut = np.full((2 * self.win + 1) ** 2 * self.H, np.nan, dtype=np.float32)
+            self.lut = np.zeros((2 * self.win + 1) ** 2 * self.H, dtype=np.float32)
         # the analytic expansions' cheap refusal samples the path against the map's own grid (grid maps only)
         if problem.map.is_grid:
             _, _, _, _, bounds, pieces, counts, radius, masks, mcounts = ctx.world.grid_args()
@@ -185,7 +129,7 @@ class _Search:
 
     def h_of(self, ix: int, iy: int) -> float:
         c = iy * self.nx + ix
-        d = K.h2_query(self.free2, self.nx, self.res, self.d2, self.heap2, self.pos2, self.I, c)
+        d = K.h2_query(self.free2, self.nx, self.res, self.d2, self.nxt2, self.prv2, self.head2, self.I, c)
         return math.inf if d == math.inf else max(0.0, d / K.OCTILE - self.slack) * self.unit
 
     def heuristic(self, key: int) -> float:
@@ -193,7 +137,7 @@ class _Search:
         k = (key // self.G) % self.H
         iy, ix = divmod(key // (self.G * self.H), self.nx)
         return float(K.state_h(ix, iy, k, self.nx, self.H, self.res, self.ox, self.oy, self.headings, self.free2,
-                               self.d2, self.heap2, self.pos2, self.I, self.slack, self.unit,
+                               self.d2, self.nxt2, self.prv2, self.head2, self.I, self.slack, self.unit,
                                self.model, self.bp, self.goal, self.win, self.lut, self.gcx, self.gcy, True, np.zeros(5),
                                np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4)))
 
@@ -209,7 +153,7 @@ class _Search:
         q = self.problem.start
         cx = int(math.floor((q[0] - self.ox) / self.res))
         cy = int(math.floor((q[1] - self.oy) / self.res))
-        k0 = self.lat.ps.heading_index(q[2])
+        k0 = self.lat.heading_index(q[2])
         near = [self.key(ix, iy, (k0 + dk) % self.H) for iy in range(cy - 1, cy + 2) for ix in range(cx - 1, cx + 2)
                 for dk in (-1, 0, 1) if 0 <= ix < self.nx and 0 <= iy < self.ny]
         self._join(near, len(near))
@@ -232,7 +176,7 @@ class _Search:
         q = self.problem.start
         cx = min(max(int(math.floor((q[0] - self.ox) / self.res)), 0), self.nx - 1)
         cy = min(max(int(math.floor((q[1] - self.oy) / self.res)), 0), self.ny - 1)
-        while self.I[K.I_HEAP2] > 0 and self.pos2[cy * self.nx + cx] != -2:
+        while self.I[K.I_HEAP2] > 0 and self.prv2[cy * self.nx + cx] != K.SETTLED:
             self.h_of(cx, cy)
         if self.h_of(cx, cy) == math.inf:
             return (f"the goal cannot be reached: no corridor wide enough for the footprint's inscribed radius "
@@ -288,8 +232,8 @@ class _Search:
         L = self.lat
         return K.run(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.I, self.F,
                      self.occ, self.clear, self.nx, self.ny, self.H, self.G, self.res, self.ox, self.oy, self.headings,
-                     L.hptr, L.pdx, L.pdy, L.pend, L.pcost, L.pdir, L.pbox, L.sptr, L.scells, L.dptr, L.dcells, L.drad,
-                     self.gear_penalty, self.free2, self.d2, self.heap2, self.pos2,
+                     L.hptr, L.pdx, L.pdy, L.pend, self.pcost, L.pdir, L.pbox, L.sptr, L.scells, L.dptr, L.dcells, L.drad,
+                     self.gear_penalty, self.free2, self.d2, self.nxt2, self.prv2, self.head2,
                      self.slack, self.unit, self.model, self.bp, self.goal,
                      self.problem.goal_tolerance[0], self.problem.goal_tolerance[1],
                      self.win, self.lut, self.gcx, self.gcy, CHUNK, analytic, *self.prefilter)
@@ -344,7 +288,7 @@ class _Search:
                 legs.append(self.start_paths[-p - 1])
                 break
             parent = int(self.par[s])
-            prim = self.lat.order[p]
+            prim = self.lat.primitive(p)
             px, py, _ = self.pose(parent)
             legs.append(placed(prim.path, px, py))
             key = parent
@@ -359,10 +303,8 @@ class _Search:
 
 def search(problem, ctx):
     """The lattice planners' search: (states, why, legs) for planner.run."""
-    ps = primitive_set(problem)
-    grid = _grid(problem, ps.resolution)
-    lat = prepare(ps, problem.robot.footprint, problem.non_straight_penalty)
-    s = _Search(problem, ctx, lat, grid)
+    lat = lattice_for(problem)
+    s = _Search(problem, ctx, lat, lattice_grid(problem, lat.resolution))
     why = s.start_edges()
     if why:
         return None, why, None
