@@ -215,14 +215,20 @@ def h2_init(free2, d2, nxt2, prv2, head2, I, goal_cell):
         I[I_HEAP2] = 1
 
 
+@numba.njit(cache=True, inline="always")
+def h2_cell(jx, jy, nx):
+    """The Dijkstra's index of lattice cell (column jx, row jy): its grid has a border of blocked cells."""
+    return (jy + 1) * (nx + 2) + jx + 1
+
+
 @numba.njit(cache=True)
 def h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c):
-    """The grid distance (m) from the goal to cell ``c``, settling up to H2_BUDGET cells to learn it;
-    when that is not enough, the least distance on the Dijkstra's frontier, which no unsettled cell beats
-    (so the bound stays admissible while the search, which yields to the clock, completes it); inf when
-    the Dijkstra has ended without reaching ``c``."""
+    """The grid distance (m) from the goal to cell ``c`` (an h2_cell index), settling up to H2_BUDGET cells
+    to learn it; when that is not enough, the least distance on the Dijkstra's frontier, which no unsettled
+    cell beats (so the bound stays admissible while the search, which yields to the clock, completes it);
+    inf when the Dijkstra has ended without reaching ``c``."""
     n, cur = I[I_HEAP2], I[I_CUR2]
-    ny = free2.shape[0] // nx
+    w = nx + 2
     unit = res / H2_STRAIGHT
     pops = 0
     while prv2[c] != SETTLED and n > 0 and pops < H2_BUDGET:
@@ -233,26 +239,21 @@ def h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c):
         prv2[u] = SETTLED
         n -= 1
         pops += 1
-        uy, ux = u // nx, u % nx
-        for dy in range(-1, 2):
-            vy = uy + dy
-            if vy < 0 or vy >= ny:
+        for j in range(8):  # the border is blocked: every settled cell's neighbours are on the grid
+            if j < 4:
+                v = u + (1, -1, w, -w)[j]
+                nd = cur + H2_STRAIGHT
+            else:
+                v = u + (w + 1, w - 1, -w + 1, -w - 1)[j - 4]
+                nd = cur + H2_DIAGONAL
+            if not free2[v] or prv2[v] == SETTLED or nd >= d2[v]:
                 continue
-            for dx in range(-1, 2):
-                vx = ux + dx
-                if (dx == 0 and dy == 0) or vx < 0 or vx >= nx:
-                    continue
-                v = vy * nx + vx
-                if not free2[v] or prv2[v] == SETTLED:
-                    continue
-                nd = cur + (H2_DIAGONAL if dx != 0 and dy != 0 else H2_STRAIGHT)
-                if nd < d2[v]:
-                    if prv2[v] == UNSEEN:
-                        n += 1
-                    else:
-                        _unlink(head2, nxt2, prv2, v, d2[v] & H2_RING)
-                    d2[v] = nd
-                    _link(head2, nxt2, prv2, v, nd & H2_RING)
+            if prv2[v] == UNSEEN:
+                n += 1
+            else:
+                _unlink(head2, nxt2, prv2, v, d2[v] & H2_RING)
+            d2[v] = nd
+            _link(head2, nxt2, prv2, v, nd & H2_RING)
     I[I_POPS2] += pops
     if n > 0:
         while head2[cur & H2_RING] < 0:
@@ -269,7 +270,7 @@ def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, d2, nxt2, prv2, head
     """The heuristic of lattice state (column jx, row jy, heading k): the larger of the lower bounds
     of the module text, inf when the goal is out of reach.  Without ``full`` the steering cost is
     used only if it is known already (the search computes it when it pops the state)."""
-    dd = h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, jy * nx + jx)
+    dd = h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, h2_cell(jx, jy, nx))
     if dd == INF:
         return INF
     h = max(0.0, dd / OCTILE - slack) * unit
@@ -467,7 +468,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         # the analytic expansion: more often nearer the goal
         if analytic:
             I[I_SINCE] += 1
-            c = iy * nx + ix
+            c = h2_cell(ix, iy, nx)
             cells_to_go = d2[c] / H2_STRAIGHT if d2[c] < H2_FAR else 0.0
             if I[I_SINCE] >= max(1.0, cells_to_go / F[F_RATIO]) and gp + steer_bound(
                     model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val) < F[F_GOAL_COST]:

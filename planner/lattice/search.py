@@ -69,10 +69,12 @@ class _Search:
         # the heuristic grid: a cell is free when some point of it has the inscribed disc's clearance
         r_in = robot.footprint.inscribed_radius
         centre = field + math.sqrt(2.0) * self.res  # centre-to-nearest-occupied-centre distance
-        self.free2 = np.ascontiguousarray((centre + self.res / math.sqrt(2.0) >= r_in).ravel())
+        free2 = np.zeros((self.ny + 2, self.nx + 2), dtype=bool)  # with the border h2_cell leaves blocked
+        free2[1:-1, 1:-1] = centre + self.res / math.sqrt(2.0) >= r_in
+        self.free2 = free2.ravel()
         self.slack = 2.0 * math.sqrt(2.0) * self.res
         self.unit = cost_per_metre(sf)
-        n2 = self.nx * self.ny
+        n2 = len(self.free2)
         self.d2, self.nxt2, self.prv2 = np.empty(n2, np.int32), np.empty(n2, np.int32), np.empty(n2, np.int32)
         self.head2 = np.empty(K.H2_RING + 1, np.int32)
         self.I = np.zeros(12, np.int64)
@@ -82,7 +84,7 @@ class _Search:
         self.gcx = int(math.floor((goal[0] - self.ox) / self.res))
         self.gcy = int(math.floor((goal[1] - self.oy) / self.res))
         K.h2_init(self.free2, self.d2, self.nxt2, self.prv2, self.head2, self.I,
-                  min(max(self.gcy, 0), self.ny - 1) * self.nx + min(max(self.gcx, 0), self.nx - 1))
+                  K.h2_cell(min(max(self.gcx, 0), self.nx - 1), min(max(self.gcy, 0), self.ny - 1), self.nx))
         # bp: the kernel's lower-bound parameters; pp: the steering function's own, to remake its paths
         if robot.model == "dubins":
             self.model, self.bp = K.DUBINS, np.array([sf.turning_radius, 1.0])
@@ -128,7 +130,7 @@ class _Search:
         return (self.ox + (ix + 0.5) * self.res, self.oy + (iy + 0.5) * self.res, float(self.headings[k]))
 
     def h_of(self, ix: int, iy: int) -> float:
-        c = iy * self.nx + ix
+        c = K.h2_cell(ix, iy, self.nx)
         d = K.h2_query(self.free2, self.nx, self.res, self.d2, self.nxt2, self.prv2, self.head2, self.I, c)
         return math.inf if d == math.inf else max(0.0, d / K.OCTILE - self.slack) * self.unit
 
@@ -176,7 +178,7 @@ class _Search:
         q = self.problem.start
         cx = min(max(int(math.floor((q[0] - self.ox) / self.res)), 0), self.nx - 1)
         cy = min(max(int(math.floor((q[1] - self.oy) / self.res)), 0), self.ny - 1)
-        while self.I[K.I_HEAP2] > 0 and self.prv2[cy * self.nx + cx] != K.SETTLED:
+        while self.I[K.I_HEAP2] > 0 and self.prv2[K.h2_cell(cx, cy, self.nx)] != K.SETTLED:
             self.h_of(cx, cy)
         if self.h_of(cx, cy) == math.inf:
             return (f"the goal cannot be reached: no corridor wide enough for the footprint's inscribed radius "
