@@ -136,9 +136,9 @@ class CollisionWorld:
                 specs.append(None)
                 boxes.append(tile)
 
-        if m.is_grid:
-            for r in rectangles(m):
-                add_box(*r)
+        self._rects = rectangles(m) if m.is_grid else np.zeros((0, 4))
+        for r in self._rects:
+            add_box(*r)
         for poly in m.polygons:
             for tile in _tiles(*poly.bounds):
                 part = poly.intersection(shapely.box(*tile))
@@ -243,23 +243,28 @@ class CollisionWorld:
         measured 8 mm off at 2.2 m on depot, and its broad-phase distance query
         sometimes returned a farther obstacle than the nearest.
         """
-        p = as_pose(pose)
-        if not self._fcl_free(p):
-            return 0.0
+        return float(self.clearances(np.array([as_pose(pose)]))[0])
+
+    def clearances(self, poses) -> np.ndarray:
+        """(N,) :meth:`clearance` of each of the (N, 3) poses, in one vectorised pass."""
+        q = as_poses(poses)
+        out = np.zeros(len(q))
+        free = np.flatnonzero(self.are_free(q)) if len(q) else np.zeros(0, np.int64)
+        if not len(free):
+            return out
         if self._shapes is None:
             m = self.map
-            geoms = list(shapely.box(*rectangles(m).T)) if m.is_grid and m.occupied.any() else []
+            geoms = list(shapely.box(*self._rects.T)) if len(self._rects) else []
             geoms += list(m.polygons)
-            self._shapes = shapely.STRtree(np.array(geoms, dtype=object)) if geoms else None
+            self._shapes = shapely.STRtree(np.array(geoms, dtype=object)) if geoms else False
             self._edge = shapely.box(*m.bounds).exterior
-            if self._shapes is None:
-                self._shapes = False
-        fp = self.footprint.at(p)
-        d = float(shapely.distance(fp, self._edge))
+        fps = self.footprint.at_many(q[free])
+        d = shapely.distance(fps, self._edge)
         if self._shapes is not False:
-            i = self._shapes.nearest(fp)
-            d = min(d, float(shapely.distance(fp, self._shapes.geometries[i])))
-        return d
+            (i, _), near = self._shapes.query_nearest(fps, return_distance=True, all_matches=False)
+            d[i] = np.minimum(d[i], near)
+        out[free] = d
+        return out
 
     # -- paths -----------------------------------------------------------------------------------
 

@@ -105,6 +105,15 @@ class Footprint:
         x, y, th = (float(v) for v in pose)
         return shapely.affinity.translate(shapely.affinity.rotate(self.shape, th, origin=(0, 0), use_radians=True), x, y)
 
+    def at_many(self, poses: np.ndarray) -> np.ndarray:
+        """(N,) shapely polygons: the footprint placed at each of the (N, 3) world poses."""
+        q = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        ring = np.asarray(self.shape.exterior.coords)  # closed: the last point repeats the first
+        c, s = np.cos(q[:, 2])[:, None], np.sin(q[:, 2])[:, None]
+        xs = q[:, :1] + c * ring[:, 0] - s * ring[:, 1]
+        ys = q[:, 1:2] + s * ring[:, 0] + c * ring[:, 1]
+        return shapely.polygons(np.stack([xs, ys], axis=-1))
+
     def __repr__(self) -> str:
         if self.radius is not None:
             return f"Footprint.circle({self.radius})"

@@ -70,6 +70,6 @@ def path_metrics(path: Path, world=None) -> dict:
     keep = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-12]) if len(pts) else np.zeros(0, bool)
     out["smoothness"] = smoothness(pts[keep])
     if world is not None:
-        c = np.array([world.clearance(q) for q in path.sample(CLEARANCE_STEP)])
+        c = world.clearances(path.sample(CLEARANCE_STEP))
         out["min_clearance"], out["mean_clearance"] = float(c.min()), float(c.mean())
     return out

@@ -198,10 +198,16 @@ def test_clearance(rng):
     ref = Reference(m, box_corners())
     obst = shapely.union_all(ref.geoms)
     edge = shapely.box(*m.bounds).exterior
-    for p in free_poses(world, ref, rng, 40):
+    poses = free_poses(world, ref, rng, 40)
+    expects = []
+    for p in poses:
         fp = ref.footprints(p[None])[0][0]
-        expect = min(shapely.distance(fp, obst), shapely.distance(fp, edge))
-        assert world.clearance(p) == pytest.approx(expect, abs=1e-9)
+        expects.append(min(shapely.distance(fp, obst), shapely.distance(fp, edge)))
+        assert world.clearance(p) == pytest.approx(expects[-1], abs=1e-9)
+    # the vectorised form agrees pose by pose, a colliding pose included (0)
+    hit = next(q for q in rng.uniform((0, 0, -3), (m.bounds[2], m.bounds[3], 3), (500, 3)) if not world.is_free(q))
+    got = world.clearances(np.vstack([poses, hit]))
+    assert np.allclose(got, expects + [0.0], atol=1e-9)
     assert world.clearance((1.0, 1.0, 0.0) if not world.is_free((1.0, 1.0, 0.0)) else (-5.0, 0.0, 0.0)) == 0.0
 
 
@@ -223,6 +229,10 @@ def test_small_world_by_hand():
         assert c.pose[0] + front == pytest.approx(1.5, abs=0.01) and c.pose[0] + front <= 1.5 + 1e-6
     # 0.3 m to the block's face at x = 1.5 (the left wall is 0.6 m away)
     assert CollisionWorld(m, BOX).clearance((0.9, 1.5, 0.0)) == pytest.approx(0.3, abs=1e-9)
+    # by hand: a disc of 0.25 m at (0.9, 0.6) is 0.35 m from the map's lower edge, 0.65 m from its left one
+    # and 0.47 m from the block's corner (1.5, 1.0); on the block, 0
+    assert CollisionWorld(m, Footprint.circle(0.25)).clearances(np.array([(0.9, 0.6, 0.0), (2.0, 1.5, 0.0)])) == \
+        pytest.approx([0.35, 0.0], abs=1e-3)
 
 
 @needs_shared
