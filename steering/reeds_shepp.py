@@ -49,12 +49,19 @@ _HAS_BACKWARDS = np.array([False, False, True, False, False, True, True, False])
 
 @numba.njit(cache=True, inline="always")
 def _mod(x: float) -> float:
-    v = np.fmod(x, TWO_PI)
+    # fmod by truncation: numba's np.fmod calls out to a slow x87 routine; this differs by rounding only
+    q = x / TWO_PI
+    v = x - TWO_PI * (math.floor(q) if q >= 0.0 else math.ceil(q))
     if v < -PI:
         v += TWO_PI
     elif v > PI:
         v -= TWO_PI
     return v
+
+
+@numba.njit(cache=True, inline="always")
+def _norm(a: float, b: float) -> float:
+    return math.sqrt(a * a + b * b)  # libm's hypot guards against overflow these lengths never near, slowly
 
 
 @numba.njit(cache=True, inline="always")
@@ -72,7 +79,7 @@ def _tau_omega(u: float, v: float, xi: float, eta: float, phi: float):
 def _base(k: int, x: float, y: float, phi: float, sp: float, cp: float, out: np.ndarray) -> bool:
     """Base formula k for the local goal (x, y, phi), sp = sin(phi), cp = cos(phi); signed lengths go to ``out``."""
     if k == 0:  # 8.1
-        u = math.hypot(x - sp, y - 1.0 + cp)
+        u = _norm(x - sp, y - 1.0 + cp)
         t = math.atan2(y - 1.0 + cp, x - sp)
         v = _mod(phi - t)
         out[0], out[1], out[2] = t, u, v
@@ -89,7 +96,7 @@ def _base(k: int, x: float, y: float, phi: float, sp: float, cp: float, out: np.
         return t >= -ZERO and v >= -ZERO
     if k == 2:  # 8.3 / 8.4
         xi, eta = x - sp, y - 1.0 + cp
-        u1 = math.hypot(xi, eta)
+        u1 = _norm(xi, eta)
         if u1 > 4.0:
             return False
         u = -2.0 * math.asin(0.25 * u1)
@@ -99,7 +106,7 @@ def _base(k: int, x: float, y: float, phi: float, sp: float, cp: float, out: np.
         return t >= -ZERO and u <= ZERO
     if k == 3:  # 8.7
         xi, eta = x + sp, y - 1.0 - cp
-        rho = 0.25 * (2.0 + math.hypot(xi, eta))
+        rho = 0.25 * (2.0 + _norm(xi, eta))
         if rho > 1.0:
             return False
         u = math.acos(rho)
@@ -119,7 +126,7 @@ def _base(k: int, x: float, y: float, phi: float, sp: float, cp: float, out: np.
         return t >= -ZERO and v >= -ZERO
     if k == 5:  # 8.9
         xi, eta = x - sp, y - 1.0 + cp
-        rho = math.hypot(xi, eta)
+        rho = _norm(xi, eta)
         if rho < 2.0:
             return False
         r = math.sqrt(rho * rho - 4.0)
@@ -130,7 +137,7 @@ def _base(k: int, x: float, y: float, phi: float, sp: float, cp: float, out: np.
         return t >= -ZERO and u <= ZERO and v <= ZERO
     if k == 6:  # 8.10
         xi, eta = x + sp, y - 1.0 - cp
-        rho = math.hypot(-eta, xi)
+        rho = _norm(-eta, xi)
         if rho < 2.0:
             return False
         t = math.atan2(xi, -eta)
@@ -140,7 +147,7 @@ def _base(k: int, x: float, y: float, phi: float, sp: float, cp: float, out: np.
         return t >= -ZERO and u <= ZERO and v <= ZERO
     # 8.11
     xi, eta = x + sp, y - 1.0 - cp
-    rho = math.hypot(xi, eta)
+    rho = _norm(xi, eta)
     if rho < 2.0:
         return False
     u = 4.0 - math.sqrt(rho * rho - 4.0)

@@ -105,14 +105,14 @@ def _probe(keys, key):
     return i
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")  # in line: a call increfs and decrefs the table
 def find(keys, key):
     """The slot holding ``key``, or -1."""
     i = _probe(keys, key)
     return i if keys[i] == key else -1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")  # in line: a call increfs and decrefs the table
 def insert(keys, key):
     """The slot of ``key``, claiming an empty one if it is new: (slot, new)."""
     i = _probe(keys, key)
@@ -264,51 +264,85 @@ def h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c):
     return cur * unit if n > 0 else INF
 
 
-@numba.njit(cache=True)
-def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, d2, nxt2, prv2, head2, I,
-            slack, unit, model, bp, goal, win, lut, gcx, gcy, full, raw, bk, bl, spin, val):
-    """The heuristic of lattice state (column jx, row jy, heading k): the larger of the lower bounds
-    of the module text, inf when the goal is out of reach.  Without ``full`` the steering cost is
-    used only if it is known already (the search computes it when it pops the state)."""
-    dd = h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, h2_cell(jx, jy, nx))
+@numba.njit(cache=True, inline="always")
+def _cheap_h(dd, x, y, gx, gy, slack, unit):
+    """The grid bound (from the Dijkstra's distance dd, m) and the straight line from (x, y) to the goal:
+    the heuristic before the steering cost; inf when the goal is out of reach."""
     if dd == INF:
         return INF
-    h = max(0.0, dd / OCTILE - slack) * unit
-    x, y = ox + (jx + 0.5) * res, oy + (jy + 0.5) * res
-    ex, ey = x - goal[0], y - goal[1]
-    h = max(h, math.sqrt(ex * ex + ey * ey) * unit)  # no motion is shorter than the straight line
-    wx, wy = jx - gcx, jy - gcy
-    li = -1
+    ex, ey = x - gx, y - gy
+    return max(max(0.0, dd / OCTILE - slack), math.sqrt(ex * ex + ey * ey)) * unit
+
+
+@numba.njit(cache=True, inline="always")
+def _lut_index(jx, jy, k, nx, H, win, gcx, gcy):
+    """The steering-cost table's entry of lattice state (jx, jy, k), -1 outside its window."""
     if win < 0:  # one entry per lattice state
-        li = (jy * nx + jx) * H + k
-    elif abs(wx) <= win and abs(wy) <= win:
-        li = (((wy + win) * (2 * win + 1)) + (wx + win)) * H + k
-    if li >= 0:
-        if lut[li] == 0.0 and full:  # 0: not yet computed (the table starts as zeroed pages, untouched)
-            # kept in float32: shaved so the rounding never lifts it above the bound; a bound of 0 is kept as
-            # 1e-30, which no cost comparison of the search (1e-12 apart) can tell from 0
-            lut[li] = max(steer_bound(model, bp, x, y, headings[k], goal[0], goal[1], goal[2],
-                                      raw, bk, bl, spin, val) * (1.0 - 1e-6), 1e-30)
-        h = max(h, lut[li])
-    return h
+        return (jy * nx + jx) * H + k
+    wx, wy = jx - gcx, jy - gcy
+    if abs(wx) <= win and abs(wy) <= win:
+        return (((wy + win) * (2 * win + 1)) + (wx + win)) * H + k
+    return -1
 
 
 @numba.njit(cache=True)
-def _twist_samples_free(x, y, th, vx, vy, w, t, step, reach, occ, res, ox, oy, bounds, pieces, counts, radius,
+def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, d2, nxt2, prv2, head2, I,
+            slack, unit, model, bp, goal, win, lut, gcx, gcy, raw, bk, bl, spin, val):
+    """The heuristic of lattice state (column jx, row jy, heading k): the largest of the lower bounds
+    of the module text (the steering cost computed and kept in ``lut`` if it is not yet), inf when the goal
+    is out of reach.  The search's loop does the same in line."""
+    x, y = ox + (jx + 0.5) * res, oy + (jy + 0.5) * res
+    h = _cheap_h(h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, h2_cell(jx, jy, nx)), x, y, goal[0], goal[1],
+                 slack, unit)
+    li = _lut_index(jx, jy, k, nx, H, win, gcx, gcy)
+    if h == INF or li < 0:
+        return h
+    if lut[li] == 0.0:
+        lut[li] = _kept(steer_bound(model, bp, x, y, headings[k], goal[0], goal[1], goal[2], raw, bk, bl, spin, val))
+    return max(h, lut[li])
+
+
+@numba.njit(cache=True, inline="always")
+def _kept(bound):
+    # 0 in the table is "not yet computed" (it starts as zeroed pages, untouched); kept in float32, shaved so
+    # the rounding never lifts it above the bound, and a bound of 0 kept as 1e-30, which no cost comparison
+    # of the search (1e-12 apart) can tell from 0
+    return max(bound * (1.0 - 1e-6), 1e-30)
+
+
+@numba.njit(cache=True)
+def _twist_samples_free(x, y, th, vx, vy, w, t, step, reach, occ, clear, res, ox, oy, bounds, pieces, counts, radius,
                         masks, mcounts):
-    """Whether the poses every ``step`` m (and step / reach rad) along a constant twist are all free."""
-    extent = max(abs(math.hypot(vx, vy) * t), abs(w * t) * reach)
+    """Whether the poses every ``step`` m (and step / reach rad) along a constant twist are all free.
+
+    Where the clearance field shows more room about the reference point than the footprint's reach, the
+    samples whose reference point lies within that margin are free without a look (the footprint stays
+    within ``reach`` of its reference point whatever its heading), so open space is crossed in long strides.
+    """
+    speed = math.hypot(vx, vy)
+    extent = max(abs(speed * t), abs(w * t) * reach)
     n = max(1, int(math.ceil(extent / step)))
-    for i in range(1, n + 1):
+    ny, nx = occ.shape
+    i = 1
+    while i <= n:
         px, py, pt = twist_pose(x, y, th, vx, vy, w, t * i / n)
+        cx, cy = int(math.floor((px - ox) / res)), int(math.floor((py - oy) / res))
+        if 0 <= cx < nx and 0 <= cy < ny:
+            room = min(clear[cy, cx], px - bounds[0], bounds[2] - px, py - bounds[1], bounds[3] - py) - reach
+            if room > 0.0:
+                if speed * t <= 0.0:
+                    return True  # a turn in place: the footprint never leaves the disc that is free
+                i += 1 + int(room / (speed * t / n))
+                continue
         if not _pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3], pieces, counts,
                           radius, masks, mcounts, masks.shape[0]):
             return False
+        i += 1
     return True
 
 
 @numba.njit(cache=True)
-def steer_samples_free(model, pp, x, y, th, goal, occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts,
+def steer_samples_free(model, pp, x, y, th, goal, occ, clear, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts,
                        reach, raw, bk, bl, spin, val):
     """Whether the steering path from (x, y, th) to the goal, as the steering function makes it (``pp``: its
     parameters), has all its poses free, sampled every half cell: a cheap refusal of analytic expansions
@@ -330,7 +364,7 @@ def steer_samples_free(model, pp, x, y, th, goal, occ, res, ox, oy, bounds, piec
             t = abs(bl[i]) * r
             if t <= 1e-12:
                 continue
-            if not _twist_samples_free(x, y, th, d, 0.0, bk[i] * d / r, t, step, reach, occ, res, ox, oy, bounds,
+            if not _twist_samples_free(x, y, th, d, 0.0, bk[i] * d / r, t, step, reach, occ, clear, res, ox, oy, bounds,
                                        pieces, counts, radius, masks, mcounts):
                 return False
             x, y, th = twist_pose(x, y, th, d, 0.0, bk[i] * d / r, t)
@@ -348,14 +382,14 @@ def steer_samples_free(model, pp, x, y, th, goal, occ, res, ox, oy, bounds, piec
                 vx, w, dur = 0.0, sign, 2.0 * abs(t)
             else:
                 vx, w, dur = sign, 0.0, abs(t) * two_b
-            if not _twist_samples_free(x, y, th, vx, 0.0, w, dur, step, reach, occ, res, ox, oy, bounds, pieces,
+            if not _twist_samples_free(x, y, th, vx, 0.0, w, dur, step, reach, occ, clear, res, ox, oy, bounds, pieces,
                                        counts, radius, masks, mcounts):
                 return False
             x, y, th = twist_pose(x, y, th, vx, 0.0, w, dur)
         return True
     dx, dy, dth = relative_pose(x, y, th, gx, gy, gt)
     vx, vy, w = twist_between(dx, dy, dth)
-    return _twist_samples_free(x, y, th, vx, vy, w, 1.0, step, reach, occ, res, ox, oy, bounds, pieces, counts,
+    return _twist_samples_free(x, y, th, vx, vy, w, 1.0, step, reach, occ, clear, res, ox, oy, bounds, pieces, counts,
                                radius, masks, mcounts)
 
 
@@ -379,6 +413,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         maxb = max(maxb, hptr[k + 1] - hptr[k])
     done_here = 0
     pops0 = I[I_POPS2]
+    h2u = res / H2_STRAIGHT
     while I[I_HEAP] > 0:
         if I[I_EXPANDED] >= I[I_LIMIT]:
             return LIMIT
@@ -401,18 +436,25 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         k = (key // G) % H
         cell = key // (G * H)
         iy, ix = cell // nx, cell % nx
+        x = ox + (ix + 0.5) * res
+        y = oy + (iy + 0.5) * res
+        th = headings[k]
         # the steering-cost heuristic, computed now that the state is popped: back in with it if it raised f
-        hf_full = state_h(ix, iy, k, nx, H, res, ox, oy, headings, free2, d2, nxt2, prv2, head2, I,
-                          slack, unit, model, bp, goal, win, lut, gcx, gcy, True, raw, bk, bl, spin, val)
+        # (state_h, written out: a call would incref and decref every array it is given)
+        c2 = h2_cell(ix, iy, nx)
+        dd = d2[c2] * h2u if prv2[c2] == SETTLED else h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c2)
+        hf_full = _cheap_h(dd, x, y, goal[0], goal[1], slack, unit)
+        li = _lut_index(ix, iy, k, nx, H, win, gcx, gcy)
+        if li >= 0 and hf_full < INF:
+            if lut[li] == 0.0:
+                lut[li] = _kept(steer_bound(model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val))
+            hf_full = max(hf_full, lut[li])
         if gp + w * hf_full > f + 1e-12:
             if gp + hf_full < F[F_GOAL_COST]:
                 I[I_HEAP] = _push(hf, hg, hk, I[I_HEAP], gp + w * hf_full, gp, key)
             continue
         done_here += 1
         I[I_EXPANDED] += 1
-        x = ox + (ix + 0.5) * res
-        y = oy + (iy + 0.5) * res
-        th = headings[k]
         # a lattice state within the goal tolerance is a goal
         dth = abs((th - goal[2] + math.pi) % (2 * math.pi) - math.pi)
         if math.hypot(x - goal[0], y - goal[1]) <= tol_pos and dth <= tol_head and gp < F[F_GOAL_COST]:
@@ -451,10 +493,15 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
             gn = gp + c
             if gn >= F[F_GOAL_COST]:
                 continue
-            h = state_h(jx, jy, pend[p], nx, H, res, ox, oy, headings, free2, d2, nxt2, prv2, head2, I,
-                        slack, unit, model, bp, goal, win, lut, gcx, gcy, False, raw, bk, bl, spin, val)
+            # the heuristic without the steering cost unless it is known (it is computed at the pop)
+            c2 = h2_cell(jx, jy, nx)
+            dd = d2[c2] * h2u if prv2[c2] == SETTLED else h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c2)
+            h = _cheap_h(dd, ox + (jx + 0.5) * res, oy + (jy + 0.5) * res, goal[0], goal[1], slack, unit)
             if h == INF:
                 continue  # the goal is out of reach from there
+            li = _lut_index(jx, jy, pend[p], nx, H, win, gcx, gcy)
+            if li >= 0:
+                h = max(h, lut[li])
             if gn + h >= F[F_GOAL_COST]:
                 continue
             nkey = ((jy * nx + jx) * H + pend[p]) * G + ngear
@@ -473,7 +520,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
             if I[I_SINCE] >= max(1.0, cells_to_go / F[F_RATIO]) and gp + steer_bound(
                     model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val) < F[F_GOAL_COST]:
                 I[I_SINCE] = 0
-                if prefilter and not steer_samples_free(model, pp, x, y, th, goal, occ, res, ox, oy, bounds, pieces,
+                if prefilter and not steer_samples_free(model, pp, x, y, th, goal, occ, clear, res, ox, oy, bounds, pieces,
                                                         counts, radius, masks, mcounts, reach, raw, bk, bl, spin, val):
                     continue
                 I[I_REQ_KEY] = key

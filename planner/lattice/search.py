@@ -140,7 +140,7 @@ class _Search:
         iy, ix = divmod(key // (self.G * self.H), self.nx)
         return float(K.state_h(ix, iy, k, self.nx, self.H, self.res, self.ox, self.oy, self.headings, self.free2,
                                self.d2, self.nxt2, self.prv2, self.head2, self.I, self.slack, self.unit,
-                               self.model, self.bp, self.goal, self.win, self.lut, self.gcx, self.gcy, True, np.zeros(5),
+                               self.model, self.bp, self.goal, self.win, self.lut, self.gcx, self.gcy, np.zeros(5),
                                np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4)))
 
     def start_edges(self) -> str:
