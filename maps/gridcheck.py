@@ -126,7 +126,9 @@ def _poly_hits_box(px, py, n, x0, y0, x1, y1) -> bool:
 
 
 @numba.njit(cache=True)
-def _pose_free(x, y, th, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, radius, masks, mcounts, bins):
+def pose_free(x, y, th, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, radius, masks, mcounts, bins):
+    """Whether the footprint at the world pose (x, y, th) is inside the bounds and meets no occupied cell:
+    the exact check behind :func:`poses_free`, for one pose (arguments as CollisionWorld.grid_args gives them)."""
     h, w = occ.shape
     th = (th + math.pi) % (2.0 * math.pi) - math.pi
     c, s = math.cos(th), math.sin(th)
@@ -170,7 +172,7 @@ def first_hit(poses, occ, res, ox, oy, bounds, pieces, counts, radius, masks, mc
     """Index of the first pose (N, 3) in collision, or -1."""
     bins = masks.shape[0]
     for i in range(poses.shape[0]):
-        if not _pose_free(poses[i, 0], poses[i, 1], poses[i, 2], occ, res, ox, oy,
+        if not pose_free(poses[i, 0], poses[i, 1], poses[i, 2], occ, res, ox, oy,
                           bounds[0], bounds[1], bounds[2], bounds[3], pieces, counts, radius, masks, mcounts, bins):
             return i
     return -1
@@ -182,7 +184,7 @@ def poses_free(poses, occ, res, ox, oy, bounds, pieces, counts, radius, masks, m
     out = np.empty(poses.shape[0], dtype=np.bool_)
     bins = masks.shape[0]
     for i in range(poses.shape[0]):
-        out[i] = _pose_free(poses[i, 0], poses[i, 1], poses[i, 2], occ, res, ox, oy,
+        out[i] = pose_free(poses[i, 0], poses[i, 1], poses[i, 2], occ, res, ox, oy,
                             bounds[0], bounds[1], bounds[2], bounds[3], pieces, counts, radius, masks, mcounts, bins)
     return out
 
@@ -232,7 +234,7 @@ def segments_verdict(starts, twists, durations, reach, dist, res, ox, oy, bounds
         for i in range(n + 1):
             t = d if i == 0 else d * (i - 1) / (n - 1)  # the end first: the likeliest place for a contact
             px, py, pt = twist_pose(x, y, th, vx, vy, w, t)
-            if not _pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3],
+            if not pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3],
                               pieces, counts, radius, masks, mcounts, bins):
                 out[k] = 1
                 return out

@@ -80,15 +80,15 @@ def dd_unit(x: float, y: float, phi: float, spin: np.ndarray, val: np.ndarray) -
 
 
 @numba.njit(cache=True)
-def _unit_args(q0x, q0y, q0t, q1x, q1y, q1t, two_b):
-    # the start in the goal's frame, lengths in units of 2 b
+def dd_unit_args(q0x, q0y, q0t, q1x, q1y, q1t, two_b):
+    """The start in the goal's frame, lengths in units of 2 b: :func:`dd_unit`'s arguments."""
     dx, dy, dth = relative_pose(q1x, q1y, q1t, q0x, q0y, q0t)
     return dx / two_b, dy / two_b, dth
 
 
 @numba.njit(cache=True)
 def _time(q0x, q0y, q0t, q1x, q1y, q1t, two_b, omega_max, spin, val) -> float:
-    x, y, phi = _unit_args(q0x, q0y, q0t, q1x, q1y, q1t, two_b)
+    x, y, phi = dd_unit_args(q0x, q0y, q0t, q1x, q1y, q1t, two_b)
     n = dd_unit(x, y, phi, spin, val)
     t = 0.0
     for k in range(n):
@@ -148,7 +148,7 @@ class DiffDrive(SteeringFunction):
         two_b = 2.0 * self.v_max / self.omega_max
         spin = np.zeros(4, dtype=np.bool_)
         val = np.zeros(4)
-        n = dd_unit(*_unit_args(*q0, *q1, two_b), spin, val)
+        n = dd_unit(*dd_unit_args(*q0, *q1, two_b), spin, val)
         segs, word = [], []
         pose = q0
         total = 0.0

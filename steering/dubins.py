@@ -90,7 +90,8 @@ def dubins_words(x: float, y: float, phi: float) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _best(x: float, y: float, phi: float):
+def dubins_best(x: float, y: float, phi: float):
+    """The cheapest of the six words to the local goal (x, y, phi), in turning radii: (word, lengths, cost)."""
     w = dubins_words(x, y, phi)
     best, cost = 0, math.inf
     for i in range(6):
@@ -105,7 +106,7 @@ def _distance_many(q0: np.ndarray, q1: np.ndarray, r: float) -> np.ndarray:
     out = np.empty(q0.shape[0])
     for i in numba.prange(q0.shape[0]):
         x, y, phi = to_local(q0[i, 0], q0[i, 1], q0[i, 2], q1[i, 0], q1[i, 1], q1[i, 2], r)
-        out[i] = _best(x, y, phi)[2] * r
+        out[i] = dubins_best(x, y, phi)[2] * r
     return out
 
 
@@ -114,7 +115,7 @@ def _distance_few(q0: np.ndarray, q1: np.ndarray, r: float) -> np.ndarray:
     out = np.empty(q0.shape[0])
     for i in range(q0.shape[0]):
         x, y, phi = to_local(q0[i, 0], q0[i, 1], q0[i, 2], q1[i, 0], q1[i, 1], q1[i, 2], r)
-        out[i] = _best(x, y, phi)[2] * r
+        out[i] = dubins_best(x, y, phi)[2] * r
     return out
 
 
@@ -129,7 +130,7 @@ class Dubins(CarSteering):
 
     def path(self, q0, q1) -> Path:
         q0, (x, y, phi) = self._local(q0, q1)
-        i, lengths, cost = _best(x, y, phi)
+        i, lengths, cost = dubins_best(x, y, phi)
         return self._build(q0, 3, KAPPA[i], lengths, cost * self.turning_radius, signed=False)
 
     def distance_many(self, Q0, Q1) -> np.ndarray:
@@ -139,7 +140,7 @@ class Dubins(CarSteering):
 
     def distance(self, q0, q1) -> float:
         _, (x, y, phi) = self._local(q0, q1)
-        return float(_best(x, y, phi)[2] * self.turning_radius)
+        return float(dubins_best(x, y, phi)[2] * self.turning_radius)
 
     def __repr__(self) -> str:
         return f"Dubins(turning_radius={self.turning_radius})"

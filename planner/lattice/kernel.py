@@ -38,10 +38,10 @@ import math
 import numba
 import numpy as np
 
-from maps.gridcheck import _pose_free
+from maps.gridcheck import pose_free
 from steering.car import to_local
-from steering.diff_drive import _unit_args, dd_unit
-from steering.dubins import KAPPA, _best as dubins_best
+from steering.diff_drive import dd_unit, dd_unit_args
+from steering.dubins import KAPPA, dubins_best
 from steering.reeds_shepp import rs_best_into
 from steering.twist import relative_pose, twist_between, twist_pose
 
@@ -79,7 +79,7 @@ def steer_bound(model, bp, x0, y0, t0, x1, y1, t1, raw, bk, bl, spin, val):
         x, y, phi = to_local(x0, y0, t0, x1, y1, t1, bp[0])
         return rs_best_into(x, y, phi, 1.0, 0.0, raw, bk, bl)[1] * bp[0] * bp[1]
     if model == DIFF_DRIVE:
-        x, y, phi = _unit_args(x0, y0, t0, x1, y1, t1, bp[0])
+        x, y, phi = dd_unit_args(x0, y0, t0, x1, y1, t1, bp[0])
         n = dd_unit(x, y, phi, spin, val)
         t = 0.0
         for k in range(n):
@@ -334,7 +334,7 @@ def _twist_samples_free(x, y, th, vx, vy, w, t, step, reach, occ, clear, res, ox
                     return True  # a turn in place: the footprint never leaves the disc that is free
                 i += 1 + int(room / (speed * t / n))
                 continue
-        if not _pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3], pieces, counts,
+        if not pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3], pieces, counts,
                           radius, masks, mcounts, masks.shape[0]):
             return False
         i += 1
@@ -371,7 +371,7 @@ def steer_samples_free(model, pp, x, y, th, goal, occ, clear, res, ox, oy, bound
         return True
     if model == DIFF_DRIVE:
         two_b = pp[0]
-        ux, uy, uphi = _unit_args(x, y, th, gx, gy, gt, two_b)
+        ux, uy, uphi = dd_unit_args(x, y, th, gx, gy, gt, two_b)
         n = dd_unit(ux, uy, uphi, spin, val)
         for i in range(n):
             t = val[i]
