@@ -23,6 +23,7 @@ can reach between samples is free without asking FCL.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
 
@@ -413,6 +414,18 @@ def _segment(start, twist, duration):
     return Segment("twist", 1, math.hypot(vx, vy) * d, w * d, d, (x, y, th), twist_pose(x, y, th, vx, vy, w, d), (vx, vy, w))
 
 
+def world_key(m: Map, footprint: Footprint) -> str:
+    """A digest of all a CollisionWorld is built from: the map's bounds, grid and polygons, and the footprint."""
+    h = hashlib.blake2b(digest_size=16)
+    h.update(repr((tuple(m.bounds), m.resolution, m.origin, None if m.occupied is None else m.occupied.shape)).encode())
+    if m.occupied is not None:
+        h.update(np.packbits(m.occupied).tobytes())
+    for p in m.polygons:
+        h.update(p.wkb)
+    h.update(footprint.key())
+    return h.hexdigest()
+
+
 def clearance_field(m: Map) -> np.ndarray:
     """(H, W): per cell, a lower bound (m) on the distance from any of its points to the nearest occupied cell.
 
@@ -425,4 +438,4 @@ def clearance_field(m: Map) -> np.ndarray:
     return distance_transform_edt(~m.occupied) * m.resolution - math.sqrt(2.0) * m.resolution
 
 
-__all__ = ["CollisionWorld", "Contact", "MapFormatError"]
+__all__ = ["CollisionWorld", "Contact", "MapFormatError", "world_key"]

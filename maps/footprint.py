@@ -105,6 +105,10 @@ class Footprint:
         x, y, th = (float(v) for v in pose)
         return shapely.affinity.translate(shapely.affinity.rotate(self.shape, th, origin=(0, 0), use_radians=True), x, y)
 
+    def key(self) -> bytes:
+        """The footprint's exact shape, as bytes for a cache key."""
+        return repr((self.radius, self.shape.wkb if self.radius is None else b"")).encode()
+
     def at_many(self, poses: np.ndarray) -> np.ndarray:
         """(N,) shapely polygons: the footprint placed at each of the (N, 3) world poses."""
         q = np.asarray(poses, dtype=np.float64).reshape(-1, 3)

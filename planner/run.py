@@ -54,17 +54,23 @@ def _search(problem: Problem):
     return search
 
 
-def plan(problem: Problem) -> Result:
-    """Solve ``problem`` in this process; the time limit counts from this call."""
+def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: float = 0.0) -> Result:
+    """Solve ``problem`` in this process; the time limit counts from this call.
+
+    world: the collision world of the problem's map and footprint when the caller has it built already
+    (planner.zygote keeps them); setup_time: seconds the caller spent building it for this plan, counted
+    in stats.planning_time.
+    """
     t0 = time.perf_counter()
     robot = problem.robot
     sf = robot.steering
-    world = CollisionWorld(problem.map, robot.footprint)
+    if world is None:
+        world = CollisionWorld(problem.map, robot.footprint)
     stats = Stats()
     ctx = Context(sf, world, stats, t0, t0 + problem.time_limit)
 
     def done(status, reason="", path=None):
-        stats.planning_time = time.perf_counter() - t0
+        stats.planning_time = time.perf_counter() - t0 + setup_time
         r = Result(status, reason, path, problem.planner, stats)
         if path is not None:
             r.metrics = path_metrics(path, world)

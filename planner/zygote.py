@@ -10,10 +10,14 @@ sets NUMBA_THREADING_LAYER), so the children may run parallel kernels the
 zygote ran while it warmed up.
 
 Protocol: once warm, the zygote listens on the Unix socket SOCKET and writes
-READY to stdout.  Per connection it forks; the child reads one job (an
-8-byte length and the pickled (problem, fault)), writes its pid (8 bytes),
+READY to stdout.  Per connection it reads one job (an 8-byte length and the
+pickled (problem, fault)) and forks; the child writes its pid (8 bytes),
 plans, writes the pickled Result and leaves with os._exit (which skips the
-bindings' leak report at interpreter finalisation).  The zygote reaps its
+bindings' leak report at interpreter finalisation).  Before it forks, the
+zygote makes sure it holds the job's collision world (its map and footprint:
+the obstacles, the distance field, the footprint's cell masks), so a child
+inherits it built: the zygote keeps the last WORLDS of them, and the plan
+whose job had one built counts the building in its planning time.  The zygote reaps its
 children and writes the exit status of each that failed to SOCKET.<pid>.exit, so a client
 whose child died can say how.  It exits when its stdin closes (its parent
 went away).
@@ -30,6 +34,13 @@ import socket
 import struct
 import sys
 import time
+from collections import OrderedDict
+
+#: collision worlds the zygote keeps, most recently used last
+WORLDS = 4
+#: seconds a client may take to send its job after connecting
+JOB_TIMEOUT = 10.0
+_worlds: OrderedDict = OrderedDict()
 
 
 def _recv_exact(conn: socket.socket, n: int) -> bytes:
@@ -42,22 +53,52 @@ def _recv_exact(conn: socket.socket, n: int) -> bytes:
     return data
 
 
-def _child(conn: socket.socket) -> None:
+def _job(conn: socket.socket):
+    """The (problem, fault) the client sent, or None if it sent none."""
+    try:
+        conn.settimeout(JOB_TIMEOUT)
+        n = struct.unpack("<Q", _recv_exact(conn, 8))[0]
+        job = pickle.loads(_recv_exact(conn, n))
+        conn.settimeout(None)
+        return job
+    except Exception:  # a client that went away or sent no job: nothing to plan
+        return None
+
+
+def _world(problem):
+    """(the collision world of the problem's map and footprint, seconds spent building it now); (None, 0)
+    when it cannot be built here (the child then builds it, and reports what is wrong)."""
+    from maps.collision import CollisionWorld, world_key
+
+    try:
+        key = world_key(problem.map, problem.robot.footprint)
+        if key in _worlds:
+            _worlds.move_to_end(key)
+            return _worlds[key], 0.0
+        t0 = time.perf_counter()
+        world = CollisionWorld(problem.map, problem.robot.footprint)
+        _worlds[key] = world
+        while len(_worlds) > WORLDS:
+            _worlds.popitem(last=False)
+        return world, time.perf_counter() - t0
+    except Exception:
+        return None, 0.0
+
+
+def _child(conn: socket.socket, problem, fault, world, built: float) -> None:
     from planner import run
     from planner.problem import Result
 
     try:
-        n = struct.unpack("<Q", _recv_exact(conn, 8))[0]
-        problem, fault = pickle.loads(_recv_exact(conn, n))
         conn.sendall(struct.pack("<Q", os.getpid()))
-    except (EOFError, OSError):
+    except OSError:
         os._exit(0)
     if fault == "segfault":
         os.kill(os.getpid(), signal.SIGSEGV)
     if fault == "hang":
         time.sleep(3600)
     try:
-        result = run.plan(problem)
+        result = run.plan(problem, world, built)
     except Exception as e:  # a planner's failure is a result, not a crash
         result = Result("failed", f"{type(e).__name__}: {e}", None, problem.planner)
     try:
@@ -109,9 +150,12 @@ def main() -> None:
             break  # the parent went away
         if listener in ready:
             conn, _ = listener.accept()
-            if os.fork() == 0:
-                listener.close()
-                _child(conn)
+            job = _job(conn)
+            if job is not None:
+                world, built = _world(job[0])
+                if os.fork() == 0:
+                    listener.close()
+                    _child(conn, *job, world, built)
             conn.close()
     listener.close()
     os._exit(0)

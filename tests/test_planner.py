@@ -160,6 +160,34 @@ def test_worker_crash_and_hang_are_survived():
     assert solve(p).status == "exact"  # and the caller plans on
 
 
+def test_the_zygote_keeps_a_map_and_footprint_s_collision_world():
+    from maps.collision import world_key
+    from planner import zygote
+    from planner.run import plan
+
+    m = lot()
+    robot = Robot("diff-drive", {}, Footprint.circle(0.3))
+    p = Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), time_limit=1.0, seed=3)
+    zygote._worlds.clear()
+    world, built = zygote._world(p)
+    assert world is not None and built > 0
+    # the same content in another Map object is the same world; a cell or the footprint changed is another
+    again = maps.Map.from_grid(m.occupied.copy(), m.resolution, m.origin)
+    assert zygote._world(Problem(again, robot, p.start, p.goal)) == (world, 0.0)
+    changed = m.occupied.copy()
+    changed[0, 0] = not changed[0, 0]
+    assert world_key(maps.Map.from_grid(changed, m.resolution, m.origin), robot.footprint) != world_key(m, robot.footprint)
+    assert world_key(m, Footprint.circle(0.31)) != world_key(m, robot.footprint)
+    # a plan given the kept world is the plan it makes for itself, with the building counted in its time
+    own, kept = plan(p), plan(p, world, built)
+    assert own.status == kept.status == "exact" and np.array_equal(own.path.sample(0.05), kept.path.sample(0.05))
+    assert kept.stats.planning_time >= built
+    for i in range(zygote.WORLDS + 1):
+        zygote._world(Problem(m, Robot("diff-drive", {}, Footprint.circle(0.1 + 0.01 * i)), p.start, p.goal))
+    assert len(zygote._worlds) == zygote.WORLDS
+    zygote._worlds.clear()
+
+
 def test_problem_validation():
     m = lot()
     robot = Robot("diff-drive")

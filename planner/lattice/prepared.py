@@ -27,7 +27,7 @@ from planner.errors import PlannerError
 from planner.lattice.formats import load_primitives
 from planner.lattice.primitives import (GENERATOR_VERSION, Primitive, PrimitiveSet, cache_dir, cache_key, cache_write,
                                         cached, lattice_headings, steered)
-from planner.lattice.swept import SWEEP_VERSION, footprint_key, swept_cells
+from planner.lattice.swept import SWEEP_VERSION, swept_cells
 
 #: the grid of a polygon map, when no primitive file says otherwise (m)
 POLYGON_RESOLUTION = 0.05
@@ -130,7 +130,7 @@ def lattice_for(problem) -> Lattice:
         return prepare(primitive_set(problem), problem.robot.footprint)
     robot, res = problem.robot, grid_resolution(problem)
     h = hashlib.sha256(repr((cache_key(robot, res, problem.headings), GENERATOR_VERSION, SWEEP_VERSION)).encode())
-    h.update(footprint_key(robot.footprint))
+    h.update(robot.footprint.key())
     key = h.hexdigest()[:24]
     lat = _MEMO.get(key)
     if lat is None:

@@ -65,7 +65,7 @@ class _Search:
         # lower bound from any point of a cell; the collision world has it already for grid maps
         own = ctx.world.distance_field if grid is problem.map else None
         field = own if own is not None else clearance_field(grid)
-        self.clear = np.ascontiguousarray(np.where(np.isfinite(field), field, 1e300))
+        self.clear = np.ascontiguousarray(field, dtype=np.float64)  # inf where the map has no obstacle: no bound
         # the heuristic grid: a cell is free when some point of it has the inscribed disc's clearance
         r_in = robot.footprint.inscribed_radius
         centre = field + math.sqrt(2.0) * self.res  # centre-to-nearest-occupied-centre distance

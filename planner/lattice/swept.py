@@ -86,14 +86,9 @@ def _sweep(poses, grow, pieces, counts, radius, res, span):
     return out
 
 
-def footprint_key(footprint: Footprint) -> bytes:
-    """The footprint's exact shape, as bytes for a cache key."""
-    return repr((footprint.radius, footprint.shape.wkb if footprint.radius is None else b"")).encode()
-
-
 def _key(ps: PrimitiveSet, footprint: Footprint) -> str:
     h = hashlib.sha256()
-    h.update(repr((SWEEP_VERSION, ps.resolution)).encode() + footprint_key(footprint))
+    h.update(repr((SWEEP_VERSION, ps.resolution)).encode() + footprint.key())
     for p in ps.primitives:
         h.update(repr((p.start, p.end, p.cells, [(s.start, s.twist, s.duration) for s in p.path.segments])).encode())
     return h.hexdigest()[:24]
