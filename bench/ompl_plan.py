@@ -6,11 +6,12 @@ For each map, `--pairs` random start/goal pairs of free poses (fixed seed) for a
 0.6 x 0.4 m box.  Each model (Reeds-Shepp and Dubins with a 0.5 m radius, a
 diff drive at 0.5 m/s and 1 rad/s, a mecanum omni) plans with RRTConnect (2 s
 limit), RRTstar (2 s) and BITstar (2 s) through planner.solve: success rate,
-median planning time (in the worker: building the collision world, search,
-shortcutting, certification) and median cost.  The reference is OMPL alone:
+median planning time (in the worker: search, shortcutting, certification; the
+collision world kept by the zygote, built in the first plan on each map) and median cost.  The reference is OMPL alone:
 its ReedsSheppStateSpace with its own discrete motion validation (states every
-1/4 cell along each motion, checked by the same exact pose check, whose world
-it builds inside its timing too) and its path-length objective, in this process.  Every returned path is then
+1/4 cell along each motion, checked by the same exact pose check, on the map's
+collision world built before the timing, as the planning zygote keeps ours) and
+its path-length objective, in this process.  Every returned path is then
 checked by the exact continuous check; 'colliding' counts the paths that fail it.
 """
 
@@ -76,7 +77,8 @@ def problems(name: str, n: int):
 def native_rs(m, exact_world, start, goal, planner, time_limit, seed):
     """OMPL alone: ReedsSheppStateSpace, its discrete motion validator, its path length objective.
 
-    Its pose check is a CollisionWorld built inside the timing, as ours is in the worker.
+    Its pose check is the map's CollisionWorld, built before the timing as ours is (the planning zygote keeps
+    it between plans on one map).
     """
     from ompl import base as ob
     from ompl import geometric as og
@@ -84,8 +86,8 @@ def native_rs(m, exact_world, start, goal, planner, time_limit, seed):
 
     ou.setLogLevel(ou.LOG_NONE)
     ou.RNG.setSeed(seed)
+    world = exact_world
     t0 = time.perf_counter()
-    world = CollisionWorld(m, FOOTPRINT)
     space = ob.ReedsSheppStateSpace(0.5)
     b = ob.RealVectorBounds(2)
     b.setLow(0, m.bounds[0]); b.setHigh(0, m.bounds[2]); b.setLow(1, m.bounds[1]); b.setHigh(1, m.bounds[3])
