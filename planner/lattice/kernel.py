@@ -38,14 +38,13 @@ import math
 import numba
 import numpy as np
 
-from maps.gridcheck import pose_free
 from steering.car import to_local
 from steering.diff_drive import dd_unit, dd_unit_args
-from steering.dubins import KAPPA, dubins_best
+from steering.dubins import dubins_best
 from steering.reeds_shepp import rs_best_into
-from steering.twist import relative_pose, twist_between, twist_pose
+from planner.sampled import DIFF_DRIVE, DUBINS, OMNI, REEDS_SHEPP, steer_samples_free
+from steering.twist import relative_pose
 
-DUBINS, REEDS_SHEPP, DIFF_DRIVE, OMNI = 0, 1, 2, 3
 OCTILE = 1.0 / math.cos(math.pi / 8.0)
 #: cells the lazy Dijkstra settles at most per query, and per call of the search before it yields to the
 #: clock, so that a large map's Dijkstra does not hold the clock up
@@ -308,89 +307,6 @@ def _kept(bound):
     # the rounding never lifts it above the bound, and a bound of 0 kept as 1e-30, which no cost comparison
     # of the search (1e-12 apart) can tell from 0
     return max(bound * (1.0 - 1e-6), 1e-30)
-
-
-@numba.njit(cache=True)
-def _twist_samples_free(x, y, th, vx, vy, w, t, step, reach, occ, clear, res, ox, oy, bounds, pieces, counts, radius,
-                        masks, mcounts):
-    """Whether the poses every ``step`` m (and step / reach rad) along a constant twist are all free.
-
-    Where the clearance field shows more room about the reference point than the footprint's reach, the
-    samples whose reference point lies within that margin are free without a look (the footprint stays
-    within ``reach`` of its reference point whatever its heading), so open space is crossed in long strides.
-    """
-    speed = math.hypot(vx, vy)
-    extent = max(abs(speed * t), abs(w * t) * reach)
-    n = max(1, int(math.ceil(extent / step)))
-    ny, nx = occ.shape
-    i = 1
-    while i <= n:
-        px, py, pt = twist_pose(x, y, th, vx, vy, w, t * i / n)
-        cx, cy = int(math.floor((px - ox) / res)), int(math.floor((py - oy) / res))
-        if 0 <= cx < nx and 0 <= cy < ny:
-            room = min(clear[cy, cx], px - bounds[0], bounds[2] - px, py - bounds[1], bounds[3] - py) - reach
-            if room > 0.0:
-                if speed * t <= 0.0:
-                    return True  # a turn in place: the footprint never leaves the disc that is free
-                i += 1 + int(room / (speed * t / n))
-                continue
-        if not pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3], pieces, counts,
-                          radius, masks, mcounts, masks.shape[0]):
-            return False
-        i += 1
-    return True
-
-
-@numba.njit(cache=True)
-def steer_samples_free(model, pp, x, y, th, goal, occ, clear, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts,
-                       reach, raw, bk, bl, spin, val):
-    """Whether the steering path from (x, y, th) to the goal, as the steering function makes it (``pp``: its
-    parameters), has all its poses free, sampled every half cell: a cheap refusal of analytic expansions
-    that collide, before the exact continuous check."""
-    step = 0.5 * res
-    gx, gy, gt = goal[0], goal[1], goal[2]
-    if model == DUBINS or model == REEDS_SHEPP:
-        r = pp[0]
-        lx, ly, phi = to_local(x, y, th, gx, gy, gt, r)
-        if model == DUBINS:
-            best, lengths, _ = dubins_best(lx, ly, phi)
-            n = 3
-            for i in range(3):
-                bk[i], bl[i] = KAPPA[best, i], lengths[i]
-        else:
-            n = rs_best_into(lx, ly, phi, pp[1], pp[2], raw, bk, bl)[0]
-        for i in range(n):
-            d = 1.0 if bl[i] >= 0.0 else -1.0
-            t = abs(bl[i]) * r
-            if t <= 1e-12:
-                continue
-            if not _twist_samples_free(x, y, th, d, 0.0, bk[i] * d / r, t, step, reach, occ, clear, res, ox, oy, bounds,
-                                       pieces, counts, radius, masks, mcounts):
-                return False
-            x, y, th = twist_pose(x, y, th, d, 0.0, bk[i] * d / r, t)
-        return True
-    if model == DIFF_DRIVE:
-        two_b = pp[0]
-        ux, uy, uphi = dd_unit_args(x, y, th, gx, gy, gt, two_b)
-        n = dd_unit(ux, uy, uphi, spin, val)
-        for i in range(n):
-            t = val[i]
-            if abs(t) <= 1e-12:
-                continue
-            sign = 1.0 if t > 0.0 else -1.0
-            if spin[i]:
-                vx, w, dur = 0.0, sign, 2.0 * abs(t)
-            else:
-                vx, w, dur = sign, 0.0, abs(t) * two_b
-            if not _twist_samples_free(x, y, th, vx, 0.0, w, dur, step, reach, occ, clear, res, ox, oy, bounds, pieces,
-                                       counts, radius, masks, mcounts):
-                return False
-            x, y, th = twist_pose(x, y, th, vx, 0.0, w, dur)
-        return True
-    dx, dy, dth = relative_pose(x, y, th, gx, gy, gt)
-    vx, vy, w = twist_between(dx, dy, dth)
-    return _twist_samples_free(x, y, th, vx, vy, w, 1.0, step, reach, occ, clear, res, ox, oy, bounds, pieces, counts,
-                               radius, masks, mcounts)
 
 
 # ---- the search -------------------------------------------------------------------------------------

@@ -28,6 +28,7 @@ from planner.bounds import cost_per_metre, omni_limits
 from planner.lattice import kernel as K
 from planner.lattice.prepared import Lattice, lattice_for, lattice_grid
 from planner.lattice.primitives import placed
+from planner.sampled import model_of
 
 ANYTIME_WEIGHTS = (3.0, 2.0, 1.5, 1.2, 1.0)
 #: expansions between looks at the clock
@@ -86,18 +87,15 @@ class _Search:
         K.h2_init(self.free2, self.d2, self.nxt2, self.prv2, self.head2, self.I,
                   K.h2_cell(min(max(self.gcx, 0), self.nx - 1), min(max(self.gcy, 0), self.ny - 1), self.nx))
         # bp: the kernel's lower-bound parameters; pp: the steering function's own, to remake its paths
-        if robot.model == "dubins":
-            self.model, self.bp = K.DUBINS, np.array([sf.turning_radius, 1.0])
-            pp = np.array([sf.turning_radius, 1.0, 0.0])
-        elif rs:
-            self.model, self.bp = K.REEDS_SHEPP, np.array([sf.turning_radius, min(1.0, sf.reverse_penalty)])
-            pp = np.array([sf.turning_radius, sf.reverse_penalty, sf.gear_change_penalty / sf.turning_radius])
-        elif robot.model == "diff-drive":
-            self.model, self.bp = K.DIFF_DRIVE, np.array([2.0 * sf.v_max / sf.omega_max, sf.omega_max])
-            pp = np.array([2.0 * sf.v_max / sf.omega_max, 0.0, 0.0])
+        self.model, pp = model_of(sf)
+        if self.model == K.DUBINS:
+            self.bp = np.array([sf.turning_radius, 1.0])
+        elif self.model == K.REEDS_SHEPP:
+            self.bp = np.array([sf.turning_radius, min(1.0, sf.reverse_penalty)])
+        elif self.model == K.DIFF_DRIVE:
+            self.bp = np.array([2.0 * sf.v_max / sf.omega_max, sf.omega_max])
         else:
-            self.model, self.bp = K.OMNI, np.array(omni_limits(sf))
-            pp = np.zeros(3)
+            self.bp = np.array(omni_limits(sf))
         if self.nx * self.ny * self.H <= LUT_CAP:
             self.win = -1  # one entry per lattice state
             self.lut = np.zeros(self.nx * self.ny * self.H, dtype=np.float32)
