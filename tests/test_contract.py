@@ -47,7 +47,9 @@ def test_path_contract(name, q0, q1, step):
     if name in TIME_COST:
         assert p.cost == pytest.approx(sum(x.duration for x in p.segments), abs=1e-12)
     elif name != "reeds-shepp-penalised":
-        assert p.cost == pytest.approx(sum(x.length for x in p.segments), abs=1e-12)
+        # a car's path drops segments shorter than ZERO_LENGTH turning radii, its cost does not: up to
+        # five of them, 0.7e-12 m each here (hypothesis found a path 1.4e-12 m shorter than its cost)
+        assert p.cost == pytest.approx(sum(x.length for x in p.segments), abs=1e-11)
     assert p.cost == pytest.approx(sf.distance(q0, q1), abs=1e-12)
     # controls: nonholonomic models never move sideways
     c = p.controls()
