@@ -33,7 +33,6 @@ from ompl import util as ou
 
 from planner.bounds import lower_bound
 from planner.problem import Problem
-from planner.sampled import model_of, steer_samples_free
 
 ou.setLogLevel(ou.LOG_NONE)
 
@@ -81,34 +80,15 @@ class _Counters:
 
 
 class _MotionValidator(ob.MotionValidator):
-    """A motion is valid when our steering path from s1 to s2 is collision-free, exactly.
-
-    On a grid map a motion is first refused, without building its steering Path, when one of its poses
-    sampled every half cell collides (planner.sampled): a proof of collision, made in compiled code.
-    """
+    """A motion is valid when our steering path from s1 to s2 is collision-free, exactly."""
 
     def __init__(self, si, sf, world, counters):
         super().__init__(si)
         self.sf, self.world, self.counters = sf, world, counters
-        self.refusal = None
-        if world.distance_field is not None:
-            occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts = world.grid_args()
-            model, pp = model_of(sf)
-            self.refusal = (model, pp, occ, np.ascontiguousarray(world.distance_field, dtype=np.float64), res, ox, oy,
-                            bounds, pieces, counts, radius, masks, mcounts,
-                            max(world.footprint.circumscribed_radius, 1e-9), np.zeros(5), np.zeros(5), np.zeros(5),
-                            np.zeros(4, dtype=np.bool_), np.zeros(4))
 
     def checkMotion(self, s1, s2, *last_valid):
         self.counters.motions += 1
-        a, b = _pose(s1), _pose(s2)
-        if self.refusal is not None:
-            model, pp, occ, clear, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts, reach, *scratch = \
-                self.refusal
-            if not steer_samples_free(model, pp, a[0], a[1], a[2], np.array(b), occ, clear, res, ox, oy, bounds, pieces,
-                                      counts, radius, masks, mcounts, reach, *scratch):
-                return False
-        return self.world.path_free(self.sf.path(a, b))
+        return self.world.path_free(self.sf.path(_pose(s1), _pose(s2)))
 
 
 class _SteeringCost(ob.OptimizationObjective):

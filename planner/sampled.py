@@ -4,8 +4,8 @@ A sampled pose in collision proves that the motion collides (the pose check of
 maps.gridcheck is exact); all samples free proves nothing (the footprint may
 touch between them), so a motion that passes still takes the exact continuous
 check.  Compiled and model-generic, from the steering function's own words, so
-it needs no steering Path: the lattice's analytic expansions and the OMPL
-motion validator ask it first.  Grid maps only.
+it needs no steering Path: the lattice kernel asks it before each analytic
+expansion.  Grid maps only.
 """
 
 from __future__ import annotations
