@@ -343,6 +343,17 @@ def cmd_primitives(args) -> int:
     return 0
 
 
+def _ready_example_lattice(m) -> None:
+    """Generate (once: it is kept on disk) the lattice primitives of the example's car, so that the example
+    request with "planner": "lattice" does not spend its 2 s limit generating them (about 2 s)."""
+    from maps.footprint import Footprint
+    from planner import Problem, Robot
+    from planner.lattice.prepared import lattice_for
+
+    robot = Robot("reeds-shepp", {"turning_radius": 2.5}, Footprint.box(3.6, 1.6, 0.7))
+    lattice_for(Problem(m, robot, (1.8, 8.0, 0.0), (15.85, 1.5, 1.5708), planner="lattice"))
+
+
 def cmd_serve(args) -> int:
     import uvicorn
 
@@ -367,6 +378,7 @@ def cmd_serve(args) -> int:
               f"\"footprint\": {{\"type\": \"box\", \"length\": 3.6, \"width\": 1.6, \"rear\": 0.7}}}}, "
               f"\"start\": [1.8, 8.0, 0], \"goal\": [15.85, 1.5, 1.5708], \"time_limit\": 2}}'")
         sys.stdout.flush()
+        _ready_example_lattice(store.get_map(mid))
     uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
     return 0
 

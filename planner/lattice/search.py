@@ -303,7 +303,9 @@ class _Search:
 
 def search(problem, ctx):
     """The lattice planners' search: (states, why, legs) for planner.run."""
+    t0 = time.perf_counter()
     lat = lattice_for(problem)
+    readied = time.perf_counter() - t0  # seconds: a robot's first plan generates its primitives and sweeps
     s = _Search(problem, ctx, lat, lattice_grid(problem, lat.resolution))
     why = s.start_edges()
     if why:
@@ -325,7 +327,9 @@ def search(problem, ctx):
     ctx.stats.expansions = s.expanded
     if best is None:
         if note:
-            return None, f"{problem.planner} found no path: {note} after {s.expanded} expansions", None
+            first = (f" (generating this robot's primitives and their swept cells took {readied:.2g} s of the limit, "
+                     "once: they are kept for its next plans)" if readied > 0.1 * problem.time_limit else "")
+            return None, f"{problem.planner} found no path: {note} after {s.expanded} expansions{first}", None
         return None, s.unreachable() or f"{problem.planner} found no path: the lattice holds none from the start " \
                      f"to the goal ({s.expanded} expansions)", None
     return best[1], "", best[2]
