@@ -131,7 +131,6 @@ def test_generated_sets_are_cached_on_disk_by_their_parameters(tmp_path):
     assert len(list((tmp_path / "cache" / "primitives").iterdir())) == 2
 
 
-
 def test_a_readied_lattice_is_kept_and_loads_to_the_same_arrays_and_paths(tmp_path, monkeypatch):
     m = small_world()
     problem = Problem(m, SMALL, SMALL_START, SMALL_GOAL, planner="lattice", headings=8)
@@ -155,6 +154,7 @@ def test_a_readied_lattice_is_kept_and_loads_to_the_same_arrays_and_paths(tmp_pa
                     SMALL_GOAL, planner="lattice", headings=8)
     assert prepared.lattice_for(other) is not loaded
     assert len(list((tmp_path / "cache" / "lattice").iterdir())) == 2
+
 
 # ---- imports and exports ----------------------------------------------------------------------------
 

@@ -357,8 +357,8 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         th = headings[k]
         # the steering-cost heuristic, computed now that the state is popped: back in with it if it raised f
         # (state_h, written out: a call would incref and decref every array it is given)
-        c2 = h2_cell(ix, iy, nx)
-        dd = d2[c2] * h2u if prv2[c2] == SETTLED else h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c2)
+        c0 = h2_cell(ix, iy, nx)
+        dd = d2[c0] * h2u if prv2[c0] == SETTLED else h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c0)
         hf_full = _cheap_h(dd, x, y, goal[0], goal[1], slack, unit)
         li = _lut_index(ix, iy, k, nx, H, win, gcx, gcy)
         if li >= 0 and hf_full < INF:
@@ -431,8 +431,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         # the analytic expansion: more often nearer the goal
         if analytic:
             I[I_SINCE] += 1
-            c = h2_cell(ix, iy, nx)
-            cells_to_go = d2[c] / H2_STRAIGHT if d2[c] < H2_FAR else 0.0
+            cells_to_go = d2[c0] / H2_STRAIGHT if d2[c0] < H2_FAR else 0.0
             if I[I_SINCE] >= max(1.0, cells_to_go / F[F_RATIO]) and gp + steer_bound(
                     model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val) < F[F_GOAL_COST]:
                 I[I_SINCE] = 0

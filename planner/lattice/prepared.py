@@ -25,8 +25,8 @@ from maps import Map
 from maps.convert import rasterize
 from planner.errors import PlannerError
 from planner.lattice.formats import load_primitives
-from planner.lattice.primitives import (GENERATOR_VERSION, Primitive, PrimitiveSet, cache_dir, cache_key, cache_write,
-                                        cached, lattice_headings, steered)
+from planner.lattice.primitives import (Primitive, PrimitiveSet, cache_dir, cache_key, cache_write, cached,
+                                        lattice_headings, steered)
 from planner.lattice.swept import SWEEP_VERSION, swept_cells
 
 #: the grid of a polygon map, when no primitive file says otherwise (m)
@@ -129,7 +129,8 @@ def lattice_for(problem) -> Lattice:
     if problem.primitives:
         return prepare(primitive_set(problem), problem.robot.footprint)
     robot, res = problem.robot, grid_resolution(problem)
-    h = hashlib.sha256(repr((cache_key(robot, res, problem.headings), GENERATOR_VERSION, SWEEP_VERSION)).encode())
+    # the set's own key holds the generator's version
+    h = hashlib.sha256(repr((cache_key(robot, res, problem.headings), SWEEP_VERSION)).encode())
     h.update(robot.footprint.key())
     key = h.hexdigest()[:24]
     lat = _MEMO.get(key)
