@@ -115,12 +115,20 @@ class CollisionWorld:
         self._bounds = np.array(map.bounds, dtype=np.float64)
         self._shapes = None
         self._field = None
+        self._derived: dict = {}
         if map.is_grid and not map.polygons:
             self._masks, self._mcounts = build_masks(footprint, map.resolution)
             self._pieces, self._counts = pack_pieces(footprint)
             self._field = clearance_field(map)
 
     # -- the world in FCL ------------------------------------------------------------------------
+
+    def derived(self, key, make):
+        """``make()``, made once for this world and kept with it: what a planner derives from the map and
+        footprint alone (``key``: hashable, naming it and what else it depends on)."""
+        if key not in self._derived:
+            self._derived[key] = make()
+        return self._derived[key]
 
     @property
     def distance_field(self) -> np.ndarray | None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from functools import cached_property
 
 import numpy as np
 import shapely
@@ -85,14 +86,14 @@ class Footprint:
             reference = ((x0 + x1) / 2, (y0 + y1) / 2)
         return cls(shapely.affinity.translate(p, -reference[0], -reference[1]))
 
-    @property
+    @cached_property  # a footprint is not changed once made
     def circumscribed_radius(self) -> float:
         """Largest distance from the reference point to the footprint (m)."""
         if self.radius is not None:
             return self.radius
         return float(np.max(np.hypot(*np.asarray(self.shape.exterior.coords).T)))
 
-    @property
+    @cached_property
     def inscribed_radius(self) -> float:
         """Radius of the largest disc about the reference point inside the footprint (m; 0 if the point is outside)."""
         if self.radius is not None:
@@ -107,6 +108,10 @@ class Footprint:
 
     def key(self) -> bytes:
         """The footprint's exact shape, as bytes for a cache key."""
+        return self._key
+
+    @cached_property
+    def _key(self) -> bytes:
         return repr((self.radius, self.shape.wkb if self.radius is None else b"")).encode()
 
     def at_many(self, poses: np.ndarray) -> np.ndarray:

@@ -124,6 +124,15 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
                                f"not the goal, in {problem.time_limit:g} s", path)
 
 
+def preload(problem: Problem, world: CollisionWorld) -> None:
+    """Make in this process what the problem's search keeps from plan to plan for its robot and map
+    (planner.zygote calls this before it forks a plan's child, so the child inherits it)."""
+    if problem.planner in ("lattice", "lattice-anytime"):
+        from planner.lattice.search import preload as lattice_preload
+
+        lattice_preload(problem, world)
+
+
 def warm_up() -> None:
     """Load (or compile, on a first run) every compiled kernel a plan uses, so planning time is planning."""
     from maps import Map

@@ -119,3 +119,46 @@ def steer_samples_free(model, pp, x, y, th, goal, occ, clear, res, ox, oy, bound
     vx, vy, w = twist_between(dx, dy, dth)
     return _twist_samples_free(x, y, th, vx, vy, w, 1.0, step, reach, occ, clear, res, ox, oy, bounds, pieces, counts,
                                radius, masks, mcounts)
+
+
+@numba.njit(cache=True)
+def steer_last_unrefused(model, pp, x, y, th, goals, wanted, lo, hi, occ, clear, res, ox, oy, bounds, pieces, counts,
+                         radius, masks, mcounts, reach, raw, bk, bl, spin, val):
+    """The largest j in [lo, hi) with wanted[j] whose path from (x, y, th) to goals[j]
+    :func:`steer_samples_free` does not refuse, or -1."""
+    for j in range(hi - 1, lo - 1, -1):
+        if wanted[j] and steer_samples_free(model, pp, x, y, th, goals[j], occ, clear, res, ox, oy, bounds, pieces,
+                                            counts, radius, masks, mcounts, reach, raw, bk, bl, spin, val):
+            return j
+    return -1
+
+
+class SampledRefusal:
+    """``refuses(a, b)``: whether poses sampled along the steering function's path from pose a to pose b
+    prove that it collides in ``world`` (False proves nothing: the exact check must still pass it).
+    Grid maps only; on a polygon map it never refuses."""
+
+    def __init__(self, sf, world):
+        self.model, self.pp = model_of(sf)
+        field = world.distance_field
+        self.on = field is not None
+        if self.on:
+            occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts = world.grid_args()
+            self.grid = (occ, field, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts,
+                         max(world.footprint.circumscribed_radius, 1e-9))
+        self.scratch = (np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4))
+
+    def refuses(self, a, b) -> bool:
+        if not self.on:
+            return False
+        return not steer_samples_free(self.model, self.pp, float(a[0]), float(a[1]), float(a[2]),
+                                      np.asarray(b, dtype=np.float64), *self.grid, *self.scratch)
+
+    def last_unrefused(self, a, goals: np.ndarray, wanted: np.ndarray, lo: int, hi: int) -> int:
+        """The largest j in [lo, hi) with wanted[j] whose path from pose a to goals[j] (N, 3) is not
+        refused, or -1."""
+        if not self.on:
+            idx = np.flatnonzero(wanted[lo:hi])
+            return int(lo + idx[-1]) if len(idx) else -1
+        return int(steer_last_unrefused(self.model, self.pp, float(a[0]), float(a[1]), float(a[2]), goals,
+                                        wanted, lo, hi, *self.grid, *self.scratch))

@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from maps.collision import CollisionWorld
+from planner.sampled import SampledRefusal
 from steering import Path, SteeringFunction
 
 
@@ -21,9 +22,10 @@ def shortcut(states: list[tuple], legs: list[Path], sf: SteeringFunction, world:
     ``deadline`` (time.perf_counter seconds).  ``legs``: the path between each
     pair of consecutive poses (the steering function's own, or a lattice
     primitive).  Returns the poses, the legs and the number of exact motion
-    checks made.
+    checks made (a join that sampled poses prove colliding takes none).
     """
     states, legs = list(states), list(legs)
+    sampled = SampledRefusal(sf, world)
     checks = 0
     improved = True
     while improved and len(states) > 2 and time.perf_counter() < deadline:
@@ -36,17 +38,21 @@ def shortcut(states: list[tuple], legs: list[Path], sf: SteeringFunction, world:
             arr = np.array(states)
             while i < n - 1:
                 nxt = i + 1
-                direct = sf.distance_many(arr[i], arr[i + 2:]) if i + 2 < n else np.zeros(0)  # to states i+2 ..
-                for j in range(n - 1, i + 1, -1):
-                    if time.perf_counter() >= deadline:
+                # the farthest later pose the direct path to which is cheaper and not refused by samples
+                wanted = np.zeros(n, dtype=bool)
+                if i + 2 < n:
+                    wanted[i + 2:] = sf.distance_many(arr[i], arr[i + 2:]) < prefix[i + 2:] - prefix[i] - 1e-9
+                j = n
+                while time.perf_counter() < deadline:
+                    j = sampled.last_unrefused(arr[i], arr, wanted, i + 2, j)
+                    if j < 0:
                         break
-                    if direct[j - i - 2] < prefix[j] - prefix[i] - 1e-9:
-                        checks += 1
-                        path = sf.path(states[i], states[j])
-                        if world.path_free(path):
-                            nxt = j
-                            improved = True
-                            break
+                    checks += 1
+                    path = sf.path(states[i], states[j])
+                    if world.path_free(path):
+                        nxt = j
+                        improved = True
+                        break
                 out.append(states[nxt])
                 out_legs.append(path if nxt > i + 1 else legs[i])
                 i = nxt
@@ -59,7 +65,7 @@ def shortcut(states: list[tuple], legs: list[Path], sf: SteeringFunction, world:
                 if j - i < 2:
                     continue
                 direct = sf.distance(states[i], states[j])
-                if direct < prefix[j] - prefix[i] - 1e-9:
+                if direct < prefix[j] - prefix[i] - 1e-9 and not sampled.refuses(states[i], states[j]):
                     checks += 1
                     path = sf.path(states[i], states[j])
                     if world.path_free(path):

@@ -15,9 +15,10 @@ pickled (problem, fault)) and forks; the child writes its pid (8 bytes),
 plans, writes the pickled Result and leaves with os._exit (which skips the
 bindings' leak report at interpreter finalisation).  Before it forks, the
 zygote makes sure it holds the job's collision world (its map and footprint:
-the obstacles, the distance field, the footprint's cell masks), so a child
-inherits it built: the zygote keeps the last WORLDS of them, and the plan
-whose job had one built counts the building in its planning time.  The zygote reaps its
+the obstacles, the distance field, the footprint's cell masks) and what the
+job's search keeps for them (planner.run.preload: a lattice's primitives and
+grids), so a child inherits them built: the zygote keeps the last WORLDS
+worlds, and each plan counts in its planning time what was made for its job.  The zygote reaps its
 children and writes the exit status of each that failed to SOCKET.<pid>.exit, so a client
 whose child died can say how.  It exits when its stdin closes (its parent
 went away).
@@ -66,23 +67,30 @@ def _job(conn: socket.socket):
 
 
 def _world(problem):
-    """(the collision world of the problem's map and footprint, seconds spent building it now); (None, 0)
-    when it cannot be built here (the child then builds it, and reports what is wrong)."""
+    """(the collision world of the problem's map and footprint, with what its search keeps for them
+    (planner.run.preload); seconds spent making them now); (None, 0) when the world cannot be built here
+    (the child then builds it, and reports what is wrong)."""
     from maps.collision import CollisionWorld, world_key
+    from planner.run import preload
 
+    t0 = time.perf_counter()
     try:
         key = world_key(problem.map, problem.robot.footprint)
         if key in _worlds:
             _worlds.move_to_end(key)
-            return _worlds[key], 0.0
-        t0 = time.perf_counter()
-        world = CollisionWorld(problem.map, problem.robot.footprint)
-        _worlds[key] = world
-        while len(_worlds) > WORLDS:
-            _worlds.popitem(last=False)
-        return world, time.perf_counter() - t0
+            world = _worlds[key]
+        else:
+            world = CollisionWorld(problem.map, problem.robot.footprint)
+            _worlds[key] = world
+            while len(_worlds) > WORLDS:
+                _worlds.popitem(last=False)
     except Exception:
         return None, 0.0
+    try:
+        preload(problem, world)
+    except Exception:  # the child meets it again, and reports it
+        pass
+    return world, time.perf_counter() - t0
 
 
 def _child(conn: socket.socket, problem, fault, world, built: float) -> None:

@@ -313,7 +313,7 @@ def ready(problem):
     world = CollisionWorld(problem.map, problem.robot.footprint)
     ctx = Context(problem.robot.steering, world, Stats(), 0.0, 1e18)
     lat = prepared.prepare(prepared.primitive_set(problem), problem.robot.footprint)
-    s = LS._Search(problem, ctx, lat, problem.map)
+    s = LS._Search(problem, ctx, lat)
     assert s.start_edges() == ""
     return s, lat, world
 

@@ -13,9 +13,12 @@ state whose cost improves is reopened, since the maximum below is admissible
 but, by the grid bound's fixed slack, not strictly consistent.
 
 The heuristic is the largest of three lower bounds on the cost to the goal:
-- h2d, obstacle-aware: a Dijkstra from the goal over the 8-connected grid of
+- h2d, obstacle-aware: the grid distance from the goal over the 8-connected grid of
   the lattice's cells whose points can be the reference point of a free footprint (the
-  inscribed disc fits), computed lazily as the search asks.  The robot's
+  inscribed disc fits), computed lazily as the search asks, by a search from the goal
+  directed at the start (A* with the octile distance to the start cell, resumed for
+  each cell asked: Silver's reverse resumable A*), so it settles the cells about the
+  way between them, not every cell nearer the goal than the start.  The robot's
   reference point moves through such cells only, and a path of length L
   through them lets the grid go from its first cell to its last in at most
   OCTILE * L + 2 cells' diagonals (the 8-connected metric overestimates
@@ -50,20 +53,22 @@ OCTILE = 1.0 / math.cos(math.pi / 8.0)
 #: clock, so that a large map's Dijkstra does not hold the clock up
 H2_BUDGET = 4096
 H2_CHUNK = 200_000
-#: the Dijkstra's step costs in units of a cell / H2_STRAIGHT: 41 / 29 = 1.41379 is just under sqrt(2), so
-#: a distance in these units times res / 29 never exceeds the 8-connected path's length (a lower bound,
-#: 0.03 % short of it), and integer costs let the open list be Dial's ring of buckets (H2_RING + 1 of
-#: them, more than the largest step, so each holds one distance)
-H2_STRAIGHT, H2_DIAGONAL, H2_RING = 29, 41, 63
-H2_FAR = np.int32(2 ** 31 - 1)
-UNSEEN, SETTLED = -3, -2
+#: the grid search's step costs in units of a cell / H2_STRAIGHT: 41 / 29 = 1.41379 is just under sqrt(2),
+#: so a distance in these units times res / 29 never exceeds the 8-connected path's length (a lower bound,
+#: 0.03 % short of it), and integer costs let the open list be Dial's ring of buckets, one per value of
+#: distance + octile distance to the start (H2_RING + 1 of them: a step raises that by at most twice the
+#: largest step cost, so the ring never wraps onto a bucket in use)
+H2_STRAIGHT, H2_DIAGONAL, H2_RING = 29, 41, 127
+#: a cell's state in prv2: UNSEEN is 0, so the arrays may start as zeroed pages, untouched (no cell in the
+#: open list is cell 0, a border cell); SETTLED; else open, prv2 its predecessor in its bucket, or -1
+UNSEEN, SETTLED = 0, -2
 INF = math.inf
 
 # return codes
 EMPTY, DONE, YIELD, REQUEST, GROW_TABLE, GROW_HEAP, LIMIT, CAP = range(8)
 # int counters I[...]
 (I_HEAP, I_STATES, I_EXPANDED, I_SINCE, I_GOAL_KEY, I_REQ_KEY, I_HEAP2, I_LIMIT, I_CAP, I_GOAL_KIND, I_POPS2,
- I_CUR2) = range(12)
+ I_CUR2, I_SX2, I_SY2) = range(14)
 # float values F[...]
 F_GOAL_COST, F_WEIGHT, F_RATIO = range(3)
 
@@ -176,9 +181,12 @@ def seed(keys, g, par, prim, hf, hg, hk, I, F, key, cost, h, edge):
     I[I_HEAP] = _push(hf, hg, hk, I[I_HEAP], cost + F[F_WEIGHT] * h, cost, key)
 
 
-# ---- the lazy 2-D Dijkstra from the goal -------------------------------------------------------------
-# Dial's algorithm: integer step costs, so the open list is a ring of buckets, one per distance, each a
+# ---- the lazy 2-D grid search from the goal -----------------------------------------------------------
+# Reverse resumable A*: from the goal towards the start cell, ordered by d2 + octile distance to the start
+# (consistent, so a settled cell's d2 is its exact distance), resumed whenever a cell not yet settled is
+# asked.  Integer step costs: the open list is Dial's ring of buckets, one per value of that sum, each a
 # doubly linked list of cells (nxt2, prv2); prv2 also holds a cell's state: UNSEEN, SETTLED, else open.
+# d2 and nxt2 are read only where prv2 says the cell has been seen.
 
 @numba.njit(cache=True, inline="always")
 def _link(head, nxt, prv, c, b):
@@ -200,34 +208,44 @@ def _unlink(head, nxt, prv, c, b):
         prv[q] = p
 
 
+@numba.njit(cache=True, inline="always")
+def _to_start(c, w, sx, sy):
+    # the octile distance (in step units) from h2 cell c to the start's: no grid path is shorter
+    dx, dy = abs(c % w - sx), abs(c // w - sy)
+    return H2_DIAGONAL * min(dx, dy) + H2_STRAIGHT * abs(dx - dy)
+
+
 @numba.njit(cache=True)
-def h2_init(free2, d2, nxt2, prv2, head2, I, goal_cell):
-    """Start the Dijkstra at the goal's cell."""
-    d2[:] = H2_FAR
-    prv2[:] = UNSEEN
+def h2_init(free2, d2, nxt2, prv2, head2, I, goal_cell, start_cell, nx):
+    """Start the grid search at the goal's cell, directed at the start's (h2_cell indices); prv2 must be
+    all UNSEEN (zeros)."""
     head2[:] = -1
+    w = nx + 2
     I[I_HEAP2] = 0
-    I[I_CUR2] = 0
+    I[I_SX2], I[I_SY2] = start_cell % w, start_cell // w
     if free2[goal_cell]:
         d2[goal_cell] = 0
-        _link(head2, nxt2, prv2, goal_cell, 0)
+        f = _to_start(goal_cell, w, I[I_SX2], I[I_SY2])
+        _link(head2, nxt2, prv2, goal_cell, f & H2_RING)
         I[I_HEAP2] = 1
+        I[I_CUR2] = f
 
 
 @numba.njit(cache=True, inline="always")
 def h2_cell(jx, jy, nx):
-    """The Dijkstra's index of lattice cell (column jx, row jy): its grid has a border of blocked cells."""
+    """The grid search's index of lattice cell (column jx, row jy): its grid has a border of blocked cells."""
     return (jy + 1) * (nx + 2) + jx + 1
 
 
 @numba.njit(cache=True)
 def h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c):
     """The grid distance (m) from the goal to cell ``c`` (an h2_cell index), settling up to H2_BUDGET cells
-    to learn it; when that is not enough, the least distance on the Dijkstra's frontier, which no unsettled
-    cell beats (so the bound stays admissible while the search, which yields to the clock, completes it);
-    inf when the Dijkstra has ended without reaching ``c``."""
+    to learn it; when that is not enough, a lower bound from the search's frontier (every path from the
+    goal to ``c`` crosses it), so the bound stays admissible while the search, which yields to the clock,
+    completes it; inf when the search has ended without reaching ``c``."""
     n, cur = I[I_HEAP2], I[I_CUR2]
     w = nx + 2
+    sx, sy = I[I_SX2], I[I_SY2]
     unit = res / H2_STRAIGHT
     pops = 0
     while prv2[c] != SETTLED and n > 0 and pops < H2_BUDGET:
@@ -238,21 +256,24 @@ def h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c):
         prv2[u] = SETTLED
         n -= 1
         pops += 1
+        du = d2[u]
         for j in range(8):  # the border is blocked: every settled cell's neighbours are on the grid
             if j < 4:
                 v = u + (1, -1, w, -w)[j]
-                nd = cur + H2_STRAIGHT
+                nd = du + H2_STRAIGHT
             else:
                 v = u + (w + 1, w - 1, -w + 1, -w - 1)[j - 4]
-                nd = cur + H2_DIAGONAL
-            if not free2[v] or prv2[v] == SETTLED or nd >= d2[v]:
+                nd = du + H2_DIAGONAL
+            pv = prv2[v]
+            if not free2[v] or pv == SETTLED or (pv != UNSEEN and nd >= d2[v]):
                 continue
-            if prv2[v] == UNSEEN:
+            hv = _to_start(v, w, sx, sy)
+            if pv == UNSEEN:
                 n += 1
             else:
-                _unlink(head2, nxt2, prv2, v, d2[v] & H2_RING)
+                _unlink(head2, nxt2, prv2, v, (d2[v] + hv) & H2_RING)
             d2[v] = nd
-            _link(head2, nxt2, prv2, v, nd & H2_RING)
+            _link(head2, nxt2, prv2, v, (nd + hv) & H2_RING)
     I[I_POPS2] += pops
     if n > 0:
         while head2[cur & H2_RING] < 0:
@@ -260,7 +281,11 @@ def h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c):
     I[I_HEAP2], I[I_CUR2] = n, cur
     if prv2[c] == SETTLED:
         return d2[c] * unit
-    return cur * unit if n > 0 else INF
+    if n == 0:
+        return INF
+    # the way from the goal to c leaves the frontier at some open cell u: d(c) >= d2[u] + octile(u, c), and
+    # octile(u, c) >= octile(u, start) - octile(c, start), so d(c) >= cur - octile(c, start)
+    return max(cur - _to_start(c, w, sx, sy), 0) * unit
 
 
 @numba.njit(cache=True, inline="always")
@@ -431,7 +456,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         # the analytic expansion: more often nearer the goal
         if analytic:
             I[I_SINCE] += 1
-            cells_to_go = d2[c0] / H2_STRAIGHT if d2[c0] < H2_FAR else 0.0
+            cells_to_go = d2[c0] / H2_STRAIGHT if prv2[c0] != UNSEEN else 0.0
             if I[I_SINCE] >= max(1.0, cells_to_go / F[F_RATIO]) and gp + steer_bound(
                     model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val) < F[F_GOAL_COST]:
                 I[I_SINCE] = 0

@@ -17,7 +17,7 @@ import hashlib
 import math
 import os
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -63,7 +63,8 @@ class Lattice:
     dcells: np.ndarray
     drad: np.ndarray
     primitives: list | None = None  # the Primitive objects, when they were at hand
-    sf: object = None  # else the steering function that makes them again
+    sf: object = None  # else the steering function that makes them again, as asked
+    made: dict = field(default_factory=dict)  # those made again, by index
 
     @property
     def n_headings(self) -> int:
@@ -77,8 +78,10 @@ class Lattice:
         """Primitive ``p`` with its exact path."""
         if self.primitives is not None:
             return self.primitives[p]
-        return steered(self.sf, self.headings, self.resolution, int(self.pstart[p]), int(self.pend[p]),
-                       (int(self.pdx[p]), int(self.pdy[p])))
+        if p not in self.made:
+            self.made[p] = steered(self.sf, self.headings, self.resolution, int(self.pstart[p]), int(self.pend[p]),
+                                   (int(self.pdx[p]), int(self.pdy[p])))
+        return self.made[p]
 
     def costs(self, non_straight_penalty: float = 1.0) -> np.ndarray:
         """The primitives' costs with turning ones times ``non_straight_penalty``."""
@@ -124,10 +127,11 @@ def primitive_set(problem) -> PrimitiveSet:
     return cached(problem.robot, grid_resolution(problem), problem.headings)
 
 
-def lattice_for(problem) -> Lattice:
-    """The problem's primitives readied for its footprint (see the module text)."""
+def lattice_for(problem, make: bool = True) -> Lattice | None:
+    """The problem's primitives readied for its footprint (see the module text); with ``make`` False, only
+    a generated set readied before (in this process or on disk), else None."""
     if problem.primitives:
-        return prepare(primitive_set(problem), problem.robot.footprint)
+        return prepare(primitive_set(problem), problem.robot.footprint) if make else None
     robot, res = problem.robot, grid_resolution(problem)
     # the set's own key holds the generator's version
     h = hashlib.sha256(repr((cache_key(robot, res, problem.headings), SWEEP_VERSION)).encode())
@@ -141,6 +145,8 @@ def lattice_for(problem) -> Lattice:
                 arrays = {n: z[n] for n in _ARRAYS}
             lat = Lattice(robot.model, float(res), lattice_headings(problem.headings), **arrays, sf=robot.steering)
         except (OSError, ValueError, KeyError):
+            if not make:
+                return None
             lat = prepare(primitive_set(problem), robot.footprint)
             cache_write(path, lambda tmp: np.savez(tmp, **{n: getattr(lat, n) for n in _ARRAYS}))
         _MEMO[key] = lat

@@ -18,6 +18,7 @@ limit, or sooner when the search with weight 1 has ended (then it is optimal).
 from __future__ import annotations
 
 import math
+import mmap
 import time
 
 import numpy as np
@@ -28,7 +29,7 @@ from planner.bounds import cost_per_metre, omni_limits
 from planner.lattice import kernel as K
 from planner.lattice.prepared import Lattice, lattice_for, lattice_grid
 from planner.lattice.primitives import placed
-from planner.sampled import model_of
+from planner.sampled import SampledRefusal, model_of
 
 ANYTIME_WEIGHTS = (3.0, 2.0, 1.5, 1.2, 1.0)
 #: expansions between looks at the clock
@@ -39,7 +40,7 @@ ANALYTIC_RATIO = 3.5
 #: and the open list at most 24 bytes an entry, HEAP_PER_STATE entries a state: 2 M states, under 300 MB
 MAX_STATES = 2_000_000
 HEAP_PER_STATE = 4
-_INITIAL_TABLE = 1 << 15
+_INITIAL_TABLE = 1 << 12  # grown as needed: a fresh page costs a fault, and most searches are short
 #: a start near obstacles: joined to at most START_EDGES of the START_TRIES cheapest lattice states around it
 START_EDGES, START_TRIES = 8, 300
 #: the steering-cost heuristic is kept for every state of lattices up to LUT_CAP states (4 bytes
@@ -47,13 +48,41 @@ START_EDGES, START_TRIES = 8, 300
 LUT_CAP = 16_000_000
 
 
+def zero_pages(n: int, dtype) -> np.ndarray:
+    """n zeros on fresh pages of their own: the system zeroes a page when it is first touched, so an array
+    a search touches sparsely costs only what it touches (np.zeros may reuse, and so clear, freed memory)."""
+    dtype = np.dtype(dtype)
+    return np.frombuffer(mmap.mmap(-1, max(n, 1) * dtype.itemsize), dtype=dtype)[:n]
+
+
+def grids(problem, world, res: float) -> tuple[Map, np.ndarray, np.ndarray, np.ndarray]:
+    """The lattice's grid (the map, or the polygon map rasterised at ``res``), its occupancy, its clearance
+    field (m, a lower bound from any point of a cell; inf where the map has no obstacle: no bound), and the
+    grid heuristic's cells (flat, with the blocked border of kernel.h2_cell): the cells some point of which
+    has the footprint's inscribed radius of clearance.  Made once per collision world and resolution."""
+
+    def make():
+        grid = lattice_grid(problem, res)
+        own = world.distance_field if grid is problem.map else None  # grid maps: the world has it already
+        field = own if own is not None else clearance_field(grid)
+        centre = field + math.sqrt(2.0) * res  # centre-to-nearest-occupied-centre distance
+        ny, nx = grid.occupied.shape
+        free2 = np.zeros((ny + 2, nx + 2), dtype=bool)
+        free2[1:-1, 1:-1] = centre + res / math.sqrt(2.0) >= world.footprint.inscribed_radius
+        return (grid, np.ascontiguousarray(grid.occupied), np.ascontiguousarray(field, dtype=np.float64),
+                free2.ravel())
+
+    return world.derived(("lattice grids", res), make)
+
+
 class _Search:
     """One problem's kernel arrays and the loop that drives them."""
 
-    def __init__(self, problem, ctx, lat: Lattice, grid: Map):
-        self.problem, self.ctx, self.lat, self.grid = problem, ctx, lat, grid
+    def __init__(self, problem, ctx, lat: Lattice):
+        self.problem, self.ctx, self.lat = problem, ctx, lat
         robot, sf = problem.robot, ctx.sf
         self.res = lat.resolution
+        grid, self.occ, self.clear, self.free2 = grids(problem, ctx.world, lat.resolution)
         self.ny, self.nx = grid.occupied.shape
         self.ox, self.oy = grid.origin
         self.H = lat.n_headings
@@ -62,30 +91,22 @@ class _Search:
         rs = robot.model == "reeds-shepp"
         self.G = 2 if rs and sf.gear_change_penalty > 0 else 1
         self.gear_penalty = sf.gear_change_penalty if rs else 0.0
-        self.occ = np.ascontiguousarray(grid.occupied)
-        # lower bound from any point of a cell; the collision world has it already for grid maps
-        own = ctx.world.distance_field if grid is problem.map else None
-        field = own if own is not None else clearance_field(grid)
-        self.clear = np.ascontiguousarray(field, dtype=np.float64)  # inf where the map has no obstacle: no bound
-        # the heuristic grid: a cell is free when some point of it has the inscribed disc's clearance
-        r_in = robot.footprint.inscribed_radius
-        centre = field + math.sqrt(2.0) * self.res  # centre-to-nearest-occupied-centre distance
-        free2 = np.zeros((self.ny + 2, self.nx + 2), dtype=bool)  # with the border h2_cell leaves blocked
-        free2[1:-1, 1:-1] = centre + self.res / math.sqrt(2.0) >= r_in
-        self.free2 = free2.ravel()
         self.slack = 2.0 * math.sqrt(2.0) * self.res
         self.unit = cost_per_metre(sf)
         n2 = len(self.free2)
-        self.d2, self.nxt2, self.prv2 = np.empty(n2, np.int32), np.empty(n2, np.int32), np.empty(n2, np.int32)
+        self.d2, self.nxt2, self.prv2 = (zero_pages(n2, np.int32) for _ in range(3))
         self.head2 = np.empty(K.H2_RING + 1, np.int32)
-        self.I = np.zeros(12, np.int64)
+        self.I = np.zeros(14, np.int64)
         self.F = np.zeros(3)
         goal = problem.goal
         self.goal = np.array(goal, dtype=np.float64)
         self.gcx = int(math.floor((goal[0] - self.ox) / self.res))
         self.gcy = int(math.floor((goal[1] - self.oy) / self.res))
-        K.h2_init(self.free2, self.d2, self.nxt2, self.prv2, self.head2, self.I,
-                  K.h2_cell(min(max(self.gcx, 0), self.nx - 1), min(max(self.gcy, 0), self.ny - 1), self.nx))
+        q = problem.start
+        scx, scy = int(math.floor((q[0] - self.ox) / self.res)), int(math.floor((q[1] - self.oy) / self.res))
+        self.s2 = self._h2(scx, scy)
+        K.h2_init(self.free2, self.d2, self.nxt2, self.prv2, self.head2, self.I, self._h2(self.gcx, self.gcy),
+                  self.s2, self.nx)
         # bp: the kernel's lower-bound parameters; pp: the steering function's own, to remake its paths
         self.model, pp = model_of(sf)
         if self.model == K.DUBINS:
@@ -98,10 +119,10 @@ class _Search:
             self.bp = np.array(omni_limits(sf))
         if self.nx * self.ny * self.H <= LUT_CAP:
             self.win = -1  # one entry per lattice state
-            self.lut = np.zeros(self.nx * self.ny * self.H, dtype=np.float32)
+            self.lut = zero_pages(self.nx * self.ny * self.H, np.float32)
         else:
             self.win = int((math.sqrt(LUT_CAP / self.H) - 1) // 2)
-            self.lut = np.zeros((2 * self.win + 1) ** 2 * self.H, dtype=np.float32)
+            self.lut = zero_pages((2 * self.win + 1) ** 2 * self.H, np.float32)
         # the analytic expansions' cheap refusal samples the path against the map's own grid (grid maps only)
         if problem.map.is_grid:
             _, _, _, _, bounds, pieces, counts, radius, masks, mcounts = ctx.world.grid_args()
@@ -112,10 +133,16 @@ class _Search:
                               np.zeros((1, 1, 2), np.int64), np.zeros(1, np.int64), 1.0, False)
         self.cap = int(problem.max_states or MAX_STATES)
         self.limit = int(problem.max_iterations) if problem.max_iterations else 2 ** 62
-        self.start_paths: list = []  # the start edges' paths, by edge index
-        self.seed_edges: list = []  # (key, cost, heuristic) of each start edge
+        self.start_paths: list = []  # the start edges' paths, by edge index (None until asked)
+        self.seed_edges: list = []  # (key, cost, heuristic) of each start edge, None once it failed the exact check
+        self.verified: list = []  # each start edge's exact check: None until a plan takes it
+        self.ringed = False
         self.analytic: dict = {}
         self.expanded = 0
+
+    def _h2(self, ix: int, iy: int) -> int:
+        # the grid search's index of the lattice cell nearest to column ix, row iy
+        return K.h2_cell(min(max(ix, 0), self.nx - 1), min(max(iy, 0), self.ny - 1), self.nx)
 
     # --- states and poses
     def key(self, ix: int, iy: int, k: int, gear: int = 0) -> int:
@@ -128,9 +155,11 @@ class _Search:
         return (self.ox + (ix + 0.5) * self.res, self.oy + (iy + 0.5) * self.res, float(self.headings[k]))
 
     def h_of(self, ix: int, iy: int) -> float:
-        c = K.h2_cell(ix, iy, self.nx)
-        d = K.h2_query(self.free2, self.nx, self.res, self.d2, self.nxt2, self.prv2, self.head2, self.I, c)
+        d = self._dist2(K.h2_cell(ix, iy, self.nx))
         return math.inf if d == math.inf else max(0.0, d / K.OCTILE - self.slack) * self.unit
+
+    def _dist2(self, c: int) -> float:
+        return K.h2_query(self.free2, self.nx, self.res, self.d2, self.nxt2, self.prv2, self.head2, self.I, c)
 
     def heuristic(self, key: int) -> float:
         """The search's heuristic of lattice state ``key`` (a lower bound on its cost to the goal)."""
@@ -147,9 +176,10 @@ class _Search:
         First the states of the start's cell and its neighbours at the nearest
         headings; when none of those paths is free (a start close to an
         obstacle), the cheapest free ones among the states within a turning
-        radius (and a couple of cells), up to START_EDGES of them.
+        radius (and a couple of cells), up to START_EDGES of them.  Here a path
+        is refused when sampled poses along it collide; the exact check is
+        left for the one edge a plan takes (:meth:`first_leg_free`).
         """
-        sf, world = self.ctx.sf, self.ctx.world
         q = self.problem.start
         cx = int(math.floor((q[0] - self.ox) / self.res))
         cy = int(math.floor((q[1] - self.oy) / self.res))
@@ -157,49 +187,80 @@ class _Search:
         near = [self.key(ix, iy, (k0 + dk) % self.H) for iy in range(cy - 1, cy + 2) for ix in range(cx - 1, cx + 2)
                 for dk in (-1, 0, 1) if 0 <= ix < self.nx and 0 <= iy < self.ny]
         self._join(near, len(near))
-        if not self.seed_edges:
-            r = self.problem.robot
-            reach = 2 + (math.ceil(sf.turning_radius / self.res) if r.model in ("dubins", "reeds-shepp") else 2)
-            ring = np.array([self.key(ix, iy, k) for iy in range(max(cy - reach, 0), min(cy + reach + 1, self.ny))
-                             for ix in range(max(cx - reach, 0), min(cx + reach + 1, self.nx)) for k in range(self.H)])
-            poses = np.array([self.pose(int(k)) for k in ring])
-            free = world.are_free(poses)
-            ring, poses = ring[free], poses[free]
-            cost = sf.distance_many(np.array(q), poses) if len(ring) else np.zeros(0)
-            self._join([int(k) for k in ring[np.argsort(cost, kind="stable")][:START_TRIES]], START_EDGES)
-        if self.seed_edges:
+        if not self._seeded():
+            self._ring(cx, cy)
+        if self._seeded():
             return ""
         return self.unreachable() or "no collision-free steering path joins the start to any of the lattice states around it"
 
+    def _ring(self, cx: int, cy: int) -> None:
+        sf, world = self.ctx.sf, self.ctx.world
+        self.ringed = True
+        reach = 2 + (math.ceil(sf.turning_radius / self.res) if self.problem.robot.model in ("dubins", "reeds-shepp")
+                     else 2)
+        ring = np.array([self.key(ix, iy, k) for iy in range(max(cy - reach, 0), min(cy + reach + 1, self.ny))
+                         for ix in range(max(cx - reach, 0), min(cx + reach + 1, self.nx)) for k in range(self.H)])
+        poses = np.array([self.pose(int(k)) for k in ring])
+        free = world.are_free(poses)
+        ring, poses = ring[free], poses[free]
+        cost = sf.distance_many(np.array(self.problem.start), poses) if len(ring) else np.zeros(0)
+        self._join([int(k) for k in ring[np.argsort(cost, kind="stable")][:START_TRIES]], START_EDGES)
+
+    def start_path(self, e: int):
+        """Start edge ``e``'s steering path."""
+        if self.start_paths[e] is None:
+            self.start_paths[e] = self.ctx.sf.path(self.problem.start, self.pose(self.seed_edges[e][0]))
+        return self.start_paths[e]
+
+    def _seeded(self) -> bool:
+        return any(e is not None for e in self.seed_edges)
+
+    def first_leg_free(self) -> bool:
+        """Whether the best plan's start edge passes the exact check (checked once an edge); an edge that
+        fails it is taken out of the lattice (and, if it was the last, the farther start states put in)."""
+        key = int(self.I[K.I_GOAL_KEY])
+        while (p := int(self.prim[K.find(self.keys, key)])) >= 0:
+            key = int(self.par[K.find(self.keys, key)])
+        e = -p - 1
+        if self.verified[e] is None:
+            self.ctx.stats.motion_checks += 1
+            self.verified[e] = self.ctx.world.path_free(self.start_path(e))
+            if not self.verified[e]:
+                self.seed_edges[e] = None
+                if not self._seeded() and not self.ringed:
+                    q = self.problem.start
+                    self._ring(int(math.floor((q[0] - self.ox) / self.res)), int(math.floor((q[1] - self.oy) / self.res)))
+        return self.verified[e]
+
     def unreachable(self) -> str:
-        """Why the goal cannot be reached, if the grid heuristic has proved it (its Dijkstra ended short of the start)."""
-        q = self.problem.start
-        cx = min(max(int(math.floor((q[0] - self.ox) / self.res)), 0), self.nx - 1)
-        cy = min(max(int(math.floor((q[1] - self.oy) / self.res)), 0), self.ny - 1)
-        while self.I[K.I_HEAP2] > 0 and self.prv2[K.h2_cell(cx, cy, self.nx)] != K.SETTLED:
-            self.h_of(cx, cy)
-        if self.h_of(cx, cy) == math.inf:
+        """Why the goal cannot be reached, if the grid heuristic has proved it (its search ended short of the start)."""
+        while self.I[K.I_HEAP2] > 0 and self.prv2[self.s2] != K.SETTLED:
+            self._dist2(self.s2)
+        if self._dist2(self.s2) == math.inf:
             return (f"the goal cannot be reached: no corridor wide enough for the footprint's inscribed radius "
                     f"({self.problem.robot.footprint.inscribed_radius:.3g} m) joins the start to it")
         return ""
 
     def _join(self, keys, wanted: int) -> None:
-        sf, world, q = self.ctx.sf, self.ctx.world, self.problem.start
+        sf, q = self.ctx.sf, self.problem.start
+        refusal = SampledRefusal(sf, self.ctx.world)
+        joined = 0
         for key0 in keys:
-            if len(self.seed_edges) >= wanted:
+            if joined >= wanted:
                 return
             pose = self.pose(key0)
-            path = sf.path(q, pose)
-            self.ctx.stats.motion_checks += 1
-            if not world.path_free(path):
+            if refusal.refuses(q, pose):
                 continue
             cell = key0 // (self.G * self.H)
             h = self.h_of(cell % self.nx, cell // self.nx)
             if h == math.inf:
                 continue
-            gear = 1 if self.G == 2 and path.gear < 0 else 0
+            path = sf.path(q, pose) if self.G == 2 else None  # else made when a plan takes it
+            gear = 1 if path is not None and path.gear < 0 else 0
             self.start_paths.append(path)
-            self.seed_edges.append((key0 + gear, path.cost, h))
+            self.seed_edges.append((key0 + gear, float(sf.distance(q, pose)) if path is None else path.cost, h))
+            self.verified.append(None)
+            joined += 1
 
     def fresh(self, weight: float, goal_cost: float) -> None:
         n = _INITIAL_TABLE
@@ -212,7 +273,10 @@ class _Search:
         self.I[K.I_EXPANDED] = self.expanded
         self.I[K.I_LIMIT], self.I[K.I_CAP] = self.limit, self.cap
         self.F[K.F_GOAL_COST], self.F[K.F_WEIGHT], self.F[K.F_RATIO] = goal_cost, weight, ANALYTIC_RATIO
-        for e, (key, cost, h) in enumerate(self.seed_edges):
+        for e, edge in enumerate(self.seed_edges):
+            if edge is None:
+                continue
+            key, cost, h = edge
             K.seed(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.I, self.F, key, cost, h, e)
 
     def grow_table(self) -> None:
@@ -285,7 +349,7 @@ class _Search:
             p = int(self.prim[s])
             states.append(self.pose(key))
             if p < 0:
-                legs.append(self.start_paths[-p - 1])
+                legs.append(self.start_path(-p - 1))
                 break
             parent = int(self.par[s])
             prim = self.lat.primitive(p)
@@ -306,7 +370,7 @@ def search(problem, ctx):
     t0 = time.perf_counter()
     lat = lattice_for(problem)
     readied = time.perf_counter() - t0  # seconds: a robot's first plan generates its primitives and sweeps
-    s = _Search(problem, ctx, lat, lattice_grid(problem, lat.resolution))
+    s = _Search(problem, ctx, lat)
     why = s.start_edges()
     if why:
         return None, why, None
@@ -318,6 +382,8 @@ def search(problem, ctx):
     best, note = None, ""
     for w in weights:
         stop = s.run(w, best[0] if best else math.inf, deadline)
+        while s.F[K.F_GOAL_COST] < (best[0] if best else math.inf) and not s.first_leg_free():
+            stop = s.run(w, best[0] if best else math.inf, deadline)  # again, without that start edge
         if s.F[K.F_GOAL_COST] < (best[0] if best else math.inf):
             best = (float(s.F[K.F_GOAL_COST]), *s.plan())
         if stop:
@@ -333,6 +399,19 @@ def search(problem, ctx):
         return None, s.unreachable() or f"{problem.planner} found no path: the lattice holds none from the start " \
                      f"to the goal ({s.expanded} expansions)", None
     return best[1], "", best[2]
+
+
+def preload(problem, world) -> None:
+    """Make what every plan of this robot on this map would make again, when it is quick: the robot's
+    readied primitives if they are on disk or in memory already (generating them takes seconds, and is the
+    plan's own work), all their exact paths, and the lattice's grids (planner.zygote calls this before it
+    forks, so its children inherit them)."""
+    lat = lattice_for(problem, make=False)
+    if lat is None:
+        return
+    for p in range(len(lat.pstart)):
+        lat.primitive(p)
+    grids(problem, world, lat.resolution)
 
 
 def warm_up() -> None:
