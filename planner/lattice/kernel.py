@@ -209,10 +209,15 @@ def _unlink(head, nxt, prv, c, b):
 
 
 @numba.njit(cache=True, inline="always")
-def _to_start(c, w, sx, sy):
-    # the octile distance (in step units) from h2 cell c to the start's: no grid path is shorter
-    dx, dy = abs(c % w - sx), abs(c // w - sy)
+def _octile(dx, dy):
+    # the octile distance in step units over (dx, dy) cells: no grid path is shorter
+    dx, dy = abs(dx), abs(dy)
     return H2_DIAGONAL * min(dx, dy) + H2_STRAIGHT * abs(dx - dy)
+
+
+@numba.njit(cache=True, inline="always")
+def _to_start(c, w, sx, sy):
+    return _octile(c % w - sx, c // w - sy)
 
 
 @numba.njit(cache=True)
@@ -257,17 +262,15 @@ def h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c):
         n -= 1
         pops += 1
         du = d2[u]
+        ex, ey = u % w - sx, u // w - sy  # u's offset from the start's cell
         for j in range(8):  # the border is blocked: every settled cell's neighbours are on the grid
-            if j < 4:
-                v = u + (1, -1, w, -w)[j]
-                nd = du + H2_STRAIGHT
-            else:
-                v = u + (w + 1, w - 1, -w + 1, -w - 1)[j - 4]
-                nd = du + H2_DIAGONAL
+            jx, jy = (1, -1, 0, 0, 1, -1, 1, -1)[j], (0, 0, 1, -1, 1, 1, -1, -1)[j]
+            v = u + jx + jy * w
+            nd = du + (H2_STRAIGHT if j < 4 else H2_DIAGONAL)
             pv = prv2[v]
             if not free2[v] or pv == SETTLED or (pv != UNSEEN and nd >= d2[v]):
                 continue
-            hv = _to_start(v, w, sx, sy)
+            hv = _octile(ex + jx, ey + jy)
             if pv == UNSEEN:
                 n += 1
             else:
