@@ -21,6 +21,7 @@ import numpy as np
 from maps.collision import CollisionWorld
 from planner.metrics import path_metrics
 from planner.problem import Problem, Result, Stats, goal_reached
+from planner.sampled import SampledRefusal
 from planner.shortcut import shortcut
 from steering import SteeringFunction
 from steering.path import concatenate
@@ -147,6 +148,9 @@ def warm_up() -> None:
         a, b = (0.5, 0.5, 0.0), (1.5, 1.2, 1.0)
         world.path_free(sf.path(a, b))
         world.first_collision(sf.path(a, b))
+        refusal = SampledRefusal(sf, world)
+        refusal.refuses(a, b)
+        refusal.last_unrefused(a, np.array([b]), np.ones(1, dtype=bool), 0, 1)
         sf.distance_many(np.array([a, b]), np.array([b, a]))
     CollisionWorld(m, Footprint.circle(0.1)).are_free(np.array([(0.5, 0.5, 0.0)]))
     reference_path(Map.from_grid(np.zeros((10, 10), dtype=bool), 0.1), (0.2, 0.2, 0.0), (0.8, 0.7, 0.0), 0.05)

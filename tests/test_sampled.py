@@ -6,7 +6,7 @@ import pytest
 import maps
 from maps.collision import CollisionWorld
 from maps.footprint import Footprint
-from planner.sampled import model_of, steer_samples_free
+from planner.sampled import SampledRefusal
 from planner import Robot
 from steering import DiffDrive, Dubins, ReedsShepp
 
@@ -24,16 +24,12 @@ def room():
 def test_a_refusal_is_a_collision_of_the_steering_path(sf, rng):
     m = room()
     world = CollisionWorld(m, Footprint.box(0.3, 0.2))
-    occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts = world.grid_args()
-    model, pp = model_of(sf)
-    scratch = (np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4))
+    refusal = SampledRefusal(sf, world)
     q = rng.uniform((0.1, 0.1, -3.1), (3.9, 2.9, 3.1), (3000, 3))
     q = q[world.are_free(q)]
     refused = passed = 0
     for a, b in zip(q[0::2], q[1::2]):
-        free = steer_samples_free(model, pp, *a, b.copy(), occ, np.ascontiguousarray(world.distance_field), res, ox, oy,
-                                  bounds, pieces, counts, radius, masks, mcounts,
-                                  world.footprint.circumscribed_radius, *scratch)
+        free = not refusal.refuses(a, b)
         path = sf.path(a, b)
         # the reference: the steering function's own path, sampled every 5 mm, each pose by the exact check
         sampled_free = bool(world.are_free(path.sample(0.005)).all())
@@ -43,3 +39,30 @@ def test_a_refusal_is_a_collision_of_the_steering_path(sf, rng):
         else:
             passed += 1  # free samples prove nothing: the exact check decides
     assert refused > 50 and passed > 50
+
+
+def test_the_farthest_join_not_refused_is_the_one_a_scan_finds(rng):
+    sf = ReedsShepp(0.4)
+    world = CollisionWorld(room(), Footprint.box(0.3, 0.2))
+    refusal = SampledRefusal(sf, world)
+    q = rng.uniform((0.1, 0.1, -3.1), (3.9, 2.9, 3.1), (400, 3))
+    q = q[world.are_free(q)]
+    wanted = rng.random(len(q)) < 0.7
+    found = 0
+    for a in q[:30]:
+        for lo, hi in ((0, len(q)), (5, 40), (17, 18)):
+            expect = next((j for j in range(hi - 1, lo - 1, -1) if wanted[j] and not refusal.refuses(a, q[j])), -1)
+            assert refusal.last_unrefused(a, q, wanted, lo, hi) == expect
+            found += expect >= 0
+    assert found > 10
+
+
+def test_on_a_polygon_map_nothing_is_refused():
+    import shapely
+
+    m = maps.Map((0.0, 0.0, 4.0, 3.0), polygons=(shapely.box(1.0, 0.0, 1.2, 3.0),))
+    refusal = SampledRefusal(ReedsShepp(0.4), CollisionWorld(m, Footprint.box(0.3, 0.2)))
+    a, b = np.array([0.5, 1.5, 0.0]), np.array([3.5, 1.5, 0.0])  # straight through the wall
+    assert not refusal.refuses(a, b)
+    goals = np.array([b, b, a])
+    assert refusal.last_unrefused(a, goals, np.array([True, True, False]), 0, 3) == 1

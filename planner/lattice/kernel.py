@@ -49,8 +49,8 @@ from planner.sampled import DIFF_DRIVE, DUBINS, OMNI, REEDS_SHEPP, steer_samples
 from steering.twist import relative_pose
 
 OCTILE = 1.0 / math.cos(math.pi / 8.0)
-#: cells the lazy Dijkstra settles at most per query, and per call of the search before it yields to the
-#: clock, so that a large map's Dijkstra does not hold the clock up
+#: cells the lazy grid search settles at most per query, and per call of the lattice search before it
+#: yields to the clock, so that a large map's grid search does not hold the clock up
 H2_BUDGET = 4096
 H2_CHUNK = 200_000
 #: the grid search's step costs in units of a cell / H2_STRAIGHT: 41 / 29 = 1.41379 is just under sqrt(2),
@@ -293,7 +293,7 @@ def h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c):
 
 @numba.njit(cache=True, inline="always")
 def _cheap_h(dd, x, y, gx, gy, slack, unit):
-    """The grid bound (from the Dijkstra's distance dd, m) and the straight line from (x, y) to the goal:
+    """The grid bound (from the grid search's distance dd, m) and the straight line from (x, y) to the goal:
     the heuristic before the steering cost; inf when the goal is out of reach."""
     if dd == INF:
         return INF
