@@ -228,3 +228,47 @@ def test_cost_heuristics_are_lower_bounds(rng):
             h = bound(a, b)
             assert h <= sf.distance(a, b) + 1e-9
             assert h <= sf.distance(a, v) + sf.distance(v, b) + 1e-9
+
+
+WARM_CHECK = r"""
+import sys
+import numba
+from numba.core.registry import CPUDispatcher
+import maps
+from maps.footprint import Footprint
+from planner import Problem, Robot
+from planner.run import plan, warm_up
+
+def signatures():
+    out = {}
+    for name, mod in list(sys.modules.items()):
+        if name.split(".")[0] in ("steering", "maps", "planner"):
+            for attr, obj in vars(mod).items():
+                if isinstance(obj, CPUDispatcher):
+                    out[f"{name}.{attr}"] = len(obj.signatures)
+    return out
+
+warm_up()
+before = signatures()
+m = maps.load(sys.argv[1])
+for model, params in (("reeds-shepp", {"turning_radius": 0.5}), ("dubins", {"turning_radius": 0.5}),
+                      ("diff-drive", {}), ("omni", {})):
+    robot = Robot(model, params, Footprint.box(0.6, 0.4))
+    for planner in ("rrtconnect", "lattice", "lattice-anytime", "subdivision"):
+        r = plan(Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), planner=planner, time_limit=10.0, seed=1))
+        assert r.status == "exact" and r.stats.motion_checks > 1, (model, planner, r.status, r.reason)
+after = signatures()
+print({k: (before.get(k, 0), v) for k, v in after.items() if v != before.get(k, 0)})
+"""
+
+
+def test_the_warm_up_loads_every_kernel_a_plan_calls(tmp_path):
+    """A kernel first called in a plan's process loads there (about 20 ms a plan in the zygote's children)."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, WHEELPLAN_CACHE=str(tmp_path))
+    out = subprocess.run([sys.executable, "-c", WARM_CHECK, LOT], capture_output=True, text=True, env=env,
+                         cwd=os.path.dirname(os.path.dirname(__file__)), timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "{}", f"kernels first loaded by a plan: {out.stdout.strip()}"
