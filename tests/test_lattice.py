@@ -389,23 +389,34 @@ def test_the_heuristic_never_exceeds_the_true_cost_to_go(small_graph):
     assert worst > 0.9  # and it is not a trivial bound
 
 
-def test_lattice_astar_cost_equals_a_brute_force_dijkstra(small_graph, monkeypatch):
+# beside a wall: the start edge the search's first plan takes passes the sampled check and fails the exact
+# one, so the search takes it out and searches again
+NEAR_WALL_START = (1.9022, 1.4494, 1.3985)
+
+
+@pytest.mark.parametrize("start", [SMALL_START, NEAR_WALL_START], ids=["open", "near-wall"])
+def test_lattice_astar_cost_equals_a_brute_force_dijkstra(small_graph, monkeypatch, start):
     problem, s, lat, world, edges, analytic = small_graph
+    problem = Problem(problem.map, SMALL, start, SMALL_GOAL, planner="lattice", headings=8)
     # brute force: Dijkstra from the start edges (every steering path from the start to the lattice
     # states of its cell and the neighbouring ones at the nearest headings that is free), then the
     # cheapest lattice state + analytic expansion
     sf = SMALL.steering
-    k0 = int(np.argmin(np.abs(wrap(s.lat.headings - SMALL_START[2]))))
-    cx, cy = int(SMALL_START[0] / 0.1), int(SMALL_START[1] / 0.1)
-    dist, heap = {}, []
+    k0 = int(np.argmin(np.abs(wrap(s.lat.headings - start[2]))))
+    cx, cy = int(start[0] / 0.1), int(start[1] / 0.1)
+    dist, heap, touching = {}, [], 0
     for iy in range(cy - 1, cy + 2):
         for ix in range(cx - 1, cx + 2):
             for dk in (-1, 0, 1):
                 key = s.key(ix, iy, (k0 + dk) % s.H)
-                path = sf.path(SMALL_START, s.pose(key))
-                if world.path_free(path) and path.cost < dist.get(key, math.inf):
+                path = sf.path(start, s.pose(key))
+                if not world.path_free(path):
+                    touching += world.are_free(path.sample(0.05)).all()  # free samples, a real contact
+                    continue
+                if path.cost < dist.get(key, math.inf):
                     dist[key] = path.cost
                     heapq.heappush(heap, (path.cost, key))
+    assert touching > 0 if start == NEAR_WALL_START else True
     while heap:
         d, u = heapq.heappop(heap)
         if d > dist[u]:
@@ -421,7 +432,8 @@ def test_lattice_astar_cost_equals_a_brute_force_dijkstra(small_graph, monkeypat
     assert why == ""
     assert abs(sum(p.cost for p in legs) - best) < 1e-9
     # the legs chain exactly from the start to the exact goal
-    assert np.allclose(legs[0].start, SMALL_START) and np.allclose(legs[-1].end, SMALL_GOAL, atol=1e-9)
+    assert np.allclose(legs[0].start, start) and np.allclose(legs[-1].end, SMALL_GOAL, atol=1e-9)
+    assert world.path_free(legs[0])
     for a, b in zip(legs, legs[1:]):
         assert np.allclose(a.end[:2], b.start[:2], atol=1e-9) and abs(wrap(a.end[2] - b.start[2])) < 1e-9
 

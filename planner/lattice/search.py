@@ -103,8 +103,8 @@ class _Search:
         self.gcx = int(math.floor((goal[0] - self.ox) / self.res))
         self.gcy = int(math.floor((goal[1] - self.oy) / self.res))
         q = problem.start
-        scx, scy = int(math.floor((q[0] - self.ox) / self.res)), int(math.floor((q[1] - self.oy) / self.res))
-        self.s2 = self._h2(scx, scy)
+        self.scx, self.scy = int(math.floor((q[0] - self.ox) / self.res)), int(math.floor((q[1] - self.oy) / self.res))
+        self.s2 = self._h2(self.scx, self.scy)
         K.h2_init(self.free2, self.d2, self.nxt2, self.prv2, self.head2, self.I, self._h2(self.gcx, self.gcy),
                   self.s2, self.nx)
         # bp: the kernel's lower-bound parameters; pp: the steering function's own, to remake its paths
@@ -180,21 +180,20 @@ class _Search:
         is refused when sampled poses along it collide; the exact check is
         left for the one edge a plan takes (:meth:`first_leg_free`).
         """
-        q = self.problem.start
-        cx = int(math.floor((q[0] - self.ox) / self.res))
-        cy = int(math.floor((q[1] - self.oy) / self.res))
-        k0 = self.lat.heading_index(q[2])
+        cx, cy = self.scx, self.scy
+        k0 = self.lat.heading_index(self.problem.start[2])
         near = [self.key(ix, iy, (k0 + dk) % self.H) for iy in range(cy - 1, cy + 2) for ix in range(cx - 1, cx + 2)
                 for dk in (-1, 0, 1) if 0 <= ix < self.nx and 0 <= iy < self.ny]
         self._join(near, len(near))
         if not self._seeded():
-            self._ring(cx, cy)
+            self._ring()
         if self._seeded():
             return ""
         return self.unreachable() or "no collision-free steering path joins the start to any of the lattice states around it"
 
-    def _ring(self, cx: int, cy: int) -> None:
+    def _ring(self) -> None:
         sf, world = self.ctx.sf, self.ctx.world
+        cx, cy = self.scx, self.scy
         self.ringed = True
         reach = 2 + (math.ceil(sf.turning_radius / self.res) if self.problem.robot.model in ("dubins", "reeds-shepp")
                      else 2)
@@ -228,8 +227,7 @@ class _Search:
             if not self.verified[e]:
                 self.seed_edges[e] = None
                 if not self._seeded() and not self.ringed:
-                    q = self.problem.start
-                    self._ring(int(math.floor((q[0] - self.ox) / self.res)), int(math.floor((q[1] - self.oy) / self.res)))
+                    self._ring()
         return self.verified[e]
 
     def unreachable(self) -> str:
