@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 
 import fcl
+import numba
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 import shapely
@@ -291,14 +292,7 @@ class CollisionWorld:
                                    m.origin[0], m.origin[1], self._bounds)
 
     def _candidates(self, seg, t0, t1) -> np.ndarray:
-        vx, vy, w = seg.twist
-        speed = math.hypot(vx, vy) + abs(w) * self._reach
-        n = 5
-        q = twist_poses(*seg.start, vx, vy, w, np.linspace(t0, t1, n))
-        pad = self._reach + 0.5 * speed * (t1 - t0) / (n - 1) + 1e-6
-        lo, hi = q[:, :2].min(axis=0) - pad, q[:, :2].max(axis=0) + pad
-        b = self._boxes
-        return np.flatnonzero((b[:, 0] <= hi[0]) & (b[:, 2] >= lo[0]) & (b[:, 1] <= hi[1]) & (b[:, 3] >= lo[1]))
+        return boxes_near(*seg.start, *seg.twist, t0, t1, self._reach, self._boxes)
 
     def _piece_contact(self, seg, t0, t1) -> float | None:
         """Time of first contact in [t0, t1] (s from the segment's start), or None.
@@ -410,6 +404,28 @@ class CollisionWorld:
             if any(self._piece_contact(seg, t0, t1) is not None for t0, t1 in self._pieces_of(seg)):
                 return False
         return True
+
+
+@numba.njit(cache=True)
+def boxes_near(x, y, th, vx, vy, w, t0, t1, reach, boxes) -> np.ndarray:
+    """Indices of the (N, 4) boxes (x0, y0, x1, y1) that the footprint may meet along the twist from time t0
+    to t1: those overlapping the bounding box of 5 poses along it, grown by the reach and by half the most
+    any footprint point moves between two of them."""
+    n = 5
+    speed = math.hypot(vx, vy) + abs(w) * reach
+    pad = reach + 0.5 * speed * (t1 - t0) / (n - 1) + 1e-6
+    lox, loy, hix, hiy = math.inf, math.inf, -math.inf, -math.inf
+    for i in range(n):
+        px, py, _ = twist_pose(x, y, th, vx, vy, w, t0 + (t1 - t0) * i / (n - 1))
+        lox, loy, hix, hiy = min(lox, px), min(loy, py), max(hix, px), max(hiy, py)
+    lox, loy, hix, hiy = lox - pad, loy - pad, hix + pad, hiy + pad
+    out = np.empty(boxes.shape[0], np.int64)
+    k = 0
+    for j in range(boxes.shape[0]):
+        if boxes[j, 0] <= hix and boxes[j, 2] >= lox and boxes[j, 1] <= hiy and boxes[j, 3] >= loy:
+            out[k] = j
+            k += 1
+    return out[:k]
 
 
 def _segment(start, twist, duration):
