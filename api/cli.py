@@ -324,6 +324,7 @@ def cmd_solve(args) -> int:
 
 def cmd_primitives(args) -> int:
     from planner.lattice.formats import load_primitives, write_nav2
+    from planner.lattice.prepared import readied
     from planner.lattice.primitives import cached
 
     robot = robot_from_args(args)
@@ -332,8 +333,9 @@ def cmd_primitives(args) -> int:
             raise UsageError(f"--resolution must be > 0 m, got {args.resolution}")
         ps = cached(robot, args.resolution, args.headings)
         write_nav2(ps, args.out)
+        readied(robot, args.resolution, args.headings)  # and its swept cells for the footprint, kept for planning
         print(f"{len(ps.primitives)} primitives for a {robot.model} robot, {ps.n_headings} headings, "
-              f"{ps.resolution:g} m cells; wrote {args.out}")
+              f"{ps.resolution:g} m cells; wrote {args.out} (kept, with the footprint's swept cells, for planning)")
         return 0
     ps = load_primitives(args.file, robot)
     print(f"{args.file}: {len(ps.primitives)} primitives, {ps.n_headings} headings, {ps.resolution:g} m cells")
@@ -347,11 +349,10 @@ def _ready_example_lattice(m) -> None:
     """Generate (once: it is kept on disk) the lattice primitives of the example's car, so that the example
     request with "planner": "lattice" does not spend its 2 s limit generating them (about 2 s)."""
     from maps.footprint import Footprint
-    from planner import Problem, Robot
-    from planner.lattice.prepared import lattice_for
+    from planner import Robot
+    from planner.lattice.prepared import readied
 
-    robot = Robot("reeds-shepp", {"turning_radius": 2.5}, Footprint.box(3.6, 1.6, 0.7))
-    lattice_for(Problem(m, robot, (1.8, 8.0, 0.0), (15.85, 1.5, 1.5708), planner="lattice"))
+    readied(Robot("reeds-shepp", {"turning_radius": 2.5}, Footprint.box(3.6, 1.6, 0.7)), m.resolution)
 
 
 def cmd_serve(args) -> int:

@@ -192,6 +192,8 @@ def test_primitives_generate_show_and_solve_with_them(tmp_path):
                                      "--resolution", "0.1", "-o", str(out)], capture_output=True, text=True,
                        timeout=120, env={**os.environ, **env_cache})
     assert r.returncode == 0, r.stderr
+    # the set readied for the footprint is kept too, so a first plan with it does not make it
+    assert "swept cells" in r.stdout and list((tmp_path / "cache" / "lattice").glob("*.npz"))
     doc = json.loads(out.read_text())
     assert doc["lattice_metadata"]["grid_resolution"] == 0.1 and doc["lattice_metadata"]["num_of_headings"] == 16
     assert len(doc["primitives"]) > 64 and all(p["poses"] for p in doc["primitives"])

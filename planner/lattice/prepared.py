@@ -132,9 +132,15 @@ def lattice_for(problem, make: bool = True) -> Lattice | None:
     a generated set readied before (in this process or on disk), else None."""
     if problem.primitives:
         return prepare(primitive_set(problem), problem.robot.footprint) if make else None
-    robot, res = problem.robot, grid_resolution(problem)
+    return readied(problem.robot, grid_resolution(problem), problem.headings, make)
+
+
+def readied(robot, res: float, headings: int = 16, make: bool = True) -> Lattice | None:
+    """The set generated for ``robot`` on ``res`` m cells with ``headings`` headings, readied for the robot's
+    footprint: kept in this process and on disk, made (with the set, if need be) when ``make``, else None
+    when it is not kept."""
     # the set's own key holds the generator's version
-    h = hashlib.sha256(repr((cache_key(robot, res, problem.headings), SWEEP_VERSION)).encode())
+    h = hashlib.sha256(repr((cache_key(robot, res, headings), SWEEP_VERSION)).encode())
     h.update(robot.footprint.key())
     key = h.hexdigest()[:24]
     lat = _MEMO.get(key)
@@ -143,11 +149,11 @@ def lattice_for(problem, make: bool = True) -> Lattice | None:
         try:
             with np.load(path) as z:
                 arrays = {n: z[n] for n in _ARRAYS}
-            lat = Lattice(robot.model, float(res), lattice_headings(problem.headings), **arrays, sf=robot.steering)
+            lat = Lattice(robot.model, float(res), lattice_headings(headings), **arrays, sf=robot.steering)
         except (OSError, ValueError, KeyError):
             if not make:
                 return None
-            lat = prepare(primitive_set(problem), robot.footprint)
+            lat = prepare(cached(robot, res, headings), robot.footprint)
             cache_write(path, lambda tmp: np.savez(tmp, **{n: getattr(lat, n) for n in _ARRAYS}))
         _MEMO[key] = lat
         while len(_MEMO) > MEMO_SIZE:
