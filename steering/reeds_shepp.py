@@ -23,6 +23,7 @@ from steering.dubins import dubins_words
 from steering.path import Path
 
 PI = math.pi
+QUARTER_EXCESS = math.pi / 2.0 - math.sqrt(2.0)  # a quarter arc's length less its chord (radius 1)
 HALF_PI = 0.5 * math.pi
 TWO_PI = 2.0 * math.pi
 ZERO = 10.0 * np.finfo(np.float64).eps
@@ -193,9 +194,14 @@ def rs_best_into(x: float, y: float, phi: float, reverse_penalty: float, cusp_co
     sp, cp = math.sin(phi), math.cos(phi)
     xb = x * cp + y * sp
     yb = x * sp - y * cp
+    # a path is no shorter than the sum of its pieces' chords, which is at least the distance d to the goal,
+    # and an arc of angle a is a - 2 sin(a / 2) longer than its chord: every 8.9 / 8.10 path has a quarter
+    # turn, so it is at least max(pi / 2, d + QUARTER_EXCESS) long, and every 8.11 path two
+    d = math.sqrt(x * x + y * y)
+    one_quarter = lower * max(HALF_PI, d + QUARTER_EXCESS)
+    two_quarters = lower * max(PI, d + 2.0 * QUARTER_EXCESS)
     for k in range(8):
-        # every 8.9 / 8.10 path has a quarter turn, every 8.11 path two
-        if (k in (5, 6) and best_c <= lower * HALF_PI) or (k == 7 and best_c <= lower * PI):
+        if (k in (5, 6) and best_c <= one_quarter) or (k == 7 and best_c <= two_quarters):
             continue
         n = _SIZES[k]
         for back in range(2 if _HAS_BACKWARDS[k] else 1):
