@@ -148,6 +148,14 @@ class SampledRefusal:
                          max(world.footprint.circumscribed_radius, 1e-9))
         self.scratch = (np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4))
 
+    def kernel_args(self) -> tuple:
+        """What a compiled caller of :func:`steer_samples_free` passes after the map's occupancy and clearance
+        field: (pp, bounds, pieces, counts, radius, masks, mcounts, reach, on), placeholders when off."""
+        if self.on:
+            return (self.pp, *self.grid[5:], True)
+        return (self.pp, np.zeros(4), np.zeros((1, 3, 2)), np.zeros(1, np.int64), -1.0, np.zeros((1, 1, 2), np.int64),
+                np.zeros(1, np.int64), 1.0, False)
+
     def refuses(self, a, b) -> bool:
         if not self.on:
             return False

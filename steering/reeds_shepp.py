@@ -197,7 +197,7 @@ def rs_best_into(x: float, y: float, phi: float, reverse_penalty: float, cusp_co
     # a path is no shorter than the sum of its pieces' chords, which is at least the distance d to the goal,
     # and an arc of angle a is a - 2 sin(a / 2) longer than its chord: every 8.9 / 8.10 path has a quarter
     # turn, so it is at least max(pi / 2, d + QUARTER_EXCESS) long, and every 8.11 path two
-    d = math.sqrt(x * x + y * y)
+    d = _norm(x, y)
     one_quarter = lower * max(HALF_PI, d + QUARTER_EXCESS)
     two_quarters = lower * max(PI, d + 2.0 * QUARTER_EXCESS)
     for k in range(8):

@@ -29,7 +29,7 @@ from planner.bounds import cost_per_metre, omni_limits
 from planner.lattice import kernel as K
 from planner.lattice.prepared import Lattice, lattice_for, lattice_grid
 from planner.lattice.primitives import placed
-from planner.sampled import SampledRefusal, model_of
+from planner.sampled import SampledRefusal
 
 ANYTIME_WEIGHTS = (3.0, 2.0, 1.5, 1.2, 1.0)
 #: expansions between looks at the clock
@@ -107,8 +107,10 @@ class _Search:
         self.s2 = self._h2(self.scx, self.scy)
         K.h2_init(self.free2, self.d2, self.nxt2, self.prv2, self.head2, self.I, self._h2(self.gcx, self.gcy),
                   self.s2, self.nx)
-        # bp: the kernel's lower-bound parameters; pp: the steering function's own, to remake its paths
-        self.model, pp = model_of(sf)
+        # the cheap refusal of colliding start edges and analytic expansions (grid maps only)
+        self.refusal = SampledRefusal(sf, ctx.world)
+        # bp: the kernel's lower-bound parameters (the refusal's are the steering function's own)
+        self.model = self.refusal.model
         if self.model == K.DUBINS:
             self.bp = np.array([sf.turning_radius, 1.0])
         elif self.model == K.REEDS_SHEPP:
@@ -123,14 +125,6 @@ class _Search:
         else:
             self.win = int((math.sqrt(LUT_CAP / self.H) - 1) // 2)
             self.lut = zero_pages((2 * self.win + 1) ** 2 * self.H, np.float32)
-        # the analytic expansions' cheap refusal samples the path against the map's own grid (grid maps only)
-        if problem.map.is_grid:
-            _, _, _, _, bounds, pieces, counts, radius, masks, mcounts = ctx.world.grid_args()
-            self.prefilter = (pp, bounds, pieces, counts, radius, masks, mcounts,
-                              max(robot.footprint.circumscribed_radius, 1e-9), True)
-        else:
-            self.prefilter = (pp, np.zeros(4), np.zeros((1, 3, 2)), np.zeros(1, np.int64), -1.0,
-                              np.zeros((1, 1, 2), np.int64), np.zeros(1, np.int64), 1.0, False)
         self.cap = int(problem.max_states or MAX_STATES)
         self.limit = int(problem.max_iterations) if problem.max_iterations else 2 ** 62
         self.start_paths: list = []  # the start edges' paths, by edge index (None until asked)
@@ -241,13 +235,12 @@ class _Search:
 
     def _join(self, keys, wanted: int) -> None:
         sf, q = self.ctx.sf, self.problem.start
-        refusal = SampledRefusal(sf, self.ctx.world)
         joined = 0
         for key0 in keys:
             if joined >= wanted:
                 return
             pose = self.pose(key0)
-            if refusal.refuses(q, pose):
+            if self.refusal.refuses(q, pose):
                 continue
             cell = key0 // (self.G * self.H)
             h = self.h_of(cell % self.nx, cell // self.nx)
@@ -298,7 +291,7 @@ class _Search:
                      self.gear_penalty, self.free2, self.d2, self.nxt2, self.prv2, self.head2,
                      self.slack, self.unit, self.model, self.bp, self.goal,
                      self.problem.goal_tolerance[0], self.problem.goal_tolerance[1],
-                     self.win, self.lut, self.gcx, self.gcy, CHUNK, analytic, *self.prefilter)
+                     self.win, self.lut, self.gcx, self.gcy, CHUNK, analytic, *self.refusal.kernel_args())
 
     def try_analytic(self) -> None:
         key = int(self.I[K.I_REQ_KEY])
