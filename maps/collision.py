@@ -16,9 +16,13 @@ used), BVH models under conservative advancement crash (only primitives and
 convex prisms are used), and there is no continuous broad phase (candidates
 come from the swept segment's bounding box).
 
-On grid maps a distance field gives a conservative certificate first: a
-segment whose every sample stays farther from all obstacles than the footprint
-can reach between samples is free without asking FCL.
+On grid maps two conservative certificates come first, so that FCL is asked
+only about motions that pass within a few millimetres of an obstacle: a
+distance field (a segment whose every sample stays farther from all obstacles
+than the footprint can reach between samples is free), then the exact pose
+check of maps.gridcheck with a margin (every sample's footprint, grown by a
+quarter of a cell, is free, and no footprint point moves farther than that
+from its place at the nearest sample).
 """
 
 from __future__ import annotations
@@ -36,7 +40,8 @@ import shapely
 from maps.convert import rectangles
 from maps.errors import MapFormatError
 from maps.footprint import Footprint
-from maps.gridcheck import build_masks, first_hit, pack_pieces, poses_free, segments_verdict, span_certified_free
+from maps.gridcheck import (CLEAR_MARGIN, build_masks, first_hit, pack_pieces, poses_free, segments_verdict,
+                            span_certified_free, span_clear)
 from maps.map import Map
 from steering import Path
 from steering.base import as_pose, as_poses
@@ -119,6 +124,8 @@ class CollisionWorld:
         self._derived: dict = {}
         if map.is_grid and not map.polygons:
             self._masks, self._mcounts = build_masks(footprint, map.resolution)
+            self._margin = CLEAR_MARGIN * map.resolution
+            self._cmasks, self._cmcounts = build_masks(footprint, map.resolution, margin=self._margin)
             self._pieces, self._counts = pack_pieces(footprint)
             self._field = clearance_field(map)
 
@@ -291,6 +298,16 @@ class CollisionWorld:
         return span_certified_free(*seg.start, *seg.twist, t0, t1, self._reach, self._field, m.resolution,
                                    m.origin[0], m.origin[1], self._bounds)
 
+    def _clear(self, seg, t0, t1) -> bool:
+        """Conservative: sampled poses of this span are clear by the margin (grid maps only)."""
+        if self._field is None:
+            return False
+        m = self.map
+        return span_clear(*seg.start, *seg.twist, t0, t1, self._reach, self._margin, m.occupied, m.resolution,
+                          m.origin[0], m.origin[1], self._bounds, self._pieces, self._counts,
+                          -1.0 if self.footprint.radius is None else self.footprint.radius, self._cmasks,
+                          self._cmcounts)
+
     def _candidates(self, seg, t0, t1) -> np.ndarray:
         return boxes_near(*seg.start, *seg.twist, t0, t1, self._reach, self._boxes)
 
@@ -311,7 +328,7 @@ class CollisionWorld:
         return None
 
     def _span_contact(self, seg, t0, t1) -> float | None:
-        if self._certified_free(seg, t0, t1):
+        if self._certified_free(seg, t0, t1) or self._clear(seg, t0, t1):
             return None
         cand = self._candidates(seg, t0, t1)
         if not len(cand):
@@ -369,7 +386,12 @@ class CollisionWorld:
         """The first contact along the path by exact continuous collision, or None if it is free."""
         if not self._start_free(path.start):
             return Contact(0 if path.segments else -1, 0.0, tuple(path.start))
-        for k, seg in enumerate(path.segments):
+        segs = path.segments
+        verdict = self._verdicts(np.array([s.start for s in segs]), np.array([s.twist for s in segs]),
+                                 np.array([s.duration for s in segs])) if segs and self._field is not None else None
+        for k, seg in enumerate(segs):
+            if verdict is not None and verdict[k] == 0:
+                continue  # certified free
             t = self._segment_contact(seg, stop_at_first_sample=False)
             if t is not None:
                 frac = t / seg.duration if seg.duration > 0 else 0.0
@@ -393,9 +415,7 @@ class CollisionWorld:
         if self._field is None:
             return all(self._segment_contact(_segment(s, w, d), stop_at_first_sample=True) is None
                        for s, w, d in zip(starts, twists, durations))
-        occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts = self.grid_args()
-        verdict = segments_verdict(starts, twists, durations, self._reach, self._field, res, ox, oy, bounds,
-                                   occ, pieces, counts, radius, masks, mcounts)
+        verdict = self._verdicts(starts, twists, durations)
         if (verdict == 1).any():
             return False
         # the rest only the continuous check can tell
@@ -404,6 +424,14 @@ class CollisionWorld:
             if any(self._piece_contact(seg, t0, t1) is not None for t0, t1 in self._pieces_of(seg)):
                 return False
         return True
+
+
+    def _verdicts(self, starts: np.ndarray, twists: np.ndarray, durations: np.ndarray) -> np.ndarray:
+        """Grid maps: maps.gridcheck.segments_verdict of the segments (0 free, 1 colliding, 2 unknown)."""
+        occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts = self.grid_args()
+        return segments_verdict(starts, twists, durations, self._reach, self._field, res, ox, oy, bounds,
+                                occ, pieces, counts, radius, masks, mcounts, self._margin, self._cmasks,
+                                self._cmcounts)
 
 
 @numba.njit(cache=True)
@@ -436,6 +464,16 @@ def _segment(start, twist, duration):
     vx, vy, w = (float(v) for v in twist)
     d = float(duration)
     return Segment("twist", 1, math.hypot(vx, vy) * d, w * d, d, (x, y, th), twist_pose(x, y, th, vx, vy, w, d), (vx, vy, w))
+
+
+def warm_up() -> None:
+    """Load (or compile) the span kernels of the continuous check, which a plan's process would otherwise
+    load on its first motion close to an obstacle."""
+    world = CollisionWorld(Map.from_grid(np.zeros((20, 20), dtype=bool), 0.1), Footprint.box(0.2, 0.1))
+    seg = _segment(np.array([1.0, 1.0, 0.0]), np.array([0.5, 0.0, 0.5]), 1.0)
+    world._certified_free(seg, 0.0, 1.0)
+    world._clear(seg, 0.0, 1.0)
+    world._candidates(seg, 0.0, 1.0)
 
 
 def world_key(m: Map, footprint: Footprint) -> str:

@@ -21,27 +21,34 @@ from steering.twist import twist_pose
 
 TOUCH = 1e-9
 HEADING_BINS = 64
+#: the sampled certificate's margin, in cells: its samples are half a cell of the fastest footprint point's
+#: travel apart, so no point of the footprint between two of them is farther than this from where it is
+#: at the nearer one
+CLEAR_MARGIN = 0.25
 
 
 _MASKS: dict = {}
 
 
-def build_masks(footprint, resolution: float, bins: int = HEADING_BINS) -> tuple[np.ndarray, np.ndarray]:
-    """(bins, M, 2) int cell offsets (d_row, d_col) per heading bin, padded, and (bins,) counts.
+def build_masks(footprint, resolution: float, bins: int = HEADING_BINS,
+                margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(bins, M, 2) int cell offsets (d_row, d_col) per heading bin, padded, and (bins,) counts: the cells
+    within ``margin`` (m) of the footprint (see the module text).
 
-    Cached per footprint shape and resolution: a process builds them once.
+    Cached per footprint shape, resolution and margin: a process builds them once.
     """
-    key = (footprint.radius, footprint.shape.wkb, float(resolution), bins)
+    key = (footprint.radius, footprint.shape.wkb, float(resolution), bins, float(margin))
     if key not in _MASKS:
-        _MASKS[key] = _build_masks(footprint, resolution, bins)
+        _MASKS[key] = _build_masks(footprint, resolution, bins, margin)
     return _MASKS[key]
 
 
-def _build_masks(footprint, resolution: float, bins: int) -> tuple[np.ndarray, np.ndarray]:
+def _build_masks(footprint, resolution: float, bins: int, margin: float) -> tuple[np.ndarray, np.ndarray]:
     if footprint.radius is not None:
         bins = 1
     half = math.pi / bins
-    e = resolution * math.sqrt(0.5) + footprint.circumscribed_radius * (0.0 if footprint.radius is not None else half) + 1e-9
+    e = (resolution * math.sqrt(0.5) + footprint.circumscribed_radius * (0.0 if footprint.radius is not None else half)
+         + margin + 1e-9)
     reach = int(math.ceil((footprint.circumscribed_radius + e) / resolution)) + 1
     pieces, counts = pack_pieces(footprint)
     radius = -1.0 if footprint.radius is None else footprint.radius
@@ -125,10 +132,11 @@ def _poly_hits_box(px, py, n, x0, y0, x1, y1) -> bool:
     return True
 
 
-@numba.njit(cache=True)
-def pose_free(x, y, th, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, radius, masks, mcounts, bins):
-    """Whether the footprint at the world pose (x, y, th) is inside the bounds and meets no occupied cell:
-    the exact check behind :func:`poses_free`, for one pose (arguments as CollisionWorld.grid_args gives them)."""
+@numba.njit(cache=True, inline="always")
+def pose_clear(x, y, th, margin, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, radius, masks, mcounts, bins):
+    """Whether the footprint at the world pose (x, y, th), grown by ``margin`` (m), stays inside the bounds
+    and meets no occupied cell (conservative for margin > 0: each cell is grown by the margin as a square;
+    exact for 0).  ``masks`` must be built for at least this margin."""
     h, w = occ.shape
     th = (th + math.pi) % (2.0 * math.pi) - math.pi
     c, s = math.cos(th), math.sin(th)
@@ -136,14 +144,15 @@ def pose_free(x, y, th, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, ra
     px = np.empty((npieces, pieces.shape[1]))
     py = np.empty((npieces, pieces.shape[1]))
     if radius > 0.0:
-        if x - radius < bx0 or x + radius > bx1 or y - radius < by0 or y + radius > by1:
+        rm = radius + margin
+        if x - rm < bx0 or x + rm > bx1 or y - rm < by0 or y + rm > by1:
             return False
     else:
         for p in range(npieces):
             for v in range(counts[p]):
                 X = x + c * pieces[p, v, 0] - s * pieces[p, v, 1]
                 Y = y + s * pieces[p, v, 0] + c * pieces[p, v, 1]
-                if X < bx0 or X > bx1 or Y < by0 or Y > by1:
+                if X - margin < bx0 or X + margin > bx1 or Y - margin < by0 or Y + margin > by1:
                     return False
                 px[p, v], py[p, v] = X, Y
     row = int(math.floor((y - oy) / res))
@@ -153,8 +162,8 @@ def pose_free(x, y, th, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, ra
         r, cc = row + masks[k, m, 0], col + masks[k, m, 1]
         if r < 0 or r >= h or cc < 0 or cc >= w or not occ[r, cc]:
             continue
-        x0, y0 = ox + cc * res, oy + r * res
-        x1, y1 = x0 + res, y0 + res
+        x0, y0 = ox + cc * res - margin, oy + r * res - margin
+        x1, y1 = x0 + res + 2.0 * margin, y0 + res + 2.0 * margin
         if radius > 0.0:
             dx = max(x0 - x, 0.0, x - x1)
             dy = max(y0 - y, 0.0, y - y1)
@@ -165,6 +174,14 @@ def pose_free(x, y, th, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, ra
                 if _poly_hits_box(px[p], py[p], counts[p], x0, y0, x1, y1):
                     return False
     return True
+
+
+@numba.njit(cache=True)
+def pose_free(x, y, th, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, radius, masks, mcounts, bins):
+    """Whether the footprint at the world pose (x, y, th) is inside the bounds and meets no occupied cell:
+    the exact check behind :func:`poses_free`, for one pose (arguments as CollisionWorld.grid_args gives them)."""
+    return pose_clear(x, y, th, 0.0, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, radius, masks, mcounts,
+                      bins)
 
 
 @numba.njit(cache=True)
@@ -215,13 +232,35 @@ def span_certified_free(x, y, th, vx, vy, w, t0, t1, reach, dist, res, ox, oy, b
 
 
 @numba.njit(cache=True)
+def span_clear(x, y, th, vx, vy, w, t0, t1, reach, margin, occ, res, ox, oy, bounds, pieces, counts, radius,
+               cmasks, cmcounts) -> bool:
+    """Conservative: whether the footprint is free all along the body twist (vx, vy, w) from time t0 to t1
+    after pose (x, y, th), by sampled poses each clear by ``margin`` (m; :func:`pose_clear`, masks built for
+    it), so close together that no footprint point (within ``reach`` m of the reference point) is farther
+    than the margin from where it is at the nearest sample."""
+    speed = math.hypot(vx, vy) + abs(w) * reach
+    n = max(2, int(math.ceil(speed * (t1 - t0) / (2.0 * margin))) + 1)
+    bins = cmasks.shape[0]
+    for i in range(n):
+        t = t0 + (t1 - t0) * i / (n - 1)
+        px, py, pt = twist_pose(x, y, th, vx, vy, w, t)
+        if not pose_clear(px, py, pt, margin, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3],
+                          pieces, counts, radius, cmasks, cmcounts, bins):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
 def segments_verdict(starts, twists, durations, reach, dist, res, ox, oy, bounds,
-                     occ, pieces, counts, radius, masks, mcounts) -> np.ndarray:
-    """Per segment of a path, what the cheap exact checks can tell: 0 free (the distance field proves it),
-    1 colliding (a pose on it collides: its end, or a sample half a cell of the fastest point's travel
-    apart), 2 unknown (only the continuous check can tell).  Stops at the first 1."""
+                     occ, pieces, counts, radius, masks, mcounts, margin, cmasks, cmcounts) -> np.ndarray:
+    """Per segment of a path, what the cheap checks can tell: 0 free (the distance field proves it, or every
+    sample, twice ``margin`` of the fastest footprint point's travel apart, is clear by the margin, so the
+    footprint between samples is free too), 1 colliding (one of those samples collides by the exact pose
+    check; the end is tried first), 2 unknown (only the continuous check can tell).  Stops at the first 1.
+    ``cmasks``: the masks for the margin."""
     out = np.full(starts.shape[0], 2, dtype=np.int64)
     bins = masks.shape[0]
+    cbins = cmasks.shape[0]
     for k in range(starts.shape[0]):
         x, y, th = starts[k, 0], starts[k, 1], starts[k, 2]
         vx, vy, w = twists[k, 0], twists[k, 1], twists[k, 2]
@@ -230,12 +269,19 @@ def segments_verdict(starts, twists, durations, reach, dist, res, ox, oy, bounds
             out[k] = 0
             continue
         speed = math.hypot(vx, vy) + abs(w) * reach
-        n = max(2, int(math.ceil(speed * d / (0.5 * res))) + 1)
+        n = max(2, int(math.ceil(speed * d / (2.0 * margin))) + 1)
+        clear = True
         for i in range(n + 1):
             t = d if i == 0 else d * (i - 1) / (n - 1)  # the end first: the likeliest place for a contact
             px, py, pt = twist_pose(x, y, th, vx, vy, w, t)
+            if clear and pose_clear(px, py, pt, margin, occ, res, ox, oy, bounds[0], bounds[1], bounds[2],
+                                    bounds[3], pieces, counts, radius, cmasks, cmcounts, cbins):
+                continue  # clear by the margin: free, and the footprint near it too
+            clear = False
             if not pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3],
                               pieces, counts, radius, masks, mcounts, bins):
                 out[k] = 1
                 return out
+        if clear:
+            out[k] = 0
     return out

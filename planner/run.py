@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from maps.collision import CollisionWorld
+from maps.collision import warm_up as collision_warm_up
 from planner.metrics import path_metrics
 from planner.problem import Problem, Result, Stats, goal_reached
 from planner.sampled import SampledRefusal
@@ -155,6 +156,7 @@ def warm_up() -> None:
             sf.distance_many(np.tile(a, (n, 1)), np.tile(b, (n, 1)))
         sf.distance(a, b)
     CollisionWorld(m, Footprint.circle(0.1)).are_free(np.array([(0.5, 0.5, 0.0)]))
+    collision_warm_up()
     reference_path(Map.from_grid(np.zeros((10, 10), dtype=bool), 0.1), (0.2, 0.2, 0.0), (0.8, 0.7, 0.0), 0.05)
     from planner import metrics, smoothing  # noqa: F401  (imported now, not in the first plan's time)
     from planner.lattice.search import warm_up as lattice_warm_up

@@ -1,6 +1,7 @@
 """Collision checking against independent references: dense shapely sampling of the footprint, and FCL itself."""
 
 import math
+from types import SimpleNamespace
 import os
 
 import numpy as np
@@ -258,3 +259,53 @@ def test_circle_and_concave_footprints_agree_with_references(rng):
     free = world.are_free(q)
     assert np.array_equal(free, ~Reference(m, arrow).collides(q))
     assert not np.any(free[:2000] & ~np.array([world.is_free_fcl(p) for p in q[:2000]]))
+
+
+def _span_args(world):
+    m = world.map
+    return (world._reach, world._margin, m.occupied, m.resolution, m.origin[0], m.origin[1], world._bounds,
+            world._pieces, world._counts, -1.0, world._cmasks, world._cmcounts)
+
+
+def test_the_margin_certificate_is_sound_and_clears_motions_near_walls(rng):
+    """maps.gridcheck.span_clear calls a motion free without FCL; dense sampling of the footprint (1 mm of
+    the fastest point's travel, shapely) must find it free every time, also where it passes close to a wall."""
+    from maps.gridcheck import span_certified_free, span_clear
+
+    m = synthetic_grid()
+    world = CollisionWorld(m, BOX)
+    ref = Reference(m, box_corners())
+    args = _span_args(world)
+    counts = {"cleared": 0, "cleared, not by the distance field": 0, "free, not cleared": 0}
+    for start in free_poses(world, ref, rng, 1500):
+        for seg in random_path(rng, start).segments[:1]:
+            t1 = min(seg.duration, 0.4 / (math.hypot(*seg.twist[:2]) + abs(seg.twist[2]) * world._reach))
+            cleared = span_clear(*seg.start, *seg.twist, 0.0, t1, *args)
+            t_hit, _ = first_sampled_hit(SimpleNamespace(segments=[seg._replace(duration=t1)]), ref, world._reach)
+            if cleared:
+                assert t_hit is None, f"cleared, but the footprint collides at {t_hit} s on {seg}"
+                counts["cleared"] += 1
+                if not span_certified_free(*seg.start, *seg.twist, 0.0, t1, world._reach, world._field,
+                                           m.resolution, m.origin[0], m.origin[1], world._bounds):
+                    counts["cleared, not by the distance field"] += 1
+            elif t_hit is None:
+                counts["free, not cleared"] += 1
+    assert counts["cleared, not by the distance field"] > 100, counts
+    assert counts["free, not cleared"] > 0, counts  # the margin is conservative: some free motions go to FCL
+
+
+def test_the_margin_certificate_by_hand():
+    # a wall along y = 1.0; the 0.6 x 0.4 box drives along it, 3 cm or 5 mm from it (the margin: 1.25 cm)
+    occ = np.zeros((40, 60), dtype=bool)
+    occ[20:, :] = True
+    world = CollisionWorld(maps.Map.from_grid(occ, 0.05), BOX)
+    from maps.gridcheck import span_clear
+
+    args = _span_args(world)
+    assert world._margin == pytest.approx(0.0125)
+    for gap, cleared in ((0.03, True), (0.005, False)):
+        y = 1.0 - 0.2 - gap
+        assert span_clear(0.5, y, 0.0, 0.5, 0.0, 0.0, 0.0, 4.0, *args) == cleared
+        path = ReedsShepp(0.5).path((0.5, y, 0.0), (2.5, y, 0.0))
+        assert world.path_free(path) and world.first_collision(path) is None  # free either way, by FCL if need be
+    assert not world.path_free(ReedsShepp(0.5).path((0.5, 0.79, 0.0), (2.5, 0.81, 0.0)))

@@ -360,8 +360,14 @@ def small_graph(tmp_path_factory):
     return problem, s, lat, world, edges, analytic_costs(s, world, free_states)
 
 
-def test_the_heuristic_never_exceeds_the_true_cost_to_go(small_graph):
+@pytest.mark.parametrize("block", [None, 2, 3])
+def test_the_heuristic_never_exceeds_the_true_cost_to_go(small_graph, monkeypatch, block):
+    """Also with the grid heuristic's blocks of 2 x 2 and 3 x 3 cells (None: the size it takes here)."""
     problem, s, lat, world, edges, analytic = small_graph
+    if block is not None:
+        monkeypatch.setattr(LS, "h2_scale", lambda res, radius: block)
+        s = ready(problem)[0]  # a new world, so new grids
+        assert s.block == block
     # cost to go over the lattice and its analytic expansions: Dijkstra backwards from the goal
     back = {}
     for u, out in edges.items():
@@ -379,14 +385,19 @@ def test_the_heuristic_never_exceeds_the_true_cost_to_go(small_graph):
                 dist[u] = d + c
                 heapq.heappush(heap, (d + c, u))
     assert len(dist) > 1000
-    worst = 0.0
+    far = []
     for key, d in dist.items():
         if not world.is_free(s.pose(key)):
             continue  # the search never holds a state in collision
         h = s.heuristic(key)
-        assert h <= d + 1e-9, (s.pose(key), h, d)
-        worst = max(worst, h / d if d > 0 else 0)
-    assert worst > 0.9  # and it is not a trivial bound
+        iy, ix = divmod(key // (s.G * s.H), s.nx)
+        h_grid = s.h_of(ix, iy)  # the obstacle-aware part alone, which the blocks change
+        assert h <= d + 1e-9 and h_grid <= h + 1e-12, (s.pose(key), h, h_grid, d)
+        if d > 1.0:
+            far.append((h / d, h_grid / d))
+    far = np.array(far)
+    # and neither is a trivial bound
+    assert np.median(far[:, 0]) > 0.6 and far[:, 0].max() > 0.95 and np.median(far[:, 1]) > 0.3
 
 
 # beside a wall: the start edge the search's first plan takes passes the sampled check and fails the exact

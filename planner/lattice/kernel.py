@@ -13,18 +13,21 @@ state whose cost improves is reopened, since the maximum below is admissible
 but, by the grid bound's fixed slack, not strictly consistent.
 
 The heuristic is the largest of three lower bounds on the cost to the goal:
-- h2d, obstacle-aware: the grid distance from the goal over the 8-connected grid of
-  the lattice's cells whose points can be the reference point of a free footprint (the
-  inscribed disc fits), computed lazily as the search asks, by a search from the goal
-  directed at the start (A* with the octile distance to the start cell, resumed for
-  each cell asked: Silver's reverse resumable A*), so it settles the cells about the
-  way between them, not every cell nearer the goal than the start.  The robot's
-  reference point moves through such cells only, and a path of length L
-  through them lets the grid go from its first cell to its last in at most
-  OCTILE * L + 2 cells' diagonals (the 8-connected metric overestimates
-  Euclidean length by at most 1 / cos(pi / 8) = 1.0824), so D / OCTILE - SLACK
-  is a lower bound on the distance to drive, and times the cheapest cost
-  per metre a lower bound on the cost.
+- h2d, obstacle-aware: the grid distance from the goal over an 8-connected grid of
+  square blocks of s2 x s2 lattice cells (s2 from planner.lattice.search.h2_scale),
+  a block open when some point of it can be the reference point of a free
+  footprint (the inscribed disc fits), computed lazily as the search asks, by a
+  search from the goal directed at the start (A* with the octile distance to the
+  start's block, resumed for each block asked: Silver's reverse resumable A*), so
+  it settles the blocks about the way between them, not every block nearer the
+  goal than the start.  The robot's reference point moves through open blocks
+  only, and a path of length L through them lets the grid go from its first
+  block to its last in at most OCTILE * L + 2 blocks' diagonals (the
+  8-connected metric overestimates Euclidean length by at most
+  1 / cos(pi / 8) = 1.0824), so D / OCTILE - SLACK is a lower bound on the
+  distance to drive, and times the cheapest cost per metre a lower bound on the
+  cost.  Blocks larger than a cell trade a looser bound (a larger SLACK, narrow
+  gaps between obstacles open) for a grid search s2^2 times smaller.
 - the straight-line distance, times the same cost per metre.
 - the obstacle-free steering cost from the state to the exact goal, computed
   once per state as asked (kept for every state of lattices up to
@@ -237,9 +240,10 @@ def h2_init(free2, d2, nxt2, prv2, head2, I, goal_cell, start_cell, nx):
 
 
 @numba.njit(cache=True, inline="always")
-def h2_cell(jx, jy, nx):
-    """The grid search's index of lattice cell (column jx, row jy): its grid has a border of blocked cells."""
-    return (jy + 1) * (nx + 2) + jx + 1
+def h2_cell(jx, jy, nx2, s2):
+    """The grid search's index of the cell holding lattice cell (column jx, row jy): its cells are s2 x s2
+    lattice cells, nx2 to a row, with a border of blocked cells."""
+    return (jy // s2 + 1) * (nx2 + 2) + jx // s2 + 1
 
 
 @numba.njit(cache=True)
@@ -313,14 +317,14 @@ def _lut_index(jx, jy, k, nx, H, win, gcx, gcy):
 
 
 @numba.njit(cache=True)
-def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, d2, nxt2, prv2, head2, I,
+def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, s2, d2, nxt2, prv2, head2, I,
             slack, unit, model, bp, goal, win, lut, gcx, gcy, raw, bk, bl, spin, val):
     """The heuristic of lattice state (column jx, row jy, heading k): the largest of the lower bounds
     of the module text (the steering cost computed and kept in ``lut`` if it is not yet), inf when the goal
     is out of reach.  The search's loop does the same in line."""
     x, y = ox + (jx + 0.5) * res, oy + (jy + 0.5) * res
-    h = _cheap_h(h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, h2_cell(jx, jy, nx)), x, y, goal[0], goal[1],
-                 slack, unit)
+    h = _cheap_h(h2_query(free2, nx2, res * s2, d2, nxt2, prv2, head2, I, h2_cell(jx, jy, nx2, s2)), x, y,
+                 goal[0], goal[1], slack, unit)
     li = _lut_index(jx, jy, k, nx, H, win, gcx, gcy)
     if h == INF or li < 0:
         return h
@@ -343,7 +347,7 @@ def _kept(bound):
 def run(keys, g, par, prim, hf, hg, hk, I, F,
         occ, clear, nx, ny, H, G, res, ox, oy, headings,
         hptr, pdx, pdy, pend, pcost, pdir, pbox, sptr, scells, dptr, dcells, drad, gear_penalty,
-        free2, d2, nxt2, prv2, head2, slack, unit,
+        free2, nx2, s2, d2, nxt2, prv2, head2, slack, unit,
         model, bp, goal, tol_pos, tol_head, win, lut, gcx, gcy,
         chunk, analytic, pp, bounds, pieces, counts, radius, masks, mcounts, reach, prefilter):
     """Expand states until the open list is empty or no open state can improve on the goal (DONE),
@@ -357,7 +361,8 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         maxb = max(maxb, hptr[k + 1] - hptr[k])
     done_here = 0
     pops0 = I[I_POPS2]
-    h2u = res / H2_STRAIGHT
+    res2 = res * s2
+    h2u = res2 / H2_STRAIGHT
     while I[I_HEAP] > 0:
         if I[I_EXPANDED] >= I[I_LIMIT]:
             return LIMIT
@@ -385,8 +390,8 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         th = headings[k]
         # the steering-cost heuristic, computed now that the state is popped: back in with it if it raised f
         # (state_h, written out: a call would incref and decref every array it is given)
-        c0 = h2_cell(ix, iy, nx)
-        dd = d2[c0] * h2u if prv2[c0] == SETTLED else h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c0)
+        c0 = h2_cell(ix, iy, nx2, s2)
+        dd = d2[c0] * h2u if prv2[c0] == SETTLED else h2_query(free2, nx2, res2, d2, nxt2, prv2, head2, I, c0)
         hf_full = _cheap_h(dd, x, y, goal[0], goal[1], slack, unit)
         li = _lut_index(ix, iy, k, nx, H, win, gcx, gcy)
         if li >= 0 and hf_full < INF:
@@ -438,8 +443,8 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
             if gn >= F[F_GOAL_COST]:
                 continue
             # the heuristic without the steering cost unless it is known (it is computed at the pop)
-            c2 = h2_cell(jx, jy, nx)
-            dd = d2[c2] * h2u if prv2[c2] == SETTLED else h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c2)
+            c2 = h2_cell(jx, jy, nx2, s2)
+            dd = d2[c2] * h2u if prv2[c2] == SETTLED else h2_query(free2, nx2, res2, d2, nxt2, prv2, head2, I, c2)
             h = _cheap_h(dd, ox + (jx + 0.5) * res, oy + (jy + 0.5) * res, goal[0], goal[1], slack, unit)
             if h == INF:
                 continue  # the goal is out of reach from there
@@ -459,7 +464,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         # the analytic expansion: more often nearer the goal
         if analytic:
             I[I_SINCE] += 1
-            cells_to_go = d2[c0] / H2_STRAIGHT if prv2[c0] != UNSEEN else 0.0
+            cells_to_go = d2[c0] * s2 / H2_STRAIGHT if prv2[c0] != UNSEEN else 0.0
             if I[I_SINCE] >= max(1.0, cells_to_go / F[F_RATIO]) and gp + steer_bound(
                     model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val) < F[F_GOAL_COST]:
                 I[I_SINCE] = 0

@@ -46,6 +46,10 @@ START_EDGES, START_TRIES = 8, 300
 #: the steering-cost heuristic is kept for every state of lattices up to LUT_CAP states (4 bytes
 #: each), else for a window of that many about the goal
 LUT_CAP = 16_000_000
+#: the grid heuristic's blocks are at most the inscribed radius / H2_BLOCK to a side (the looser bound of a
+#: larger block costs more lattice expansions than its smaller grid search saves beyond that; measured in
+#: the README)
+H2_BLOCK = 2.0
 
 
 def zero_pages(n: int, dtype) -> np.ndarray:
@@ -55,11 +59,18 @@ def zero_pages(n: int, dtype) -> np.ndarray:
     return np.frombuffer(mmap.mmap(-1, max(n, 1) * dtype.itemsize), dtype=dtype)[:n]
 
 
-def grids(problem, world, res: float) -> tuple[Map, np.ndarray, np.ndarray, np.ndarray]:
+def h2_scale(res: float, inscribed_radius: float) -> int:
+    """Lattice cells to a side of the grid heuristic's blocks (planner.lattice.kernel): as many as fit
+    H2_BLOCK times in the footprint's inscribed radius, at least 1."""
+    return max(1, int(inscribed_radius / (H2_BLOCK * res) + 1e-9))
+
+
+def grids(problem, world, res: float) -> tuple[Map, np.ndarray, np.ndarray, np.ndarray, int, int]:
     """The lattice's grid (the map, or the polygon map rasterised at ``res``), its occupancy, its clearance
-    field (m, a lower bound from any point of a cell; inf where the map has no obstacle: no bound), and the
-    grid heuristic's cells (flat, with the blocked border of kernel.h2_cell): the cells some point of which
-    has the footprint's inscribed radius of clearance.  Made once per collision world and resolution."""
+    field (m, a lower bound from any point of a cell; inf where the map has no obstacle: no bound), the
+    grid heuristic's blocks (flat, with the blocked border of kernel.h2_cell: open where some point has the
+    footprint's inscribed radius of clearance), their number to a row, and the cells to a block's side.
+    Made once per collision world and resolution."""
 
     def make():
         grid = lattice_grid(problem, res)
@@ -67,10 +78,14 @@ def grids(problem, world, res: float) -> tuple[Map, np.ndarray, np.ndarray, np.n
         field = own if own is not None else clearance_field(grid)
         centre = field + math.sqrt(2.0) * res  # centre-to-nearest-occupied-centre distance
         ny, nx = grid.occupied.shape
-        free2 = np.zeros((ny + 2, nx + 2), dtype=bool)
-        free2[1:-1, 1:-1] = centre + res / math.sqrt(2.0) >= world.footprint.inscribed_radius
+        s2 = h2_scale(res, world.footprint.inscribed_radius)
+        ny2, nx2 = -(-ny // s2), -(-nx // s2)
+        open_cells = np.zeros((ny2 * s2, nx2 * s2), dtype=bool)
+        open_cells[:ny, :nx] = centre + res / math.sqrt(2.0) >= world.footprint.inscribed_radius
+        free2 = np.zeros((ny2 + 2, nx2 + 2), dtype=bool)
+        free2[1:-1, 1:-1] = open_cells.reshape(ny2, s2, nx2, s2).any(axis=(1, 3))
         return (grid, np.ascontiguousarray(grid.occupied), np.ascontiguousarray(field, dtype=np.float64),
-                free2.ravel())
+                free2.ravel(), nx2, s2)
 
     return world.derived(("lattice grids", res), make)
 
@@ -82,7 +97,7 @@ class _Search:
         self.problem, self.ctx, self.lat = problem, ctx, lat
         robot, sf = problem.robot, ctx.sf
         self.res = lat.resolution
-        grid, self.occ, self.clear, self.free2 = grids(problem, ctx.world, lat.resolution)
+        grid, self.occ, self.clear, self.free2, self.nx2, self.block = grids(problem, ctx.world, lat.resolution)
         self.ny, self.nx = grid.occupied.shape
         self.ox, self.oy = grid.origin
         self.H = lat.n_headings
@@ -91,7 +106,7 @@ class _Search:
         rs = robot.model == "reeds-shepp"
         self.G = 2 if rs and sf.gear_change_penalty > 0 else 1
         self.gear_penalty = sf.gear_change_penalty if rs else 0.0
-        self.slack = 2.0 * math.sqrt(2.0) * self.res
+        self.slack = 2.0 * math.sqrt(2.0) * self.res * self.block
         self.unit = cost_per_metre(sf)
         n2 = len(self.free2)
         self.d2, self.nxt2, self.prv2 = (zero_pages(n2, np.int32) for _ in range(3))
@@ -106,7 +121,7 @@ class _Search:
         self.scx, self.scy = int(math.floor((q[0] - self.ox) / self.res)), int(math.floor((q[1] - self.oy) / self.res))
         self.s2 = self._h2(self.scx, self.scy)
         K.h2_init(self.free2, self.d2, self.nxt2, self.prv2, self.head2, self.I, self._h2(self.gcx, self.gcy),
-                  self.s2, self.nx)
+                  self.s2, self.nx2)
         # the cheap refusal of colliding start edges and analytic expansions (grid maps only)
         self.refusal = SampledRefusal(sf, ctx.world)
         # bp: the kernel's lower-bound parameters (the refusal's are the steering function's own)
@@ -136,7 +151,7 @@ class _Search:
 
     def _h2(self, ix: int, iy: int) -> int:
         # the grid search's index of the lattice cell nearest to column ix, row iy
-        return K.h2_cell(min(max(ix, 0), self.nx - 1), min(max(iy, 0), self.ny - 1), self.nx)
+        return K.h2_cell(min(max(ix, 0), self.nx - 1), min(max(iy, 0), self.ny - 1), self.nx2, self.block)
 
     # --- states and poses
     def key(self, ix: int, iy: int, k: int, gear: int = 0) -> int:
@@ -149,18 +164,19 @@ class _Search:
         return (self.ox + (ix + 0.5) * self.res, self.oy + (iy + 0.5) * self.res, float(self.headings[k]))
 
     def h_of(self, ix: int, iy: int) -> float:
-        d = self._dist2(K.h2_cell(ix, iy, self.nx))
+        d = self._dist2(K.h2_cell(ix, iy, self.nx2, self.block))
         return math.inf if d == math.inf else max(0.0, d / K.OCTILE - self.slack) * self.unit
 
     def _dist2(self, c: int) -> float:
-        return K.h2_query(self.free2, self.nx, self.res, self.d2, self.nxt2, self.prv2, self.head2, self.I, c)
+        return K.h2_query(self.free2, self.nx2, self.res * self.block, self.d2, self.nxt2, self.prv2, self.head2,
+                          self.I, c)
 
     def heuristic(self, key: int) -> float:
         """The search's heuristic of lattice state ``key`` (a lower bound on its cost to the goal)."""
         k = (key // self.G) % self.H
         iy, ix = divmod(key // (self.G * self.H), self.nx)
         return float(K.state_h(ix, iy, k, self.nx, self.H, self.res, self.ox, self.oy, self.headings, self.free2,
-                               self.d2, self.nxt2, self.prv2, self.head2, self.I, self.slack, self.unit,
+                               self.nx2, self.block, self.d2, self.nxt2, self.prv2, self.head2, self.I, self.slack, self.unit,
                                self.model, self.bp, self.goal, self.win, self.lut, self.gcx, self.gcy, np.zeros(5),
                                np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4)))
 
@@ -288,7 +304,7 @@ class _Search:
         return K.run(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.I, self.F,
                      self.occ, self.clear, self.nx, self.ny, self.H, self.G, self.res, self.ox, self.oy, self.headings,
                      L.hptr, L.pdx, L.pdy, L.pend, self.pcost, L.pdir, L.pbox, L.sptr, L.scells, L.dptr, L.dcells, L.drad,
-                     self.gear_penalty, self.free2, self.d2, self.nxt2, self.prv2, self.head2,
+                     self.gear_penalty, self.free2, self.nx2, self.block, self.d2, self.nxt2, self.prv2, self.head2,
                      self.slack, self.unit, self.model, self.bp, self.goal,
                      self.problem.goal_tolerance[0], self.problem.goal_tolerance[1],
                      self.win, self.lut, self.gcx, self.gcy, CHUNK, analytic, *self.refusal.kernel_args())
