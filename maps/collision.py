@@ -16,13 +16,12 @@ used), BVH models under conservative advancement crash (only primitives and
 convex prisms are used), and there is no continuous broad phase (candidates
 come from the swept segment's bounding box).
 
-On grid maps two conservative certificates come first, so that FCL is asked
-only about motions that pass within a few millimetres of an obstacle: a
-distance field (a segment whose every sample stays farther from all obstacles
-than the footprint can reach between samples is free), then the exact pose
-check of maps.gridcheck with a margin (every sample's footprint, grown by a
-quarter of a cell, is free, and no footprint point moves farther than that
-from its place at the nearest sample).
+On grid maps a conservative certificate comes first (maps.gridcheck.span_verdict),
+so that FCL is asked only about motions that pass within about a centimetre of
+an obstacle: a distance field proves stretches of the motion free where it
+leaves room for the whole footprint, and the exact pose check of
+maps.gridcheck, with the footprint grown by a quarter of a cell, proves the
+rest free near each pose it clears.
 """
 
 from __future__ import annotations
@@ -40,8 +39,7 @@ import shapely
 from maps.convert import rectangles
 from maps.errors import MapFormatError
 from maps.footprint import Footprint
-from maps.gridcheck import (CLEAR_MARGIN, build_masks, first_hit, pack_pieces, poses_free, segments_verdict,
-                            span_certified_free, span_clear)
+from maps.gridcheck import CLEAR_MARGIN, build_masks, first_hit, pack_pieces, poses_free, segments_verdict, span_verdict
 from maps.map import Map
 from steering import Path
 from steering.base import as_pose, as_poses
@@ -290,23 +288,13 @@ class CollisionWorld:
         n = max(1, math.ceil(abs(seg.angle) / MAX_TURN - 1e-12))
         return [(seg.duration * i / n, seg.duration * (i + 1) / n) for i in range(n)]
 
-    def _certified_free(self, seg, t0, t1) -> bool:
-        """Conservative: the distance field clears the swept footprint of this span (grid maps only)."""
+    def _verdict(self, seg, t0, t1) -> int:
+        """Grid maps: maps.gridcheck.span_verdict of this span (0 free, 1 colliding, 2 unknown); else 2."""
         if self._field is None:
-            return False
-        m = self.map
-        return span_certified_free(*seg.start, *seg.twist, t0, t1, self._reach, self._field, m.resolution,
-                                   m.origin[0], m.origin[1], self._bounds)
-
-    def _clear(self, seg, t0, t1) -> bool:
-        """Conservative: sampled poses of this span are clear by the margin (grid maps only)."""
-        if self._field is None:
-            return False
-        m = self.map
-        return span_clear(*seg.start, *seg.twist, t0, t1, self._reach, self._margin, m.occupied, m.resolution,
-                          m.origin[0], m.origin[1], self._bounds, self._pieces, self._counts,
-                          -1.0 if self.footprint.radius is None else self.footprint.radius, self._cmasks,
-                          self._cmcounts)
+            return 2
+        occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts = self.grid_args()
+        return span_verdict(*seg.start, *seg.twist, t0, t1, self._reach, self._field, res, ox, oy, bounds, occ,
+                            pieces, counts, radius, masks, mcounts, self._margin, self._cmasks, self._cmcounts)
 
     def _candidates(self, seg, t0, t1) -> np.ndarray:
         return boxes_near(*seg.start, *seg.twist, t0, t1, self._reach, self._boxes)
@@ -328,7 +316,7 @@ class CollisionWorld:
         return None
 
     def _span_contact(self, seg, t0, t1) -> float | None:
-        if self._certified_free(seg, t0, t1) or self._clear(seg, t0, t1):
+        if self._verdict(seg, t0, t1) == 0:
             return None
         cand = self._candidates(seg, t0, t1)
         if not len(cand):
@@ -368,7 +356,7 @@ class CollisionWorld:
         return float(ts[i]) if i >= 0 else None
 
     def _segment_contact(self, seg, stop_at_first_sample: bool) -> float | None:
-        if self._certified_free(seg, 0.0, seg.duration):  # the common case in open space, in one call
+        if self._verdict(seg, 0.0, seg.duration) == 0:  # the common case, in one call
             return None
         t_hit = self._first_sampled_hit(seg)
         if t_hit is not None and stop_at_first_sample:
@@ -471,8 +459,7 @@ def warm_up() -> None:
     load on its first motion close to an obstacle."""
     world = CollisionWorld(Map.from_grid(np.zeros((20, 20), dtype=bool), 0.1), Footprint.box(0.2, 0.1))
     seg = _segment(np.array([1.0, 1.0, 0.0]), np.array([0.5, 0.0, 0.5]), 1.0)
-    world._certified_free(seg, 0.0, 1.0)
-    world._clear(seg, 0.0, 1.0)
+    world._verdict(seg, 0.0, 1.0)
     world._candidates(seg, 0.0, 1.0)
 
 

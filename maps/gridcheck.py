@@ -207,81 +207,67 @@ def poses_free(poses, occ, res, ox, oy, bounds, pieces, counts, radius, masks, m
 
 
 @numba.njit(cache=True)
-def span_certified_free(x, y, th, vx, vy, w, t0, t1, reach, dist, res, ox, oy, bounds) -> bool:
-    """Conservative: whether the footprint (within ``reach`` m of its reference point) is free all along the
-    body twist (vx, vy, w) from time t0 to t1 after pose (x, y, th).
+def span_verdict(x, y, th, vx, vy, w, t0, t1, reach, dist, res, ox, oy, bounds, occ, pieces, counts, radius, masks,
+                 mcounts, margin, cmasks, cmcounts) -> int:
+    """What the cheap checks can tell of the footprint's motion along the body twist (vx, vy, w) from time t0
+    to t1 after pose (x, y, th): 0 free, 1 colliding, 2 unknown (only the continuous check can tell).
 
-    ``dist`` holds, per cell, a lower bound on the distance from any point of the cell to the nearest
-    occupied cell.  Samples are spaced so the fastest footprint point moves at most half a cell between
-    them; each must be clear by reach plus half that motion.
+    The motion is walked from t0, each step proving the footprint free up to a later time: where ``dist``
+    (per cell, a lower bound on the distance from any of its points to an obstacle) leaves ``room`` beyond
+    the footprint's ``reach`` about its reference point, up to room / speed later (no footprint point moves
+    faster than speed = |v| + |w| reach), so open space is crossed in long strides; elsewhere by a pose
+    whose footprint, grown by ``margin`` (m; :func:`pose_clear`, ``cmasks`` built for it), meets nothing,
+    which proves it free margin / speed either side.  Where a grown pose meets an obstacle the pose itself
+    is checked exactly (``masks``): in collision, the motion collides (1); if not, it is unknown (2), and
+    the walk goes on in steps of twice the margin looking for a colliding pose.  The end pose is checked
+    first, the likeliest place for a contact.
     """
     speed = math.hypot(vx, vy) + abs(w) * reach
-    n = max(2, int(math.ceil(speed * (t1 - t0) / (0.5 * res))) + 1)
-    need = reach + 0.5 * speed * (t1 - t0) / (n - 1)
+    bins = masks.shape[0]
+    cbins = cmasks.shape[0]
     h, wd = dist.shape
-    for i in range(n):
-        t = t0 + (t1 - t0) * i / (n - 1)
-        px, py, _ = twist_pose(x, y, th, vx, vy, w, t)
-        if min(px - bounds[0], bounds[2] - px, py - bounds[1], bounds[3] - py) <= need:
-            return False
+    px, py, pt = twist_pose(x, y, th, vx, vy, w, t1)
+    if not pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3], pieces, counts, radius,
+                     masks, mcounts, bins):
+        return 1
+    if speed * (t1 - t0) <= 1e-12:  # no motion: the end pose was the whole of it
+        return 0
+    step = margin / speed  # the time either side of a pose clear by the margin that it proves free
+    out = 0
+    t = t0  # the motion is proven free (or, once out == 2, looked at) up to t
+    while t < t1:
+        px, py, pt = twist_pose(x, y, th, vx, vy, w, t)
         r = int(math.floor((py - oy) / res))
         c = int(math.floor((px - ox) / res))
-        if r < 0 or r >= h or c < 0 or c >= wd or dist[r, c] <= need:
-            return False
-    return True
-
-
-@numba.njit(cache=True)
-def span_clear(x, y, th, vx, vy, w, t0, t1, reach, margin, occ, res, ox, oy, bounds, pieces, counts, radius,
-               cmasks, cmcounts) -> bool:
-    """Conservative: whether the footprint is free all along the body twist (vx, vy, w) from time t0 to t1
-    after pose (x, y, th), by sampled poses each clear by ``margin`` (m; :func:`pose_clear`, masks built for
-    it), so close together that no footprint point (within ``reach`` m of the reference point) is farther
-    than the margin from where it is at the nearest sample."""
-    speed = math.hypot(vx, vy) + abs(w) * reach
-    n = max(2, int(math.ceil(speed * (t1 - t0) / (2.0 * margin))) + 1)
-    bins = cmasks.shape[0]
-    for i in range(n):
-        t = t0 + (t1 - t0) * i / (n - 1)
-        px, py, pt = twist_pose(x, y, th, vx, vy, w, t)
-        if not pose_clear(px, py, pt, margin, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3],
-                          pieces, counts, radius, cmasks, cmcounts, bins):
-            return False
-    return True
+        if out == 0 and 0 <= r < h and 0 <= c < wd:
+            room = min(dist[r, c], px - bounds[0], bounds[2] - px, py - bounds[1], bounds[3] - py) - reach
+            if room > margin:
+                t += room / speed
+                continue
+        s = min(t + step, t1)
+        px, py, pt = twist_pose(x, y, th, vx, vy, w, s)
+        if out == 0 and pose_clear(px, py, pt, margin, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3],
+                                   pieces, counts, radius, cmasks, cmcounts, cbins):
+            t = s + step
+            continue
+        if not pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3], pieces, counts,
+                         radius, masks, mcounts, bins):
+            return 1
+        out = 2
+        t = s + step
+    return out
 
 
 @numba.njit(cache=True)
 def segments_verdict(starts, twists, durations, reach, dist, res, ox, oy, bounds,
                      occ, pieces, counts, radius, masks, mcounts, margin, cmasks, cmcounts) -> np.ndarray:
-    """Per segment of a path, what the cheap checks can tell: 0 free (the distance field proves it, or every
-    sample, twice ``margin`` of the fastest footprint point's travel apart, is clear by the margin, so the
-    footprint between samples is free too), 1 colliding (one of those samples collides by the exact pose
-    check; the end is tried first), 2 unknown (only the continuous check can tell).  Stops at the first 1.
-    ``cmasks``: the masks for the margin."""
+    """:func:`span_verdict` of each segment of a path (starts (K, 3), body twists (K, 3), durations (K,)),
+    stopping at the first that collides (1); the rest stay 2."""
     out = np.full(starts.shape[0], 2, dtype=np.int64)
-    bins = masks.shape[0]
-    cbins = cmasks.shape[0]
     for k in range(starts.shape[0]):
-        x, y, th = starts[k, 0], starts[k, 1], starts[k, 2]
-        vx, vy, w = twists[k, 0], twists[k, 1], twists[k, 2]
-        d = durations[k]
-        if span_certified_free(x, y, th, vx, vy, w, 0.0, d, reach, dist, res, ox, oy, bounds):
-            out[k] = 0
-            continue
-        speed = math.hypot(vx, vy) + abs(w) * reach
-        n = max(2, int(math.ceil(speed * d / (2.0 * margin))) + 1)
-        clear = True
-        for i in range(n + 1):
-            t = d if i == 0 else d * (i - 1) / (n - 1)  # the end first: the likeliest place for a contact
-            px, py, pt = twist_pose(x, y, th, vx, vy, w, t)
-            if clear and pose_clear(px, py, pt, margin, occ, res, ox, oy, bounds[0], bounds[1], bounds[2],
-                                    bounds[3], pieces, counts, radius, cmasks, cmcounts, cbins):
-                continue  # clear by the margin: free, and the footprint near it too
-            clear = False
-            if not pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3],
-                              pieces, counts, radius, masks, mcounts, bins):
-                out[k] = 1
-                return out
-        if clear:
-            out[k] = 0
+        out[k] = span_verdict(starts[k, 0], starts[k, 1], starts[k, 2], twists[k, 0], twists[k, 1], twists[k, 2],
+                              0.0, durations[k], reach, dist, res, ox, oy, bounds, occ, pieces, counts, radius,
+                              masks, mcounts, margin, cmasks, cmcounts)
+        if out[k] == 1:
+            return out
     return out

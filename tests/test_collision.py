@@ -10,6 +10,7 @@ import shapely
 
 import maps
 from maps.collision import CollisionWorld
+from maps.gridcheck import span_verdict
 from maps.footprint import Footprint
 from steering import DiffDrive, Omni, ReedsShepp
 
@@ -261,51 +262,69 @@ def test_circle_and_concave_footprints_agree_with_references(rng):
     assert not np.any(free[:2000] & ~np.array([world.is_free_fcl(p) for p in q[:2000]]))
 
 
-def _span_args(world):
+def _verdict(world, x, y, th, vx, vy, w, t0, t1):
     m = world.map
-    return (world._reach, world._margin, m.occupied, m.resolution, m.origin[0], m.origin[1], world._bounds,
-            world._pieces, world._counts, -1.0, world._cmasks, world._cmcounts)
+    return span_verdict(x, y, th, vx, vy, w, t0, t1, world._reach, world._field, m.resolution, m.origin[0],
+                        m.origin[1], world._bounds, m.occupied, world._pieces, world._counts, -1.0, world._masks,
+                        world._mcounts, world._margin, world._cmasks, world._cmcounts)
 
 
-def test_the_margin_certificate_is_sound_and_clears_motions_near_walls(rng):
-    """maps.gridcheck.span_clear calls a motion free without FCL; dense sampling of the footprint (1 mm of
-    the fastest point's travel, shapely) must find it free every time, also where it passes close to a wall."""
-    from maps.gridcheck import span_certified_free, span_clear
-
+def test_the_cheap_verdict_is_sound_and_clears_motions_near_walls(rng):
+    """maps.gridcheck.span_verdict calls a motion free (0) or colliding (1) without FCL; dense sampling of the
+    footprint (1 mm of the fastest point's travel, shapely) must agree every time, also where the motion
+    passes within a few centimetres of an obstacle."""
     m = synthetic_grid()
     world = CollisionWorld(m, BOX)
     ref = Reference(m, box_corners())
-    args = _span_args(world)
-    counts = {"cleared": 0, "cleared, not by the distance field": 0, "free, not cleared": 0}
+    obstacles = shapely.union_all(ref.geoms)
+    counts = {"free": 0, "free, within 3 cm of an obstacle": 0, "colliding": 0, "unknown": 0}
     for start in free_poses(world, ref, rng, 1500):
-        for seg in random_path(rng, start).segments[:1]:
-            t1 = min(seg.duration, 0.4 / (math.hypot(*seg.twist[:2]) + abs(seg.twist[2]) * world._reach))
-            cleared = span_clear(*seg.start, *seg.twist, 0.0, t1, *args)
-            t_hit, _ = first_sampled_hit(SimpleNamespace(segments=[seg._replace(duration=t1)]), ref, world._reach)
-            if cleared:
-                assert t_hit is None, f"cleared, but the footprint collides at {t_hit} s on {seg}"
-                counts["cleared"] += 1
-                if not span_certified_free(*seg.start, *seg.twist, 0.0, t1, world._reach, world._field,
-                                           m.resolution, m.origin[0], m.origin[1], world._bounds):
-                    counts["cleared, not by the distance field"] += 1
-            elif t_hit is None:
-                counts["free, not cleared"] += 1
-    assert counts["cleared, not by the distance field"] > 100, counts
-    assert counts["free, not cleared"] > 0, counts  # the margin is conservative: some free motions go to FCL
+        seg = random_path(rng, start).segments[0]
+        t1 = min(seg.duration, 2.0 / (math.hypot(*seg.twist[:2]) + abs(seg.twist[2]) * world._reach))
+        verdict = _verdict(world, *seg.start, *seg.twist, 0.0, t1)
+        dense = SimpleNamespace(segments=[seg._replace(duration=t1)])
+        t_hit, _ = first_sampled_hit(dense, ref, world._reach)
+        if verdict == 0:
+            assert t_hit is None, f"called free, but the footprint collides at {t_hit} s on {seg}"
+            counts["free"] += 1
+            poses = world_poses(seg, np.linspace(0.0, t1, 50))
+            if min(shapely.distance(ref.footprints(poses)[0], obstacles)) < 0.03:
+                counts["free, within 3 cm of an obstacle"] += 1
+        elif verdict == 1:
+            assert t_hit is not None, f"called colliding, but dense samples are free on {seg}"
+            counts["colliding"] += 1
+        else:
+            counts["unknown"] += 1
+    assert counts["free, within 3 cm of an obstacle"] > 25 and counts["colliding"] > 100, counts
+    assert counts["unknown"] > 0, counts  # conservative: some motions close to obstacles are left to FCL
 
 
-def test_the_margin_certificate_by_hand():
+def world_poses(seg, ts):
+    """Poses along a segment's constant twist at times ts, written out here."""
+    x0, y0, th0 = seg.start
+    vx, vy, w = seg.twist
+    out = []
+    for t in ts:
+        if abs(w * t) > 1e-12:
+            sx, cx = math.sin(w * t) / w, (1 - math.cos(w * t)) / w
+        else:
+            sx, cx = t, 0.0
+        dx, dy = vx * sx - vy * cx, vy * sx + vx * cx
+        out.append((x0 + math.cos(th0) * dx - math.sin(th0) * dy, y0 + math.sin(th0) * dx + math.cos(th0) * dy,
+                    th0 + w * t))
+    return np.array(out)
+
+
+def test_the_cheap_verdict_by_hand():
     # a wall along y = 1.0; the 0.6 x 0.4 box drives along it, 3 cm or 5 mm from it (the margin: 1.25 cm)
     occ = np.zeros((40, 60), dtype=bool)
     occ[20:, :] = True
     world = CollisionWorld(maps.Map.from_grid(occ, 0.05), BOX)
-    from maps.gridcheck import span_clear
-
-    args = _span_args(world)
     assert world._margin == pytest.approx(0.0125)
-    for gap, cleared in ((0.03, True), (0.005, False)):
+    for gap, verdict in ((0.03, 0), (0.005, 2)):
         y = 1.0 - 0.2 - gap
-        assert span_clear(0.5, y, 0.0, 0.5, 0.0, 0.0, 0.0, 4.0, *args) == cleared
+        assert _verdict(world, 0.5, y, 0.0, 0.5, 0.0, 0.0, 0.0, 4.0) == verdict
         path = ReedsShepp(0.5).path((0.5, y, 0.0), (2.5, y, 0.0))
         assert world.path_free(path) and world.first_collision(path) is None  # free either way, by FCL if need be
+    assert _verdict(world, 0.5, 0.81, 0.0, 0.5, 0.0, 0.0, 0.0, 4.0) == 1  # 1 cm into the wall
     assert not world.path_free(ReedsShepp(0.5).path((0.5, 0.79, 0.0), (2.5, 0.81, 0.0)))
