@@ -17,6 +17,7 @@ from steering import DiffDrive, Omni, ReedsShepp
 SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "maps")
 needs_shared = pytest.mark.skipif(not os.path.isdir(SHARED), reason="../shared/data is not in this clone (developers' workspace only)")
 BOX = Footprint.box(0.6, 0.4)
+ARROW = [(0.4, 0.0), (-0.3, 0.3), (-0.1, 0.0), (-0.3, -0.3)]  # an arrowhead, not convex
 
 
 def synthetic_grid():
@@ -255,27 +256,49 @@ def test_circle_and_concave_footprints_agree_with_references(rng):
     assert np.array_equal(free, ~hit)
     assert not np.any(free[:2000] & ~np.array([disc.is_free_fcl(p) for p in q[:2000]]))
     # an arrowhead, not convex: checked piece by piece
-    arrow = [(0.4, 0.0), (-0.3, 0.3), (-0.1, 0.0), (-0.3, -0.3)]
-    world = CollisionWorld(m, Footprint.polygon(arrow))
+    world = CollisionWorld(m, Footprint.polygon(ARROW))
     free = world.are_free(q)
-    assert np.array_equal(free, ~Reference(m, arrow).collides(q))
+    assert np.array_equal(free, ~Reference(m, ARROW).collides(q))
     assert not np.any(free[:2000] & ~np.array([world.is_free_fcl(p) for p in q[:2000]]))
 
 
 def _verdict(world, x, y, th, vx, vy, w, t0, t1):
     m = world.map
+    radius = -1.0 if world.footprint.radius is None else world.footprint.radius
     return span_verdict(x, y, th, vx, vy, w, t0, t1, world._reach, world._field, m.resolution, m.origin[0],
-                        m.origin[1], world._bounds, m.occupied, world._pieces, world._counts, -1.0, world._masks,
+                        m.origin[1], world._bounds, m.occupied, world._pieces, world._counts, radius, world._masks,
                         world._mcounts, world._margin, world._cmasks, world._cmcounts)
 
 
-def test_the_cheap_verdict_is_sound_and_clears_motions_near_walls(rng):
+class DiscReference(Reference):
+    """A disc footprint of radius r: colliding when an occupied cell is within r of the centre or the disc
+    leaves the bounds."""
+
+    def __init__(self, m, r):
+        super().__init__(m, box_corners())
+        self.r = r
+
+    def footprints(self, poses):
+        return shapely.buffer(shapely.points(poses[:, :2]), self.r), None, None
+
+    def collides(self, poses):
+        xmin, ymin, xmax, ymax = self.bounds
+        x, y, r = poses[:, 0], poses[:, 1], self.r
+        out = (x - r < xmin) | (x + r > xmax) | (y - r < ymin) | (y + r > ymax)
+        out[self.tree.query(shapely.points(poses[:, :2]), predicate="dwithin", distance=r)[0]] = True
+        return out
+
+
+@pytest.mark.parametrize("shape", ["box", "arrow", "disc"])
+def test_the_cheap_verdict_is_sound_and_clears_motions_near_walls(rng, shape):
     """maps.gridcheck.span_verdict calls a motion free (0) or colliding (1) without FCL; dense sampling of the
     footprint (1 mm of the fastest point's travel, shapely) must agree every time, also where the motion
-    passes within a few centimetres of an obstacle."""
+    passes within a few centimetres of an obstacle.  A box, a concave arrowhead (in convex pieces), a disc."""
     m = synthetic_grid()
-    world = CollisionWorld(m, BOX)
-    ref = Reference(m, box_corners())
+    footprint, ref = {"box": (BOX, lambda: Reference(m, box_corners())),
+                      "arrow": (Footprint.polygon(ARROW), lambda: Reference(m, ARROW)),
+                      "disc": (Footprint.circle(0.25), lambda: DiscReference(m, 0.25))}[shape]
+    world, ref = CollisionWorld(m, footprint), ref()
     obstacles = shapely.union_all(ref.geoms)
     counts = {"free": 0, "free, within 3 cm of an obstacle": 0, "colliding": 0, "unknown": 0}
     for start in free_poses(world, ref, rng, 1500):
