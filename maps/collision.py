@@ -356,8 +356,8 @@ class CollisionWorld:
         return float(ts[i]) if i >= 0 else None
 
     def _segment_contact(self, seg, stop_at_first_sample: bool) -> float | None:
-        if self._verdict(seg, 0.0, seg.duration) == 0:  # the common case, in one call
-            return None
+        """Time of the segment's first contact, or None.  Its callers have taken out the segments the cheap
+        verdict proves free (grid maps: :meth:`_verdicts`; polygon maps have none)."""
         t_hit = self._first_sampled_hit(seg)
         if t_hit is not None and stop_at_first_sample:
             return t_hit
@@ -412,7 +412,6 @@ class CollisionWorld:
             if any(self._piece_contact(seg, t0, t1) is not None for t0, t1 in self._pieces_of(seg)):
                 return False
         return True
-
 
     def _verdicts(self, starts: np.ndarray, twists: np.ndarray, durations: np.ndarray) -> np.ndarray:
         """Grid maps: maps.gridcheck.segments_verdict of the segments (0 free, 1 colliding, 2 unknown)."""
