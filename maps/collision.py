@@ -39,7 +39,7 @@ import shapely
 from maps.convert import rectangles
 from maps.errors import MapFormatError
 from maps.footprint import Footprint
-from maps.gridcheck import CLEAR_MARGIN, build_masks, first_hit, pack_pieces, poses_free, segments_verdict, span_verdict
+from maps.gridcheck import CLEAR_MARGIN, build_masks, first_hit, pack_pieces, poses_free, segments_verdict, spans_verdict
 from maps.map import Map
 from steering import Path
 from steering.base import as_pose, as_poses
@@ -288,36 +288,44 @@ class CollisionWorld:
         n = max(1, math.ceil(abs(seg.angle) / MAX_TURN - 1e-12))
         return [(seg.duration * i / n, seg.duration * (i + 1) / n) for i in range(n)]
 
-    def _verdict(self, seg, t0, t1) -> int:
-        """Grid maps: maps.gridcheck.span_verdict of this span (0 free, 1 colliding, 2 unknown); else 2."""
+    def _span_verdicts(self, seg, t0, t1, n: int) -> np.ndarray | None:
+        """Grid maps: maps.gridcheck.span_verdict of each of the n equal spans of [t0, t1] of the segment
+        (0 free, 1 colliding, 2 unknown); None on polygon maps (no cheap verdict)."""
         if self._field is None:
-            return 2
+            return None
         occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts = self.grid_args()
-        return span_verdict(*seg.start, *seg.twist, t0, t1, self._reach, self._field, res, ox, oy, bounds, occ,
-                            pieces, counts, radius, masks, mcounts, self._margin, self._cmasks, self._cmcounts)
+        return spans_verdict(*seg.start, *seg.twist, t0, t1, n, self._reach, self._field, res, ox, oy, bounds, occ,
+                             pieces, counts, radius, masks, mcounts, self._margin, self._cmasks, self._cmcounts)
 
     def _candidates(self, seg, t0, t1) -> np.ndarray:
         return boxes_near(*seg.start, *seg.twist, t0, t1, self._reach, self._boxes)
 
-    def _piece_contact(self, seg, t0, t1) -> float | None:
+    def _piece_contact(self, seg, t0, t1, any_contact: bool = False) -> float | None:
         """Time of first contact in [t0, t1] (s from the segment's start), or None.
 
         The piece is cut into spans that move the footprint's fastest point at most
         SPAN metres; spans are taken in order, so the first contact found is the first.
+        Those the cheap verdict proves free are skipped; with ``any_contact`` (the
+        caller asks only whether there is one), a span it proves colliding ends the
+        search at that span's start.
         """
         vx, vy, w = seg.twist
         speed = math.hypot(vx, vy) + abs(w) * self._reach
         n = max(1, math.ceil(speed * (t1 - t0) / SPAN))
+        verdict = self._span_verdicts(seg, t0, t1, n)
         for i in range(n):
+            if verdict is not None and verdict[i] == 0:
+                continue
             a, b = t0 + (t1 - t0) * i / n, t0 + (t1 - t0) * (i + 1) / n
+            if any_contact and verdict is not None and verdict[i] == 1:
+                return a
             t = self._span_contact(seg, a, b)
             if t is not None:
                 return t
         return None
 
     def _span_contact(self, seg, t0, t1) -> float | None:
-        if self._verdict(seg, t0, t1) == 0:
-            return None
+        """FCL's time of first contact in the span [t0, t1], or None."""
         cand = self._candidates(seg, t0, t1)
         if not len(cand):
             return None
@@ -409,7 +417,7 @@ class CollisionWorld:
         # the rest only the continuous check can tell
         for k in np.flatnonzero(verdict == 2):
             seg = _segment(starts[k], twists[k], durations[k])
-            if any(self._piece_contact(seg, t0, t1) is not None for t0, t1 in self._pieces_of(seg)):
+            if any(self._piece_contact(seg, t0, t1, any_contact=True) is not None for t0, t1 in self._pieces_of(seg)):
                 return False
         return True
 
@@ -458,7 +466,7 @@ def warm_up() -> None:
     load on its first motion close to an obstacle."""
     world = CollisionWorld(Map.from_grid(np.zeros((20, 20), dtype=bool), 0.1), Footprint.box(0.2, 0.1))
     seg = _segment(np.array([1.0, 1.0, 0.0]), np.array([0.5, 0.0, 0.5]), 1.0)
-    world._verdict(seg, 0.0, 1.0)
+    world._span_verdicts(seg, 0.0, 1.0, 2)
     world._candidates(seg, 0.0, 1.0)
 
 

@@ -259,6 +259,18 @@ def span_verdict(x, y, th, vx, vy, w, t0, t1, reach, dist, res, ox, oy, bounds, 
 
 
 @numba.njit(cache=True)
+def spans_verdict(x, y, th, vx, vy, w, t0, t1, n, reach, dist, res, ox, oy, bounds, occ, pieces, counts, radius, masks,
+                  mcounts, margin, cmasks, cmcounts) -> np.ndarray:
+    """(n,) :func:`span_verdict` of each of the n equal spans of [t0, t1] (arguments as span_verdict's)."""
+    out = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        out[i] = span_verdict(x, y, th, vx, vy, w, t0 + (t1 - t0) * i / n, t0 + (t1 - t0) * (i + 1) / n, reach, dist,
+                              res, ox, oy, bounds, occ, pieces, counts, radius, masks, mcounts, margin, cmasks,
+                              cmcounts)
+    return out
+
+
+@numba.njit(cache=True)
 def segments_verdict(starts, twists, durations, reach, dist, res, ox, oy, bounds,
                      occ, pieces, counts, radius, masks, mcounts, margin, cmasks, cmcounts) -> np.ndarray:
     """:func:`span_verdict` of each segment of a path (starts (K, 3), body twists (K, 3), durations (K,)),

@@ -305,6 +305,9 @@ def test_the_cheap_verdict_is_sound_and_clears_motions_near_walls(rng, shape):
         seg = random_path(rng, start).segments[0]
         t1 = min(seg.duration, 2.0 / (math.hypot(*seg.twist[:2]) + abs(seg.twist[2]) * world._reach))
         verdict = _verdict(world, *seg.start, *seg.twist, 0.0, t1)
+        # the batch form (a piece's spans before FCL) is the same walk, span by span
+        assert list(world._span_verdicts(seg, 0.0, t1, 3)) == [
+            _verdict(world, *seg.start, *seg.twist, t1 * i / 3, t1 * (i + 1) / 3) for i in range(3)]
         dense = SimpleNamespace(segments=[seg._replace(duration=t1)])
         t_hit, _ = first_sampled_hit(dense, ref, world._reach)
         if verdict == 0:
