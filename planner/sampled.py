@@ -133,6 +133,17 @@ def steer_last_unrefused(model, pp, x, y, th, goals, wanted, lo, hi, occ, clear,
     return -1
 
 
+@numba.njit(cache=True)
+def steer_refused(model, pp, x, y, th, goals, occ, clear, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts,
+                  reach, raw, bk, bl, spin, val):
+    """(N,) bool: whether :func:`steer_samples_free` refuses the path from (x, y, th) to each of goals (N, 3)."""
+    out = np.empty(goals.shape[0], dtype=np.bool_)
+    for j in range(goals.shape[0]):
+        out[j] = not steer_samples_free(model, pp, x, y, th, goals[j], occ, clear, res, ox, oy, bounds, pieces, counts,
+                                        radius, masks, mcounts, reach, raw, bk, bl, spin, val)
+    return out
+
+
 class SampledRefusal:
     """``refuses(a, b)``: whether poses sampled along the steering function's path from pose a to pose b
     prove that it collides in ``world`` (False proves nothing: the exact check must still pass it).
@@ -161,6 +172,14 @@ class SampledRefusal:
             return False
         return not steer_samples_free(self.model, self.pp, float(a[0]), float(a[1]), float(a[2]),
                                       np.asarray(b, dtype=np.float64), *self.grid, *self.scratch)
+
+    def refused(self, a, goals: np.ndarray) -> np.ndarray:
+        """(N,) bool: :meth:`refuses` of the path from pose a to each of goals (N, 3)."""
+        goals = np.ascontiguousarray(goals, dtype=np.float64).reshape(-1, 3)
+        if not self.on:
+            return np.zeros(len(goals), dtype=bool)
+        return steer_refused(self.model, self.pp, float(a[0]), float(a[1]), float(a[2]), goals, *self.grid,
+                             *self.scratch)
 
     def last_unrefused(self, a, goals: np.ndarray, wanted: np.ndarray, lo: int, hi: int) -> int:
         """The largest j in [lo, hi) with wanted[j] whose path from pose a to goals[j] (N, 3) is not

@@ -54,6 +54,8 @@ def test_the_farthest_join_not_refused_is_the_one_a_scan_finds(rng):
             expect = next((j for j in range(hi - 1, lo - 1, -1) if wanted[j] and not refusal.refuses(a, q[j])), -1)
             assert refusal.last_unrefused(a, q, wanted, lo, hi) == expect
             found += expect >= 0
+        # the batch form (the lattice's start edges) says what the one-by-one form says
+        assert np.array_equal(refusal.refused(a, q[:40]), [refusal.refuses(a, b) for b in q[:40]])
     assert found > 10
 
 
@@ -66,3 +68,4 @@ def test_on_a_polygon_map_nothing_is_refused():
     assert not refusal.refuses(a, b)
     goals = np.array([b, b, a])
     assert refusal.last_unrefused(a, goals, np.array([True, True, False]), 0, 3) == 1
+    assert not refusal.refused(a, goals).any()

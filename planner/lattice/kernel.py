@@ -73,7 +73,7 @@ EMPTY, DONE, YIELD, REQUEST, GROW_TABLE, GROW_HEAP, LIMIT, CAP = range(8)
 (I_HEAP, I_STATES, I_EXPANDED, I_SINCE, I_GOAL_KEY, I_REQ_KEY, I_HEAP2, I_LIMIT, I_CAP, I_GOAL_KIND, I_POPS2,
  I_CUR2, I_SX2, I_SY2) = range(14)
 # float values F[...]
-F_GOAL_COST, F_WEIGHT, F_RATIO = range(3)
+F_GOAL_COST, F_WEIGHT, F_RATIO, F_REQ_G = range(4)
 
 
 @numba.njit(cache=True)
@@ -117,6 +117,23 @@ def find(keys, key):
     """The slot holding ``key``, or -1."""
     i = _probe(keys, key)
     return i if keys[i] == key else -1
+
+
+@numba.njit(cache=True)
+def chain(keys, par, prim, key):
+    """The states of the plan ending at ``key``, back to its start edge: (their keys, the primitive that
+    reached each), ``key`` first; the last primitive is -(start edge + 1)."""
+    ks, ps = np.empty(64, np.int64), np.empty(64, np.int64)
+    n = 0
+    while True:
+        if n == ks.shape[0]:
+            ks, ps = np.concatenate((ks, np.empty(n, np.int64))), np.concatenate((ps, np.empty(n, np.int64)))
+        s = _probe(keys, key)
+        ks[n], ps[n] = key, prim[s]
+        n += 1
+        if prim[s] < 0:
+            return ks[:n], ps[:n]
+        key = par[s]
 
 
 @numba.njit(cache=True, inline="always")  # in line: a call increfs and decrefs the table
@@ -173,15 +190,18 @@ def _pop(hf, hg, hk, n):
 
 
 @numba.njit(cache=True)
-def seed(keys, g, par, prim, hf, hg, hk, I, F, key, cost, h, edge):
-    """Put a start state (reached by start edge ``edge`` at ``cost``) in the table and the open list."""
-    s, new = insert(keys, key)
-    if new:
-        I[I_STATES] += 1
-    elif cost >= g[s]:
-        return
-    g[s], par[s], prim[s] = cost, -1, -(edge + 1)
-    I[I_HEAP] = _push(hf, hg, hk, I[I_HEAP], cost + F[F_WEIGHT] * h, cost, key)
+def seed(keys, g, par, prim, hf, hg, hk, I, F, skeys, costs, hs, edges):
+    """Put the start states (skeys[i] reached by start edge edges[i] at costs[i], heuristic hs[i]) in the
+    table and the open list (which hold at least as many entries)."""
+    for i in range(skeys.shape[0]):
+        key, cost = skeys[i], costs[i]
+        s, new = insert(keys, key)
+        if new:
+            I[I_STATES] += 1
+        elif cost >= g[s]:
+            continue
+        g[s], par[s], prim[s] = cost, -1, -(edges[i] + 1)
+        I[I_HEAP] = _push(hf, hg, hk, I[I_HEAP], cost + F[F_WEIGHT] * hs[i], cost, key)
 
 
 # ---- the lazy 2-D grid search from the goal -----------------------------------------------------------
@@ -472,5 +492,6 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
                                                         counts, radius, masks, mcounts, reach, raw, bk, bl, spin, val):
                     continue
                 I[I_REQ_KEY] = key
+                F[F_REQ_G] = gp
                 return REQUEST
     return EMPTY

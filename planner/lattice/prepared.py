@@ -36,6 +36,7 @@ MEMO_SIZE = 8
 _ARRAYS = ("hptr", "pstart", "pdx", "pdy", "pend", "pcost", "pturn", "pdir", "pbox", "sptr", "scells", "dptr",
            "dcells", "drad")
 _MEMO: OrderedDict = OrderedDict()
+_KEYS: dict = {}  # (model, parameters, resolution, headings, footprint key) -> the memo's key
 
 
 @dataclass
@@ -65,6 +66,7 @@ class Lattice:
     primitives: list | None = None  # the Primitive objects, when they were at hand
     sf: object = None  # else the steering function that makes them again, as asked
     made: dict = field(default_factory=dict)  # those made again, by index
+    all_made: bool = False
 
     @property
     def n_headings(self) -> int:
@@ -82,6 +84,13 @@ class Lattice:
             self.made[p] = steered(self.sf, self.headings, self.resolution, int(self.pstart[p]), int(self.pend[p]),
                                    (int(self.pdx[p]), int(self.pdy[p])))
         return self.made[p]
+
+    def make_all(self) -> None:
+        """Make every primitive's exact path now (once), so that a plan finds them made."""
+        if not self.all_made:
+            for p in range(len(self.pstart)):
+                self.primitive(p)
+            self.all_made = True
 
     def costs(self, non_straight_penalty: float = 1.0) -> np.ndarray:
         """The primitives' costs with turning ones times ``non_straight_penalty``."""
@@ -139,10 +148,16 @@ def readied(robot, res: float, headings: int = 16, make: bool = True) -> Lattice
     """The set generated for ``robot`` on ``res`` m cells with ``headings`` headings, readied for the robot's
     footprint: kept in this process and on disk, made (with the set, if need be) when ``make``, else None
     when it is not kept."""
-    # the set's own key holds the generator's version
-    h = hashlib.sha256(repr((cache_key(robot, res, headings), SWEEP_VERSION)).encode())
-    h.update(robot.footprint.key())
-    key = h.hexdigest()[:24]
+    fast = (robot.model, tuple(sorted((k, repr(v)) for k, v in robot.params.items())), round(float(res), 12),
+            int(headings), robot.footprint.key())
+    key = _KEYS.get(fast)
+    if key is None:  # the set's own key holds the generator's version
+        h = hashlib.sha256(repr((cache_key(robot, res, headings), SWEEP_VERSION)).encode())
+        h.update(robot.footprint.key())
+        key = h.hexdigest()[:24]
+        if len(_KEYS) >= 64 * MEMO_SIZE:
+            _KEYS.clear()
+        _KEYS[fast] = key
     lat = _MEMO.get(key)
     if lat is None:
         path = os.path.join(cache_dir(), "lattice", key + ".npz")

@@ -43,6 +43,8 @@ HEAP_PER_STATE = 4
 _INITIAL_TABLE = 1 << 12  # grown as needed: a fresh page costs a fault, and most searches are short
 #: a start near obstacles: joined to at most START_EDGES of the START_TRIES cheapest lattice states around it
 START_EDGES, START_TRIES = 8, 300
+#: candidate start states whose edges are refused (by sampled poses) in one compiled call
+JOIN_CHUNK = 32
 #: the steering-cost heuristic is kept for every state of lattices up to LUT_CAP states (4 bytes
 #: each), else for a window of that many about the goal
 LUT_CAP = 16_000_000
@@ -50,6 +52,9 @@ LUT_CAP = 16_000_000
 #: larger block costs more lattice expansions than its smaller grid search saves beyond that; measured in
 #: the README)
 H2_BLOCK = 2.0
+
+
+_h2_cell = K.h2_cell.py_func  # from Python, plain arithmetic: no compiled call's start-up in a fresh fork
 
 
 def zero_pages(n: int, dtype) -> np.ndarray:
@@ -112,7 +117,7 @@ class _Search:
         self.d2, self.nxt2, self.prv2 = (zero_pages(n2, np.int32) for _ in range(3))
         self.head2 = np.empty(K.H2_RING + 1, np.int32)
         self.I = np.zeros(14, np.int64)
-        self.F = np.zeros(3)
+        self.F = np.zeros(4)
         goal = problem.goal
         self.goal = np.array(goal, dtype=np.float64)
         self.gcx = int(math.floor((goal[0] - self.ox) / self.res))
@@ -151,7 +156,7 @@ class _Search:
 
     def _h2(self, ix: int, iy: int) -> int:
         # the grid search's index of the lattice cell nearest to column ix, row iy
-        return K.h2_cell(min(max(ix, 0), self.nx - 1), min(max(iy, 0), self.ny - 1), self.nx2, self.block)
+        return _h2_cell(min(max(ix, 0), self.nx - 1), min(max(iy, 0), self.ny - 1), self.nx2, self.block)
 
     # --- states and poses
     def key(self, ix: int, iy: int, k: int, gear: int = 0) -> int:
@@ -164,7 +169,7 @@ class _Search:
         return (self.ox + (ix + 0.5) * self.res, self.oy + (iy + 0.5) * self.res, float(self.headings[k]))
 
     def h_of(self, ix: int, iy: int) -> float:
-        d = self._dist2(K.h2_cell(ix, iy, self.nx2, self.block))
+        d = self._dist2(_h2_cell(ix, iy, self.nx2, self.block))
         return math.inf if d == math.inf else max(0.0, d / K.OCTILE - self.slack) * self.unit
 
     def _dist2(self, c: int) -> float:
@@ -227,10 +232,7 @@ class _Search:
     def first_leg_free(self) -> bool:
         """Whether the best plan's start edge passes the exact check (checked once an edge); an edge that
         fails it is taken out of the lattice (and, if it was the last, the farther start states put in)."""
-        key = int(self.I[K.I_GOAL_KEY])
-        while (p := int(self.prim[K.find(self.keys, key)])) >= 0:
-            key = int(self.par[K.find(self.keys, key)])
-        e = -p - 1
+        e = -int(K.chain(self.keys, self.par, self.prim, int(self.I[K.I_GOAL_KEY]))[1][-1]) - 1
         if self.verified[e] is None:
             self.ctx.stats.motion_checks += 1
             self.verified[e] = self.ctx.world.path_free(self.start_path(e))
@@ -250,24 +252,44 @@ class _Search:
         return ""
 
     def _join(self, keys, wanted: int) -> None:
+        """Start edges to the first ``wanted`` of the lattice states ``keys`` that the sampled refusal passes
+        and the grid heuristic does not prove cut off from the goal (taken a chunk at a time, in order)."""
         sf, q = self.ctx.sf, self.problem.start
+        keys = [int(k) for k in keys]
         joined = 0
-        for key0 in keys:
+        h_cell: dict = {}
+        for lo in range(0, len(keys), JOIN_CHUNK):
+            chunk = keys[lo:lo + JOIN_CHUNK]
+            poses = np.array([self.pose(k) for k in chunk])
+            refused = self.refusal.refused(q, poses)
+            take = []
+            for i, key0 in enumerate(chunk):
+                if refused[i]:
+                    continue
+                cell = key0 // (self.G * self.H)
+                if cell not in h_cell:
+                    h_cell[cell] = self.h_of(cell % self.nx, cell // self.nx)
+                if h_cell[cell] < math.inf:
+                    take.append(i)
+                    if joined + len(take) >= wanted:
+                        break
+            if not take:
+                continue
+            if self.G == 2:  # the gear the edge ends in is part of the state
+                paths = [sf.path(q, poses[i]) for i in take]
+                costs = [p.cost for p in paths]
+            else:
+                paths = [None] * len(take)  # made when a plan takes the edge
+                costs = sf.distance_many(np.array(q, dtype=np.float64), poses[take]).tolist()
+            for i, path, cost in zip(take, paths, costs):
+                key0 = chunk[i]
+                gear = 1 if path is not None and path.gear < 0 else 0
+                self.start_paths.append(path)
+                self.seed_edges.append((key0 + gear, float(cost), h_cell[key0 // (self.G * self.H)]))
+                self.verified.append(None)
+            joined += len(take)
             if joined >= wanted:
                 return
-            pose = self.pose(key0)
-            if self.refusal.refuses(q, pose):
-                continue
-            cell = key0 // (self.G * self.H)
-            h = self.h_of(cell % self.nx, cell // self.nx)
-            if h == math.inf:
-                continue
-            path = sf.path(q, pose) if self.G == 2 else None  # else made when a plan takes it
-            gear = 1 if path is not None and path.gear < 0 else 0
-            self.start_paths.append(path)
-            self.seed_edges.append((key0 + gear, float(sf.distance(q, pose)) if path is None else path.cost, h))
-            self.verified.append(None)
-            joined += 1
 
     def fresh(self, weight: float, goal_cost: float) -> None:
         n = _INITIAL_TABLE
@@ -280,11 +302,10 @@ class _Search:
         self.I[K.I_EXPANDED] = self.expanded
         self.I[K.I_LIMIT], self.I[K.I_CAP] = self.limit, self.cap
         self.F[K.F_GOAL_COST], self.F[K.F_WEIGHT], self.F[K.F_RATIO] = goal_cost, weight, ANALYTIC_RATIO
-        for e, edge in enumerate(self.seed_edges):
-            if edge is None:
-                continue
-            key, cost, h = edge
-            K.seed(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.I, self.F, key, cost, h, e)
+        live = [(e, *edge) for e, edge in enumerate(self.seed_edges) if edge is not None]
+        K.seed(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.I, self.F,
+               np.array([x[1] for x in live], np.int64), np.array([x[2] for x in live], np.float64),
+               np.array([x[3] for x in live], np.float64), np.array([x[0] for x in live], np.int64))
 
     def grow_table(self) -> None:
         n = 2 * len(self.keys)
@@ -311,8 +332,7 @@ class _Search:
 
     def try_analytic(self) -> None:
         key = int(self.I[K.I_REQ_KEY])
-        s = K.find(self.keys, key)
-        g = self.g[s]
+        g = self.F[K.F_REQ_G]
         sf, world = self.ctx.sf, self.ctx.world
         path = sf.path(self.pose(key), self.problem.goal)
         if g + path.cost < self.F[K.F_GOAL_COST] - 1e-12:
@@ -349,23 +369,14 @@ class _Search:
     def plan(self) -> tuple[list, list]:
         """The best plan found: its states (start first) and the exact path of each leg."""
         key = int(self.I[K.I_GOAL_KEY])
-        legs, states = [], []
         tail = self.analytic.get(key) if self.I[K.I_GOAL_KIND] == 1 else None
-        while True:
-            s = K.find(self.keys, key)
-            p = int(self.prim[s])
-            states.append(self.pose(key))
-            if p < 0:
-                legs.append(self.start_path(-p - 1))
-                break
-            parent = int(self.par[s])
-            prim = self.lat.primitive(p)
-            px, py, _ = self.pose(parent)
-            legs.append(placed(prim.path, px, py))
-            key = parent
-        states.append(self.problem.start)
-        states.reverse()
-        legs.reverse()
+        keys, prims = K.chain(self.keys, self.par, self.prim, key)
+        states = [self.pose(int(k)) for k in keys[::-1]]
+        legs = [self.start_path(-int(prims[-1]) - 1)]
+        for i in range(len(keys) - 2, -1, -1):  # from the state after the start edge's
+            px, py, _ = states[len(keys) - 2 - i]
+            legs.append(placed(self.lat.primitive(int(prims[i])).path, px, py))
+        states.insert(0, self.problem.start)
         if tail is not None:
             states.append(self.problem.goal)
             legs.append(tail)
@@ -416,8 +427,7 @@ def preload(problem, world) -> None:
     lat = lattice_for(problem, make=False)
     if lat is None:
         return
-    for p in range(len(lat.pstart)):
-        lat.primitive(p)
+    lat.make_all()
     grids(problem, world, lat.resolution)
 
 
