@@ -39,7 +39,9 @@ import shapely
 from maps.convert import rectangles
 from maps.errors import MapFormatError
 from maps.footprint import Footprint
-from maps.gridcheck import CLEAR_MARGIN, build_masks, first_hit, pack_pieces, poses_free, segments_verdict, spans_verdict
+from maps.gridcheck import (CLEAR_MARGIN, build_masks, first_hit, pack_pieces, poses_free, rect_buckets, segments_verdict,
+                            spans_verdict)
+from maps.gridcheck import clearances as grid_clearances
 from maps.map import Map
 from steering import Path
 from steering.base import as_pose, as_poses
@@ -55,6 +57,8 @@ SPAN = 0.25
 #: largest side (m) of one obstacle primitive: FCL's conservative advancement misses contacts
 #: far from the centre of large boxes (measured: 16 of 200 approaches missed on a 20 m box, 0 on 2 m)
 TILE = 2.0
+#: side (m) of the buckets of the obstacle rectangles that the clearance looks through, nearest first
+CLEARANCE_BUCKET = 1.0
 #: thickness of the walls around the bounds (m), more than a span
 WALL = 1.0
 
@@ -126,6 +130,7 @@ class CollisionWorld:
             self._cmasks, self._cmcounts = build_masks(footprint, map.resolution, margin=self._margin)
             self._pieces, self._counts = pack_pieces(footprint)
             self._field = clearance_field(map)
+            self._rect_buckets()  # made now, so that a zygote's forks inherit it
 
     # -- the world in FCL ------------------------------------------------------------------------
 
@@ -254,9 +259,11 @@ class CollisionWorld:
     def clearance(self, pose) -> float:
         """Distance (m) from the footprint at ``pose`` to the nearest obstacle or the map's edge; 0 in collision.
 
-        Computed with shapely (GEOS), which is exact: FCL's box-box distance was
-        measured 8 mm off at 2.2 m on depot, and its broad-phase distance query
-        sometimes returned a farther obstacle than the nearest.
+        Exact: on grid maps by maps.gridcheck.clearances (the footprint's
+        pieces, or its circle, against the merged obstacle rectangles), else
+        with shapely (GEOS).  Not FCL's: its box-box distance was measured 8 mm
+        off at 2.2 m on depot, and its broad-phase distance query sometimes
+        returned a farther obstacle than the nearest.
         """
         return float(self.clearances(np.array([as_pose(pose)]))[0])
 
@@ -267,8 +274,13 @@ class CollisionWorld:
         free = np.flatnonzero(self.are_free(q)) if len(q) else np.zeros(0, np.int64)
         if not len(free):
             return out
+        m = self.map
+        if self._field is not None and not m.polygons:
+            out[free] = grid_clearances(q[free], self._rects, *self._rect_buckets(), self._bounds, self._pieces,
+                                        self._counts, -1.0 if self.footprint.radius is None else self.footprint.radius,
+                                        self._reach)
+            return out
         if self._shapes is None:
-            m = self.map
             geoms = list(shapely.box(*self._rects.T)) if len(self._rects) else []
             geoms += list(m.polygons)
             self._shapes = shapely.STRtree(np.array(geoms, dtype=object)) if geoms else False
@@ -280,6 +292,18 @@ class CollisionWorld:
             d[i] = np.minimum(d[i], near)
         out[free] = d
         return out
+
+    def _rect_buckets(self) -> tuple:
+        """The obstacle rectangles' bucket index (maps.gridcheck.rect_buckets) over the bounds, made once."""
+        def make():
+            x0, y0, x1, y1 = self._bounds
+            size = max(CLEARANCE_BUCKET, self.map.resolution)
+            nbx, nby = max(1, math.ceil((x1 - x0) / size)), max(1, math.ceil((y1 - y0) / size))
+            rects = np.ascontiguousarray(self._rects, dtype=np.float64).reshape(-1, 4)
+            ptr, idx = rect_buckets(rects, float(x0), float(y0), size, nbx, nby)
+            return ptr, idx, float(x0), float(y0), size, nbx, nby
+
+        return self.derived("clearance buckets", make)
 
     # -- paths -----------------------------------------------------------------------------------
 

@@ -283,3 +283,121 @@ def segments_verdict(starts, twists, durations, reach, dist, res, ox, oy, bounds
         if out[k] == 1:
             return out
     return out
+
+
+# ---- clearance: exact distances from the footprint to the obstacle rectangles and the bounds -------------
+
+@numba.njit(cache=True)
+def rect_buckets(rects, x0, y0, size, nbx, nby):
+    """A bucket index of the (R, 4) rectangles (x0, y0, x1, y1): buckets of ``size`` m from (x0, y0), nbx
+    to a row; bucket b holds idx[ptr[b]:ptr[b + 1]], every rectangle that overlaps it."""
+    count = np.zeros(nbx * nby + 1, np.int64)
+    for pass_ in range(2):
+        if pass_ == 1:
+            for b in range(nbx * nby):
+                count[b + 1] += count[b]
+            idx = np.empty(count[-1], np.int64)
+            fill = count[:-1].copy()
+        for j in range(rects.shape[0]):
+            i0 = min(max(int(math.floor((rects[j, 0] - x0) / size)), 0), nbx - 1)
+            i1 = min(max(int(math.floor((rects[j, 2] - x0) / size)), 0), nbx - 1)
+            k0 = min(max(int(math.floor((rects[j, 1] - y0) / size)), 0), nby - 1)
+            k1 = min(max(int(math.floor((rects[j, 3] - y0) / size)), 0), nby - 1)
+            for k in range(k0, k1 + 1):
+                for i in range(i0, i1 + 1):
+                    if pass_ == 0:
+                        count[k * nbx + i + 1] += 1
+                    else:
+                        idx[fill[k * nbx + i]] = j
+                        fill[k * nbx + i] += 1
+    return count, idx
+
+
+@numba.njit(cache=True, inline="always")
+def _point_segment(px, py, ax, ay, bx, by):
+    dx, dy = bx - ax, by - ay
+    ll = dx * dx + dy * dy
+    t = 0.0 if ll == 0.0 else min(1.0, max(0.0, ((px - ax) * dx + (py - ay) * dy) / ll))
+    ex, ey = ax + t * dx - px, ay + t * dy - py
+    return math.sqrt(ex * ex + ey * ey)
+
+
+@numba.njit(cache=True, inline="always")
+def _point_rect(px, py, x0, y0, x1, y1):
+    dx = max(x0 - px, 0.0, px - x1)
+    dy = max(y0 - py, 0.0, py - y1)
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@numba.njit(cache=True)
+def _polygon_rect(vx, vy, n, x0, y0, x1, y1):
+    """Distance (m) between a convex polygon (n vertices) and a rectangle that do not overlap (0 if a
+    vertex of one lies in the other): over both ways, the least distance from a vertex to the other's
+    boundary, which is where two disjoint convex polygons come closest."""
+    d = math.inf
+    for i in range(n):
+        d = min(d, _point_rect(vx[i], vy[i], x0, y0, x1, y1))
+    cx, cy = (x0, x1, x1, x0), (y0, y0, y1, y1)
+    for c in range(4):
+        for i in range(n):
+            j = (i + 1) % n
+            d = min(d, _point_segment(cx[c], cy[c], vx[i], vy[i], vx[j], vy[j]))
+    return d
+
+
+@numba.njit(cache=True)
+def clearances(poses, rects, ptr, idx, bx0, by0, size, nbx, nby, bounds, pieces, counts, radius, reach):
+    """(N,) distance (m) from the footprint at each free pose (N, 3) to the nearest of the rectangles (bucket
+    index from :func:`rect_buckets`) and the edge of ``bounds``: exact, for a footprint inside the bounds
+    that overlaps no rectangle (a circle of ``radius`` when it is >= 0, else the convex pieces)."""
+    out = np.empty(poses.shape[0])
+    P = pieces.shape[0]
+    V = pieces.shape[1]
+    vx, vy = np.empty((max(P, 1), V)), np.empty((max(P, 1), V))
+    for q in range(poses.shape[0]):
+        x, y, th = poses[q, 0], poses[q, 1], poses[q, 2]
+        if radius >= 0.0:
+            best = min(x - bounds[0], bounds[2] - x, y - bounds[1], bounds[3] - y) - radius
+        else:
+            c, s = math.cos(th), math.sin(th)
+            best = math.inf
+            for p in range(P):
+                for i in range(counts[p]):
+                    vx[p, i] = x + c * pieces[p, i, 0] - s * pieces[p, i, 1]
+                    vy[p, i] = y + s * pieces[p, i, 0] + c * pieces[p, i, 1]
+                    best = min(best, vx[p, i] - bounds[0], bounds[2] - vx[p, i], vy[p, i] - bounds[1],
+                               bounds[3] - vy[p, i])
+        best = max(best, 0.0)
+        # buckets in rings about the reference point's, until a ring is farther than the best found
+        bi, bk = int(math.floor((x - bx0) / size)), int(math.floor((y - by0) / size))
+        ring = 0
+        while best > 0.0:
+            if ring > 0 and (ring - 1) * size - reach >= best:
+                break
+            if ring > nbx + nby:
+                break
+            for k in range(bk - ring, bk + ring + 1):
+                if k < 0 or k >= nby:
+                    continue
+                step = 1 if (k == bk - ring or k == bk + ring) else 2 * ring
+                i = bi - ring
+                while i <= bi + ring:
+                    if 0 <= i < nbx:
+                        b = k * nbx + i
+                        for t in range(ptr[b], ptr[b + 1]):
+                            j = idx[t]
+                            dr = _point_rect(x, y, rects[j, 0], rects[j, 1], rects[j, 2], rects[j, 3])
+                            if dr - reach >= best:
+                                continue
+                            if radius >= 0.0:
+                                d = dr - radius
+                            else:
+                                d = math.inf
+                                for p in range(P):
+                                    d = min(d, _polygon_rect(vx[p], vy[p], counts[p], rects[j, 0], rects[j, 1],
+                                                             rects[j, 2], rects[j, 3]))
+                            best = min(best, max(d, 0.0))
+                    i += step if step > 0 else 1
+            ring += 1
+        out[q] = best
+    return out

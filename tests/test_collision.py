@@ -214,6 +214,48 @@ def test_clearance(rng):
     assert world.clearance((1.0, 1.0, 0.0) if not world.is_free((1.0, 1.0, 0.0)) else (-5.0, 0.0, 0.0)) == 0.0
 
 
+def open_hall():
+    """A 30 x 20 m hall, 0.05 m cells, with a few blocks and a wall: clearances of metres, found buckets away."""
+    occ = np.zeros((400, 600), dtype=bool)
+    occ[100:120, 100:140] = True
+    occ[250:262, 380:500] = True
+    occ[300:400, 200:204] = True
+    occ[30:34, 520:524] = True
+    return maps.Map.from_grid(occ, 0.05, origin=(-3.0, 2.0))
+
+
+@pytest.mark.parametrize("where", ["warehouse", "hall"])
+@pytest.mark.parametrize("shape", ["box", "arrow", "disc"])
+def test_clearances_on_a_grid_equal_shapely_distances(rng, shape, where):
+    """The compiled clearance (grid maps) against shapely, written here: the footprint's distance to the union
+    of the occupied cell squares and to the map's edge, for a box, a concave arrowhead and a disc (its exact
+    circle: the centre's distance less the radius), on free poses of the synthetic warehouse (many close to
+    a rack) and of an open hall (metres from anything)."""
+    m = synthetic_grid() if where == "warehouse" else open_hall()
+    footprint, ref = {"box": (BOX, Reference(m, box_corners())),
+                      "arrow": (Footprint.polygon(ARROW), Reference(m, ARROW)),
+                      "disc": (Footprint.circle(0.25), DiscReference(m, 0.25))}[shape]
+    world = CollisionWorld(m, footprint)
+    obstacles = shapely.union_all(ref.geoms)
+    edge = shapely.box(*m.bounds).exterior
+    poses = free_poses(world, ref, rng, 600)
+    poses = poses[world.are_free(poses)]
+    if shape == "disc":
+        centres = shapely.points(poses[:, :2])
+        expect = np.minimum(shapely.distance(centres, obstacles), shapely.distance(centres, edge)) - 0.25
+    else:
+        fps = ref.footprints(poses)[0]
+        expect = np.minimum(shapely.distance(fps, obstacles), shapely.distance(fps, edge))
+    got = world.clearances(poses)
+    assert np.allclose(got, expect, rtol=0.0, atol=1e-9), np.abs(got - expect).max()
+    if where == "warehouse":
+        assert (expect < 0.05).sum() > 20  # close to a rack
+    else:
+        assert (expect > 2.0).sum() > 50  # several buckets from the nearest obstacle
+    off = np.array([(m.bounds[2] + 1.0, m.bounds[1] + 1.0, 0.0)])  # off the map: in collision
+    assert world.clearances(off)[0] == 0.0
+
+
 def test_small_world_by_hand():
     # a 4 x 3 m room with a 1 m block in the middle, 0.1 m cells
     occ = np.zeros((30, 40), dtype=bool)
