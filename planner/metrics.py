@@ -47,18 +47,19 @@ def curvature_figures(path: Path) -> dict:
 
 
 def smoothness(points: np.ndarray) -> float:
-    """OMPL's PathGeometric::smoothness of a polyline (N, 2)."""
-    s = 0.0
-    for i in range(2, len(points)):
-        a = math.dist(points[i - 2], points[i - 1])
-        b = math.dist(points[i - 1], points[i])
-        c = math.dist(points[i - 2], points[i])
-        if a > 1e-12 and b > 1e-12:
-            cos = (a * a + b * b - c * c) / (2 * a * b)
-            if -1.0 <= cos <= 1.0:
-                k = 2.0 * (math.pi - math.acos(cos)) / (a + b)
-                s += k * k
-    return s
+    """OMPL's PathGeometric::smoothness of a polyline (N, 2), over all its triples at once."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(p) < 3:
+        return 0.0
+    a = np.hypot(*(p[1:-1] - p[:-2]).T)
+    b = np.hypot(*(p[2:] - p[1:-1]).T)
+    c = np.hypot(*(p[2:] - p[:-2]).T)
+    ok = (a > 1e-12) & (b > 1e-12)
+    a, b, c = a[ok], b[ok], c[ok]
+    cos = (a * a + b * b - c * c) / (2 * a * b)
+    keep = (cos >= -1.0) & (cos <= 1.0)
+    k = 2.0 * (math.pi - np.arccos(cos[keep])) / (a[keep] + b[keep])
+    return float(np.sum(k * k))
 
 
 def path_metrics(path: Path, world=None) -> dict:

@@ -146,6 +146,28 @@ def test_metrics_of_a_full_circle():
     assert smoothness(pts) == pytest.approx((len(pts) - 2) * 0.25, rel=0.01)
 
 
+def test_smoothness_is_ompls(rng):
+    """planner.metrics.smoothness against OMPL's own PathGeometric::smoothness, on random and nearly
+    straight polylines in the plane."""
+    from ompl import base as ob
+    from ompl import geometric as og
+
+    space = ob.RealVectorStateSpace(2)
+    space.setBounds(-100.0, 100.0)
+    si = ob.SpaceInformation(space)
+    for n in (3, 4, 40, 300):
+        for kind in ("random", "straight"):
+            pts = rng.normal(size=(n, 2))
+            if kind == "straight":
+                pts = np.cumsum(np.abs(pts) + 1.0, axis=0) * 0.1
+            path = og.PathGeometric(si)
+            for x, y in pts:
+                st = space.allocState()
+                st[0], st[1] = float(x), float(y)
+                path.append(st)
+            assert smoothness(pts) == pytest.approx(path.smoothness(), rel=1e-9, abs=1e-12)
+
+
 def test_metrics_of_an_s_curve_with_a_cusp():
     # forward along a left quarter circle (r = 1), then back along it to the start: one cusp
     rs = ReedsShepp(1.0)
