@@ -275,10 +275,9 @@ class CollisionWorld:
         if not len(free):
             return out
         m = self.map
-        if self._field is not None and not m.polygons:
-            out[free] = grid_clearances(q[free], self._rects, *self._rect_buckets(), self._bounds, self._pieces,
-                                        self._counts, -1.0 if self.footprint.radius is None else self.footprint.radius,
-                                        self._reach)
+        if self._field is not None:  # a grid map without polygons
+            _, _, _, _, bounds, pieces, counts, radius, _, _ = self.grid_args()
+            out[free] = grid_clearances(q[free], *self._rect_buckets(), bounds, pieces, counts, radius, self._reach)
             return out
         if self._shapes is None:
             geoms = list(shapely.box(*self._rects.T)) if len(self._rects) else []
@@ -294,14 +293,15 @@ class CollisionWorld:
         return out
 
     def _rect_buckets(self) -> tuple:
-        """The obstacle rectangles' bucket index (maps.gridcheck.rect_buckets) over the bounds, made once."""
+        """The obstacle rectangles and their bucket index over the bounds (maps.gridcheck.rect_buckets), as
+        maps.gridcheck.clearances takes them, made once."""
         def make():
             x0, y0, x1, y1 = self._bounds
             size = max(CLEARANCE_BUCKET, self.map.resolution)
             nbx, nby = max(1, math.ceil((x1 - x0) / size)), max(1, math.ceil((y1 - y0) / size))
             rects = np.ascontiguousarray(self._rects, dtype=np.float64).reshape(-1, 4)
             ptr, idx = rect_buckets(rects, float(x0), float(y0), size, nbx, nby)
-            return ptr, idx, float(x0), float(y0), size, nbx, nby
+            return rects, ptr, idx, float(x0), float(y0), size, nbx, nby
 
         return self.derived("clearance buckets", make)
 

@@ -291,26 +291,26 @@ def segments_verdict(starts, twists, durations, reach, dist, res, ox, oy, bounds
 def rect_buckets(rects, x0, y0, size, nbx, nby):
     """A bucket index of the (R, 4) rectangles (x0, y0, x1, y1): buckets of ``size`` m from (x0, y0), nbx
     to a row; bucket b holds idx[ptr[b]:ptr[b + 1]], every rectangle that overlaps it."""
-    count = np.zeros(nbx * nby + 1, np.int64)
-    for pass_ in range(2):
-        if pass_ == 1:
-            for b in range(nbx * nby):
-                count[b + 1] += count[b]
-            idx = np.empty(count[-1], np.int64)
-            fill = count[:-1].copy()
-        for j in range(rects.shape[0]):
-            i0 = min(max(int(math.floor((rects[j, 0] - x0) / size)), 0), nbx - 1)
-            i1 = min(max(int(math.floor((rects[j, 2] - x0) / size)), 0), nbx - 1)
-            k0 = min(max(int(math.floor((rects[j, 1] - y0) / size)), 0), nby - 1)
-            k1 = min(max(int(math.floor((rects[j, 3] - y0) / size)), 0), nby - 1)
-            for k in range(k0, k1 + 1):
-                for i in range(i0, i1 + 1):
-                    if pass_ == 0:
-                        count[k * nbx + i + 1] += 1
-                    else:
-                        idx[fill[k * nbx + i]] = j
-                        fill[k * nbx + i] += 1
-    return count, idx
+    span = np.empty((rects.shape[0], 4), np.int64)  # per rectangle, its first and last bucket column and row
+    ptr = np.zeros(nbx * nby + 1, np.int64)
+    for j in range(rects.shape[0]):
+        span[j, 0] = min(max(int(math.floor((rects[j, 0] - x0) / size)), 0), nbx - 1)
+        span[j, 1] = min(max(int(math.floor((rects[j, 2] - x0) / size)), 0), nbx - 1)
+        span[j, 2] = min(max(int(math.floor((rects[j, 1] - y0) / size)), 0), nby - 1)
+        span[j, 3] = min(max(int(math.floor((rects[j, 3] - y0) / size)), 0), nby - 1)
+        for k in range(span[j, 2], span[j, 3] + 1):
+            for i in range(span[j, 0], span[j, 1] + 1):
+                ptr[k * nbx + i + 1] += 1
+    for b in range(nbx * nby):
+        ptr[b + 1] += ptr[b]
+    idx = np.empty(ptr[-1], np.int64)
+    fill = ptr[:-1].copy()
+    for j in range(rects.shape[0]):
+        for k in range(span[j, 2], span[j, 3] + 1):
+            for i in range(span[j, 0], span[j, 1] + 1):
+                idx[fill[k * nbx + i]] = j
+                fill[k * nbx + i] += 1
+    return ptr, idx
 
 
 @numba.njit(cache=True, inline="always")
@@ -397,7 +397,7 @@ def clearances(poses, rects, ptr, idx, bx0, by0, size, nbx, nby, bounds, pieces,
                                     d = min(d, _polygon_rect(vx[p], vy[p], counts[p], rects[j, 0], rects[j, 1],
                                                              rects[j, 2], rects[j, 3]))
                             best = min(best, max(d, 0.0))
-                    i += step if step > 0 else 1
+                    i += step
             ring += 1
         out[q] = best
     return out
