@@ -168,13 +168,12 @@ class SampledRefusal:
                 np.zeros(1, np.int64), 1.0, False)
 
     def refuses(self, a, b) -> bool:
-        if not self.on:
-            return False
-        return not steer_samples_free(self.model, self.pp, float(a[0]), float(a[1]), float(a[2]),
-                                      np.asarray(b, dtype=np.float64), *self.grid, *self.scratch)
+        """:meth:`refused` for one goal pose b."""
+        return bool(self.refused(a, b)[0])
 
     def refused(self, a, goals: np.ndarray) -> np.ndarray:
-        """(N,) bool: :meth:`refuses` of the path from pose a to each of goals (N, 3)."""
+        """(N,) bool: whether poses sampled along the steering path from pose a to each of goals (N, 3)
+        prove that it collides (:func:`steer_refused`; never on a polygon map)."""
         goals = np.ascontiguousarray(goals, dtype=np.float64).reshape(-1, 3)
         if not self.on:
             return np.zeros(len(goals), dtype=bool)

@@ -6,7 +6,7 @@ import pytest
 import maps
 from maps.collision import CollisionWorld
 from maps.footprint import Footprint
-from planner.sampled import SampledRefusal
+from planner.sampled import SampledRefusal, steer_samples_free
 from planner import Robot
 from steering import DiffDrive, Dubins, ReedsShepp
 
@@ -54,8 +54,10 @@ def test_the_farthest_join_not_refused_is_the_one_a_scan_finds(rng):
             expect = next((j for j in range(hi - 1, lo - 1, -1) if wanted[j] and not refusal.refuses(a, q[j])), -1)
             assert refusal.last_unrefused(a, q, wanted, lo, hi) == expect
             found += expect >= 0
-        # the batch form (the lattice's start edges) says what the one-by-one form says
-        assert np.array_equal(refusal.refused(a, q[:40]), [refusal.refuses(a, b) for b in q[:40]])
+        # the batch form (the lattice's start edges) says what the compiled one-pose check says
+        assert np.array_equal(refusal.refused(a, q[:40]),
+                              [not steer_samples_free(refusal.model, refusal.pp, *map(float, a), b, *refusal.grid,
+                                                      *refusal.scratch) for b in q[:40]])
     assert found > 10
 
 
