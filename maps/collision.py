@@ -61,6 +61,8 @@ TILE = 2.0
 CLEARANCE_BUCKET = 1.0
 #: thickness of the walls around the bounds (m), more than a span
 WALL = 1.0
+#: segments a world remembers that path_free has passed (then it starts afresh)
+PROVEN_CAP = 4096
 
 
 def _tiles(x0: float, y0: float, x1: float, y1: float):
@@ -124,6 +126,7 @@ class CollisionWorld:
         self._shapes = None
         self._field = None
         self._derived: dict = {}
+        self._proven: dict = {}  # segments path_free has passed, keyed by motion: certification skips them
         if map.is_grid and not map.polygons:
             self._masks, self._mcounts = build_masks(footprint, map.resolution)
             self._margin = CLEAR_MARGIN * map.resolution
@@ -403,14 +406,19 @@ class CollisionWorld:
         return t_hit  # the contact lies at the sampled hit itself (FCL found none before it)
 
     def first_collision(self, path: Path) -> Contact | None:
-        """The first contact along the path by exact continuous collision, or None if it is free."""
+        """The first contact along the path by exact continuous collision, or None if it is free.
+
+        A segment that :meth:`path_free` has passed already (a plan's joins, checked before they were
+        taken) is not checked again: it is the same check of the same motion.
+        """
         if not self._start_free(path.start):
             return Contact(0 if path.segments else -1, 0.0, tuple(path.start))
-        segs = path.segments
+        todo = [k for k, seg in enumerate(path.segments) if _motion(seg) not in self._proven]
+        segs = [path.segments[k] for k in todo]
         verdict = self._verdicts(np.array([s.start for s in segs]), np.array([s.twist for s in segs]),
                                  np.array([s.duration for s in segs])) if segs and self._field is not None else None
-        for k, seg in enumerate(segs):
-            if verdict is not None and verdict[k] == 0:
+        for i, (k, seg) in enumerate(zip(todo, segs)):
+            if verdict is not None and verdict[i] == 0:
                 continue  # certified free
             t = self._segment_contact(seg, stop_at_first_sample=False)
             if t is not None:
@@ -423,8 +431,13 @@ class CollisionWorld:
         segs = path.segments
         if not segs:
             return self._start_free(path.start)
-        return self.segments_free(np.array([s.start for s in segs]), np.array([s.twist for s in segs]),
+        free = self.segments_free(np.array([s.start for s in segs]), np.array([s.twist for s in segs]),
                                   np.array([s.duration for s in segs]))
+        if free:
+            if len(self._proven) >= PROVEN_CAP:
+                self._proven.clear()
+            self._proven.update((_motion(seg), None) for seg in segs)
+        return free
 
     def segments_free(self, starts: np.ndarray, twists: np.ndarray, durations: np.ndarray) -> bool:
         """path_free for a path given as arrays: segment starts (K, 3), body twists (K, 3), durations (K,)."""
@@ -473,6 +486,11 @@ def boxes_near(x, y, th, vx, vy, w, t0, t1, reach, boxes) -> np.ndarray:
             out[k] = j
             k += 1
     return out[:k]
+
+
+def _motion(seg) -> tuple:
+    # what the continuous check of a segment depends on
+    return seg.start, seg.twist, seg.duration
 
 
 def _segment(start, twist, duration):

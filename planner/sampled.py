@@ -38,10 +38,16 @@ def model_of(sf) -> tuple[int, np.ndarray]:
     return OMNI, np.zeros(3)
 
 
+#: a motion that collides usually overlaps an obstacle for many consecutive samples: every COARSE-th
+#: sample is looked at first, which refuses most colliding motions in a fraction of the looks
+COARSE = 16
+
+
 @numba.njit(cache=True)
 def _twist_samples_free(x, y, th, vx, vy, w, t, step, reach, occ, clear, res, ox, oy, bounds, pieces, counts, radius,
-                        masks, mcounts):
-    """Whether the poses every ``step`` m (and step / reach rad) along a constant twist are all free.
+                        masks, mcounts, every):
+    """Whether every ``every``-th of the poses ``step`` m (and step / reach rad) apart along a constant
+    twist is free.
 
     Where the clearance field shows more room about the reference point than the footprint's reach, the
     samples whose reference point lies within that margin are free without a look (the footprint stays
@@ -51,7 +57,7 @@ def _twist_samples_free(x, y, th, vx, vy, w, t, step, reach, occ, clear, res, ox
     extent = max(abs(speed * t), abs(w * t) * reach)
     n = max(1, int(math.ceil(extent / step)))
     ny, nx = occ.shape
-    i = 1
+    i = every
     while i <= n:
         px, py, pt = twist_pose(x, y, th, vx, vy, w, t * i / n)
         cx, cy = int(math.floor((px - ox) / res)), int(math.floor((py - oy) / res))
@@ -60,23 +66,22 @@ def _twist_samples_free(x, y, th, vx, vy, w, t, step, reach, occ, clear, res, ox
             if room > 0.0:
                 if speed * t <= 0.0:
                     return True  # a turn in place: the footprint never leaves the disc that is free
-                i += 1 + int(room / (speed * t / n))
+                i += every * (1 + int(room / (every * speed * t / n)))
                 continue
         if not pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3], pieces, counts,
                           radius, masks, mcounts, masks.shape[0]):
             return False
-        i += 1
+        i += every
     return True
 
 
 @numba.njit(cache=True)
-def steer_samples_free(model, pp, x, y, th, goal, occ, clear, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts,
-                       reach, raw, bk, bl, spin, val):
-    """Whether the steering path from (x, y, th) to the goal, as the steering function makes it (``pp``: its
-    parameters), has all its poses free, sampled every half cell: a cheap refusal of analytic expansions
-    that collide, before the exact continuous check."""
-    step = 0.5 * res
+def steer_pieces(model, pp, x, y, th, goal, raw, bk, bl, spin, val, out) -> int:
+    """The constant twists of the steering path from (x, y, th) to the goal, as the steering function makes
+    it (``pp``: its parameters): rows (x, y, theta at the piece's start, vx, vy, omega, duration) of ``out``
+    (at least 5 x 7); returns how many."""
     gx, gy, gt = goal[0], goal[1], goal[2]
+    m = 0
     if model == DUBINS or model == REEDS_SHEPP:
         r = pp[0]
         lx, ly, phi = to_local(x, y, th, gx, gy, gt, r)
@@ -92,11 +97,10 @@ def steer_samples_free(model, pp, x, y, th, goal, occ, clear, res, ox, oy, bound
             t = abs(bl[i]) * r
             if t <= 1e-12:
                 continue
-            if not _twist_samples_free(x, y, th, d, 0.0, bk[i] * d / r, t, step, reach, occ, clear, res, ox, oy, bounds,
-                                       pieces, counts, radius, masks, mcounts):
-                return False
+            out[m, 0], out[m, 1], out[m, 2], out[m, 3], out[m, 4], out[m, 5], out[m, 6] = x, y, th, d, 0.0, bk[i] * d / r, t
+            m += 1
             x, y, th = twist_pose(x, y, th, d, 0.0, bk[i] * d / r, t)
-        return True
+        return m
     if model == DIFF_DRIVE:
         two_b = pp[0]
         ux, uy, uphi = dd_unit_args(x, y, th, gx, gy, gt, two_b)
@@ -110,15 +114,31 @@ def steer_samples_free(model, pp, x, y, th, goal, occ, clear, res, ox, oy, bound
                 vx, w, dur = 0.0, sign, 2.0 * abs(t)
             else:
                 vx, w, dur = sign, 0.0, abs(t) * two_b
-            if not _twist_samples_free(x, y, th, vx, 0.0, w, dur, step, reach, occ, clear, res, ox, oy, bounds, pieces,
-                                       counts, radius, masks, mcounts):
-                return False
+            out[m, 0], out[m, 1], out[m, 2], out[m, 3], out[m, 4], out[m, 5], out[m, 6] = x, y, th, vx, 0.0, w, dur
+            m += 1
             x, y, th = twist_pose(x, y, th, vx, 0.0, w, dur)
-        return True
+        return m
     dx, dy, dth = relative_pose(x, y, th, gx, gy, gt)
     vx, vy, w = twist_between(dx, dy, dth)
-    return _twist_samples_free(x, y, th, vx, vy, w, 1.0, step, reach, occ, clear, res, ox, oy, bounds, pieces, counts,
-                               radius, masks, mcounts)
+    out[0, 0], out[0, 1], out[0, 2], out[0, 3], out[0, 4], out[0, 5], out[0, 6] = x, y, th, vx, vy, w, 1.0
+    return 1
+
+
+@numba.njit(cache=True)
+def steer_samples_free(model, pp, x, y, th, goal, occ, clear, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts,
+                       reach, raw, bk, bl, spin, val):
+    """Whether the steering path from (x, y, th) to the goal, as the steering function makes it (``pp``: its
+    parameters), has all its poses free, sampled every half cell (every COARSE-th first): a cheap refusal of
+    motions that collide, before the exact continuous check."""
+    seg = np.empty((5, 7))
+    m = steer_pieces(model, pp, x, y, th, goal, raw, bk, bl, spin, val, seg)
+    for every in (COARSE, 1):
+        for i in range(m):
+            if not _twist_samples_free(seg[i, 0], seg[i, 1], seg[i, 2], seg[i, 3], seg[i, 4], seg[i, 5], seg[i, 6],
+                                       0.5 * res, reach, occ, clear, res, ox, oy, bounds, pieces, counts, radius,
+                                       masks, mcounts, every):
+                return False
+    return True
 
 
 @numba.njit(cache=True)

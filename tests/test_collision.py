@@ -13,6 +13,7 @@ from maps.collision import CollisionWorld
 from maps.gridcheck import span_verdict
 from maps.footprint import Footprint
 from steering import DiffDrive, Omni, ReedsShepp
+from steering.path import concatenate
 
 SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "maps")
 needs_shared = pytest.mark.skipif(not os.path.isdir(SHARED), reason="../shared/data is not in this clone (developers' workspace only)")
@@ -280,6 +281,25 @@ def test_small_world_by_hand():
         pytest.approx([0.35, 0.0], abs=1e-3)
 
 
+
+def test_certification_after_path_free_finds_the_same_contact():
+    # a plan's joins pass path_free before certification, which then does not check them again: a path of
+    # such joins and a colliding one gets the contact a world that has checked nothing finds
+    occ = np.zeros((30, 40), dtype=bool)
+    occ[10:20, 15:25] = True
+    m = maps.Map.from_grid(occ, 0.1)
+    sf = ReedsShepp(0.5)
+    free = [sf.path((0.5, 0.5, 0.0), (1.2, 0.5, 0.0)), sf.path((1.2, 0.5, 0.0), (3.2, 0.5, 0.0)),
+            sf.path((3.2, 0.5, 0.0), (3.4, 2.5, math.pi / 2))]
+    into = sf.path((3.4, 2.5, math.pi / 2), (0.6, 2.5, math.pi))  # its second segment meets the block
+    whole = concatenate([*free, into])
+    seen = CollisionWorld(m, BOX)
+    assert all(seen.path_free(p) for p in free) and not seen.path_free(into)
+    c, ref = seen.first_collision(whole), CollisionWorld(m, BOX).first_collision(whole)
+    assert ref is not None and ref.segment >= sum(len(p.segments) for p in free)
+    assert c == ref
+    assert seen.first_collision(concatenate(free)) is None
+
 @needs_shared
 def test_circle_and_concave_footprints_agree_with_references(rng):
     m = real_map("depot")
@@ -393,6 +413,8 @@ def test_the_cheap_verdict_by_hand():
         y = 1.0 - 0.2 - gap
         assert _verdict(world, 0.5, y, 0.0, 0.5, 0.0, 0.0, 0.0, 4.0) == verdict
         path = ReedsShepp(0.5).path((0.5, y, 0.0), (2.5, y, 0.0))
-        assert world.path_free(path) and world.first_collision(path) is None  # free either way, by FCL if need be
+        # free either way, by FCL if need be (first_collision first: it does not check again what path_free passed)
+        assert world.first_collision(path) is None and world.path_free(path)
+        assert world.first_collision(path) is None
     assert _verdict(world, 0.5, 0.81, 0.0, 0.5, 0.0, 0.0, 0.0, 4.0) == 1  # 1 cm into the wall
     assert not world.path_free(ReedsShepp(0.5).path((0.5, 0.79, 0.0), (2.5, 0.81, 0.0)))

@@ -6,7 +6,7 @@ import pytest
 import maps
 from maps.collision import CollisionWorld
 from maps.footprint import Footprint
-from planner.sampled import SampledRefusal, steer_samples_free
+from planner.sampled import SampledRefusal, model_of, steer_pieces, steer_samples_free
 from planner import Robot
 from steering import DiffDrive, Dubins, ReedsShepp
 
@@ -39,6 +39,22 @@ def test_a_refusal_is_a_collision_of_the_steering_path(sf, rng):
         else:
             passed += 1  # free samples prove nothing: the exact check decides
     assert refused > 50 and passed > 50
+
+
+@pytest.mark.parametrize("sf", [Dubins(0.4), ReedsShepp(0.4, reverse_penalty=2.0, gear_change_penalty=0.5),
+                                DiffDrive(0.5, 1.0), Robot("omni").steering], ids=lambda sf: type(sf).__name__)
+def test_the_sampled_pieces_are_the_steering_paths_segments(sf, rng):
+    model, pp = model_of(sf)
+    out = np.zeros((5, 7))
+    for a, b in rng.uniform((-3, -3, -3.1), (3, 3, 3.1), (400, 2, 3)):
+        segs = [s for s in sf.path(a, b).segments if s.duration > 1e-12]
+        n = steer_pieces(model, pp, *map(float, a), b, np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_),
+                         np.zeros(4), out)
+        assert n == len(segs)
+        for row, seg in zip(out[:n], segs):
+            np.testing.assert_allclose(row[:3], seg.start, atol=1e-9)
+            # the same motion; the sampler's time scale is its own (it samples by distance and angle)
+            np.testing.assert_allclose(row[3:6] * row[6], np.array(seg.twist) * seg.duration, atol=1e-9)
 
 
 def test_the_farthest_join_not_refused_is_the_one_a_scan_finds(rng):
