@@ -22,6 +22,18 @@ worlds, and each plan counts in its planning time what was made for its job.  Th
 children and writes the exit status of each that failed to SOCKET.<pid>.exit, so a client
 whose child died can say how.  It exits when its stdin closes (its parent
 went away).
+
+Warm workers: a job of the planners in WARM_PLANNERS (which use no OMPL) is
+handed, with its connection, to a warm worker instead: a fork of the zygote
+that plans job after job (up to WORKER_JOBS), so such a plan pays no fork and
+none of a fresh process's first touches (every page it writes copied, every
+compiled kernel's first call); the protocol on the connection is the same, the
+pid being the worker's, so a client that kills it on time-out or cancel ends
+that worker and the zygote forks another when it needs one.  A new worker
+inherits the zygote's collision worlds, its job's made first; it keeps those
+and the ones it builds itself, and counts what it builds in that job's
+planning time too.  The zygote keeps at most MAX_WORKERS; a job that finds
+them all busy gets a fork of its own.
 """
 
 from __future__ import annotations
@@ -39,8 +51,16 @@ from collections import OrderedDict
 
 #: collision worlds the zygote keeps, most recently used last
 WORLDS = 4
+#: planners whose jobs go to a warm worker: they use no OMPL, whose seed takes effect only before its random
+#: numbers are first used (so an OMPL plan needs a process of its own)
+WARM_PLANNERS = ("lattice", "lattice-anytime", "subdivision")
+#: warm workers the zygote keeps at most, and the jobs a worker plans before it leaves (and another is forked)
+MAX_WORKERS = max(2, os.cpu_count() or 2)
+WORKER_JOBS = 2000
 #: seconds a client may take to send its job after connecting
 JOB_TIMEOUT = 10.0
+#: what a warm worker writes to the zygote when it has finished a job
+DONE = b"D"
 _worlds: OrderedDict = OrderedDict()
 
 
@@ -55,13 +75,14 @@ def _recv_exact(conn: socket.socket, n: int) -> bytes:
 
 
 def _job(conn: socket.socket):
-    """The (problem, fault) the client sent, or None if it sent none."""
+    """(the (problem, fault) the client sent, its pickle), or None if it sent none."""
     try:
         conn.settimeout(JOB_TIMEOUT)
         n = struct.unpack("<Q", _recv_exact(conn, 8))[0]
-        job = pickle.loads(_recv_exact(conn, n))
+        raw = _recv_exact(conn, n)
+        job = pickle.loads(raw)
         conn.settimeout(None)
-        return job
+        return job, raw
     except Exception:  # a client that went away or sent no job: nothing to plan
         return None
 
@@ -93,14 +114,15 @@ def _world(problem):
     return world, time.perf_counter() - t0
 
 
-def _child(conn: socket.socket, problem, fault, world, built: float) -> None:
+def _serve(conn: socket.socket, problem, fault, world, built: float) -> None:
+    """One job on its connection: this process's pid, then the plan's pickled Result."""
     from planner import run
     from planner.problem import Result
 
     try:
         conn.sendall(struct.pack("<Q", os.getpid()))
     except OSError:
-        os._exit(0)
+        return
     if fault == "segfault":
         os.kill(os.getpid(), signal.SIGSEGV)
     if fault == "hang":
@@ -113,10 +135,91 @@ def _child(conn: socket.socket, problem, fault, world, built: float) -> None:
         conn.sendall(pickle.dumps(result))
     except OSError:
         pass
-    os._exit(0)
 
 
-def _reap(path: str) -> None:
+def _child(conn: socket.socket, problem, fault, world, built: float) -> None:
+    try:
+        _serve(conn, problem, fault, world, built)
+    finally:
+        os._exit(0)
+
+
+def _worker(ctl: socket.socket) -> None:
+    """A warm worker's loop: jobs from the zygote on ``ctl`` (8 bytes of length with the client's
+    connection attached, then the pickled job), DONE back after each; it leaves when the zygote goes away or
+    after WORKER_JOBS jobs."""
+    for _ in range(WORKER_JOBS):
+        try:
+            head, fds, _, _ = socket.recv_fds(ctl, 8, 1)
+            if not head:
+                break
+            head += _recv_exact(ctl, 8 - len(head))
+            raw = _recv_exact(ctl, struct.unpack("<Q", head)[0])
+        except (OSError, EOFError):
+            break
+        if not fds:
+            continue
+        with socket.socket(fileno=fds[0]) as conn:
+            try:
+                problem, fault = pickle.loads(raw)
+            except Exception:
+                problem = None
+            if problem is not None:
+                _serve(conn, problem, fault, *_world(problem))
+        try:
+            ctl.sendall(DONE)
+        except OSError:
+            break
+
+
+def _fork_worker(listener: socket.socket, conn: socket.socket, workers: dict) -> dict | None:
+    """A new warm worker (None if it cannot be forked).  ``conn``, the client's connection, is handed to it
+    like any job's, not inherited (an inherited copy would hold the connection open after the answer)."""
+    ours, theirs = socket.socketpair()
+    try:
+        pid = os.fork()
+    except OSError:
+        ours.close()
+        theirs.close()
+        return None
+    if pid == 0:
+        try:
+            for f in (listener, conn, ours, *(w["ctl"] for w in workers.values())):
+                f.close()  # another worker's line held open here would not close when the zygote leaves
+            _worker(theirs)
+        finally:
+            os._exit(0)
+    theirs.close()
+    workers[pid] = w = {"pid": pid, "ctl": ours, "idle": False}
+    return w
+
+
+def _hand_over(w: dict, conn: socket.socket, raw: bytes) -> bool:
+    """Give worker ``w`` the job ``raw`` and its connection; False if it has gone."""
+    try:
+        socket.send_fds(w["ctl"], [struct.pack("<Q", len(raw))], [conn.fileno()])
+        w["ctl"].sendall(raw)
+    except OSError:
+        return False
+    w["idle"] = False
+    return True
+
+
+def _warm(problem, conn: socket.socket, raw: bytes, listener: socket.socket, workers: dict) -> bool:
+    """Whether the job went to a warm worker (an idle one, else a new one if there may be more)."""
+    if getattr(problem, "planner", None) not in WARM_PLANNERS:
+        return False
+    for w in list(workers.values()):
+        if w["idle"] and _hand_over(w, conn, raw):
+            return True
+    if len(workers) < MAX_WORKERS:
+        _world(problem)  # made here first, so that the new worker inherits it with the rest
+        w = _fork_worker(listener, conn, workers)
+        return w is not None and _hand_over(w, conn, raw)
+    return False
+
+
+def _reap(path: str, workers: dict) -> None:
     while True:
         try:
             pid, status = os.waitpid(-1, os.WNOHANG)
@@ -124,6 +227,9 @@ def _reap(path: str) -> None:
             return
         if pid == 0:
             return
+        w = workers.pop(pid, None)
+        if w is not None:
+            w["ctl"].close()
         code = -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
         if code == 0:
             continue
@@ -151,20 +257,34 @@ def main() -> None:
     sys.stdout.buffer.write(READY)
     sys.stdout.buffer.flush()
     stdin = sys.stdin.fileno()
+    workers: dict = {}  # pid -> {"pid", "ctl": the zygote's end of its line, "idle"}
     while True:
-        ready = select.select([listener, stdin], [], [], 0.2)[0]
-        _reap(path)
+        lines = {w["ctl"]: w for w in workers.values()}
+        ready = select.select([listener, stdin, *lines], [], [], 0.2)[0]
+        for ctl in ready:
+            if ctl in lines:
+                try:
+                    lines[ctl]["idle"] = ctl.recv(64).endswith(DONE)
+                except OSError:
+                    lines[ctl]["idle"] = False
+        _reap(path, workers)
         if stdin in ready and not os.read(stdin, 1 << 10):
             break  # the parent went away
         if listener in ready:
             conn, _ = listener.accept()
-            job = _job(conn)
-            if job is not None:
-                world, built = _world(job[0])
-                if os.fork() == 0:
-                    listener.close()
-                    _child(conn, *job, world, built)
+            got = _job(conn)
+            if got is not None:
+                job, raw = got
+                if not _warm(job[0], conn, raw, listener, workers):
+                    world, built = _world(job[0])
+                    if os.fork() == 0:
+                        listener.close()
+                        for w in workers.values():
+                            w["ctl"].close()
+                        _child(conn, *job, world, built)
             conn.close()
+    for w in workers.values():
+        w["ctl"].close()  # a worker leaves when its line closes
     listener.close()
     os._exit(0)
 

@@ -160,6 +160,69 @@ def test_worker_crash_and_hang_are_survived():
     assert solve(p).status == "exact"  # and the caller plans on
 
 
+def _zygote_job(problem):
+    """(the pid that answered, the Result) for one job sent by the zygote's socket protocol."""
+    import pickle
+    import socket
+    import struct
+
+    from planner import isolation
+
+    z = isolation._ready_zygote()
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
+        conn.connect(z["path"])
+        job = pickle.dumps((problem, None))
+        conn.sendall(struct.pack("<Q", len(job)) + job)
+        data = b""
+        while True:
+            b = conn.recv(1 << 16)
+            if not b:
+                break
+            data += b
+    return struct.unpack("<Q", data[:8])[0], pickle.loads(data[8:])
+
+
+def test_lattice_jobs_go_to_a_warm_worker_and_plan_as_in_process():
+    from planner.run import plan
+
+    m = lot()
+    robot = Robot("reeds-shepp", {"turning_radius": 1.5}, Footprint.box(1.0, 0.6))
+    probs = [Problem(m, robot, (2.0, 8.0, 0.0), goal, planner="lattice", time_limit=10.0, headings=8,
+                     heuristic_weight=w) for goal, w in (((21.0, 6.5, 0.0), 1.0), ((15.0, 2.0, 1.5), 1.1),
+                                                         ((21.0, 6.5, 0.0), 1.1))]
+    answers = [_zygote_job(p) for p in probs]
+    # one warm process plans them one after another (a fork per job would answer with a new pid each)
+    assert len({pid for pid, _ in answers}) == 1
+    for p, (_, r) in zip(probs, answers):
+        own = plan(p)
+        assert r.status == own.status == "exact" and np.array_equal(r.path.sample(0.05), own.path.sample(0.05))
+    # OMPL's planners still get a process each (its seed takes effect only before its first random number)
+    rrt = [_zygote_job(Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), seed=3, time_limit=2.0))[0]
+           for _ in range(2)]
+    assert rrt[0] != rrt[1] and answers[0][0] not in rrt
+
+
+def test_a_warm_worker_s_crash_and_hang_are_survived_and_jobs_at_once_all_planned():
+    from concurrent.futures import ThreadPoolExecutor
+
+    from planner.zygote import MAX_WORKERS
+
+    m = lot()
+    robot = Robot("diff-drive", {}, Footprint.circle(0.3))
+    p = Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), planner="lattice", time_limit=0.5, headings=8)
+    r = solve(p, _fault="segfault")
+    assert r.status == "failed" and "SIGSEGV" in r.reason
+    r = solve(p, _fault="hang")
+    assert r.status == "timeout" and "stopped" in r.reason
+    p = Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), planner="lattice", time_limit=10.0, headings=8)
+    first = solve(p)
+    assert first.status == "exact"
+    # more jobs at once than warm workers: those that find every worker busy get a fork of their own
+    with ThreadPoolExecutor(MAX_WORKERS + 3) as ex:
+        results = list(ex.map(solve, [p] * (MAX_WORKERS + 3)))
+    assert all(r.status == "exact" and np.array_equal(r.path.sample(0.05), first.path.sample(0.05)) for r in results)
+
+
 def test_the_zygote_keeps_a_map_and_footprint_s_collision_world():
     from maps.collision import world_key
     from planner import zygote
@@ -189,7 +252,10 @@ def test_the_zygote_keeps_a_map_and_footprint_s_collision_world():
     own = plan(lat)
     zygote._worlds.clear()
     world, built = zygote._world(lat)
-    assert world.derived(("lattice grids", m.resolution), lambda: None) is not None  # made by the zygote
+    from planner.lattice.search import h2_scale
+
+    key = ("lattice grids", m.resolution, h2_scale(m.resolution, robot.footprint.inscribed_radius))
+    assert world.derived(key, lambda: None) is not None  # made by the zygote
     kept = plan(lat, world, built)
     assert own.stats.expansions > 0 and own.status == kept.status == "exact" and np.array_equal(own.path.sample(0.05), kept.path.sample(0.05))
     for i in range(zygote.WORLDS + 1):

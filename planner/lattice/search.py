@@ -50,8 +50,9 @@ JOIN_CHUNK = 32
 LUT_CAP = 16_000_000
 #: the grid heuristic's blocks are at most the inscribed radius / H2_BLOCK to a side (the looser bound of a
 #: larger block costs more lattice expansions than its smaller grid search saves beyond that; measured in
-#: the README)
-H2_BLOCK = 2.0
+#: the README), and the inscribed radius / H2_BLOCK_WEIGHTED for weighted A* (which expands so few states
+#: that the grid search is most of its work)
+H2_BLOCK, H2_BLOCK_WEIGHTED = 2.0, 1.0
 
 
 _h2_cell = K.h2_cell.py_func  # from Python, plain arithmetic: no compiled call's start-up in a fresh fork
@@ -64,10 +65,16 @@ def zero_pages(n: int, dtype) -> np.ndarray:
     return np.frombuffer(mmap.mmap(-1, max(n, 1) * dtype.itemsize), dtype=dtype)[:n]
 
 
-def h2_scale(res: float, inscribed_radius: float) -> int:
+def h2_scale(res: float, inscribed_radius: float, weighted: bool = False) -> int:
     """Lattice cells to a side of the grid heuristic's blocks (planner.lattice.kernel): as many as fit
-    H2_BLOCK times in the footprint's inscribed radius, at least 1."""
-    return max(1, int(inscribed_radius / (H2_BLOCK * res) + 1e-9))
+    H2_BLOCK (H2_BLOCK_WEIGHTED for a weighted search) times in the footprint's inscribed radius, at least 1."""
+    return max(1, int(inscribed_radius / ((H2_BLOCK_WEIGHTED if weighted else H2_BLOCK) * res) + 1e-9))
+
+
+def weighted(problem) -> bool:
+    """Whether the problem's search is weighted A* throughout (``lattice`` with heuristic_weight > 1;
+    ``lattice-anytime`` ends with weight 1)."""
+    return problem.planner == "lattice" and problem.heuristic_weight > 1.0
 
 
 def grids(problem, world, res: float) -> tuple[Map, np.ndarray, np.ndarray, np.ndarray, int, int]:
@@ -75,7 +82,9 @@ def grids(problem, world, res: float) -> tuple[Map, np.ndarray, np.ndarray, np.n
     field (m, a lower bound from any point of a cell; inf where the map has no obstacle: no bound), the
     grid heuristic's blocks (flat, with the blocked border of kernel.h2_cell: open where some point has the
     footprint's inscribed radius of clearance), their number to a row, and the cells to a block's side.
-    Made once per collision world and resolution."""
+    Made once per collision world, resolution and block size."""
+
+    s2 = h2_scale(res, world.footprint.inscribed_radius, weighted(problem))
 
     def make():
         grid = lattice_grid(problem, res)
@@ -83,7 +92,6 @@ def grids(problem, world, res: float) -> tuple[Map, np.ndarray, np.ndarray, np.n
         field = own if own is not None else clearance_field(grid)
         centre = field + math.sqrt(2.0) * res  # centre-to-nearest-occupied-centre distance
         ny, nx = grid.occupied.shape
-        s2 = h2_scale(res, world.footprint.inscribed_radius)
         ny2, nx2 = -(-ny // s2), -(-nx // s2)
         open_cells = np.zeros((ny2 * s2, nx2 * s2), dtype=bool)
         open_cells[:ny, :nx] = centre + res / math.sqrt(2.0) >= world.footprint.inscribed_radius
@@ -92,7 +100,7 @@ def grids(problem, world, res: float) -> tuple[Map, np.ndarray, np.ndarray, np.n
         return (grid, np.ascontiguousarray(grid.occupied), np.ascontiguousarray(field, dtype=np.float64),
                 free2.ravel(), nx2, s2)
 
-    return world.derived(("lattice grids", res), make)
+    return world.derived(("lattice grids", res, s2), make)
 
 
 class _Search:
