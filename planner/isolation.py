@@ -1,13 +1,14 @@
-"""Run each plan in a fresh process: OMPL holds the GIL and can crash; the caller must not.
+"""Run each plan in another process: OMPL holds the GIL and can crash; the caller must not.
 
-Every plan runs in its own fork of a warm zygote (planner.zygote: imports
-done and compiled kernels loaded once), so a plan costs a fork, not a start-up.
-A child plans once and exits, so OMPL's seed always takes effect (it does
-only before the RNG's first use).  The time limit counts from when the child
-starts planning; a child that crashes gives a 'failed' result naming the
-signal, one that overruns its time limit by GRACE seconds is killed and gives
-'timeout'.  The zygote is started on first use (or by :func:`start`) and
-restarted if it dies.
+Every OMPL plan runs in its own fork of a warm zygote (planner.zygote: imports
+done and compiled kernels loaded once), so a plan costs a fork, not a start-up;
+such a child plans once and exits, so OMPL's seed always takes effect (it does
+only before the RNG's first use).  The planners that use no OMPL (the lattice,
+subdivision) run in the zygote's warm workers, which plan job after job.  The
+time limit counts from when the process starts planning; one that crashes
+gives a 'failed' result naming the signal, one that overruns its time limit by
+GRACE seconds is killed and gives 'timeout'.  The zygote is started on first
+use (or by :func:`start`) and restarted if it dies.
 """
 
 from __future__ import annotations
@@ -159,7 +160,7 @@ def _kill(pid: int) -> None:
 
 def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | None = None,
           _fault: str | None = None) -> Result:
-    """Plan in a fresh fork of the zygote; always returns a Result, never raises for the planner's failure.
+    """Plan in the zygote's fork or warm worker; always returns a Result, never raises for the planner's failure.
 
     keep_warm: leave the zygote running for the next call (False: stop it after this plan, for one-off use).
     cancel: when set, the plan is stopped and the result is 'failed' with reason 'cancelled'.

@@ -1,8 +1,9 @@
-"""The zygote: ``python -m planner.zygote SOCKET`` warms up once, then forks one child per plan.
+"""The zygote: ``python -m planner.zygote SOCKET`` warms up once, then forks a child per OMPL plan.
 
 Start-up (imports, loading the compiled kernels) costs about 0.75 s of CPU; a
 fork of a process that has done it costs a few milliseconds, so the zygote
-does it once and every plan runs in a fresh fork of it.  A child plans once
+does it once and every OMPL plan runs in a fresh fork of it (the others in
+its warm workers, below).  A child plans once
 and exits, so a crash takes only that child, and OMPL's seed always takes
 effect (it does only before the RNG's first use, and the zygote never uses
 it).  numba's threading layer is the fork-safe workqueue (planner.isolation
