@@ -57,7 +57,7 @@ def main():
         sys.exit("bench/lattice.py reads the maps of ../shared/data, which this checkout does not have")
     print(f"{args.pairs} start/goal pairs per map, 0.6 x 0.4 m box; lattice and RRTConnect limits 10 s, "
           f"BITstar {args.bit_limit:g} s")
-    hdr = (f"{'map':13s} {'robot':12s} {'planner':16s} {'success':>8s} {'median s':>9s} {'p95 s':>7s} "
+    hdr = (f"{'map':13s} {'robot':12s} {'planner':16s} {'success':>8s} {'median ms':>10s} {'p95 ms':>8s} "
            f"{'median cost':>12s} {'cost/BIT* med':>14s} {'worst':>6s} {'<=5%':>6s} {'colliding':>10s}")
     print(hdr)
     print("-" * len(hdr))
@@ -80,7 +80,7 @@ def main():
                 worst = f"{max(ratios):6.3f}" if ratios and planner != "BITstar" else f"{'':6s}"
                 within = f"{sum(x <= 1.05 for x in ratios):3d}/{len(ratios):<2d}" if ratios and planner != "BITstar" else f"{'':6s}"
                 print(f"{name:13s} {rname:12s} {planner:16s} {len(ok) / len(res):8.2f} "
-                      f"{statistics.median(times):9.3f} {np.percentile(times, 95):7.3f} "
+                      f"{1e3 * statistics.median(times):10.1f} {1e3 * np.percentile(times, 95):8.1f} "
                       f"{statistics.median(costs) if costs else math.nan:12.2f} {med_r} {worst} {within} "
                       f"{sum(r[3] for r in res):10d}", flush=True)
 
