@@ -6,7 +6,7 @@ For each map, `--pairs` start/goal pairs of free poses (bench/ompl_plan.py's,
 seed 42) for a 0.6 x 0.4 m box, a Reeds-Shepp car (0.5 m radius) and a diff
 drive (0.5 m/s, 1 rad/s).  Every planner runs through planner.solve (a worker
 process each, planning time measured inside it): the lattice planner (A*,
-optimal over the lattice; and weighted A*, w = 1.1), OMPL RRTConnect with our
+optimal over the lattice; and weighted A*, w = 1.05 and 1.1), OMPL RRTConnect with our
 shortcutting, and OMPL BITstar with a `--bit-limit` s budget.  Printed per
 map and robot: success rate, median and 95th-percentile planning time, median
 cost, and the lattice's cost over BITstar's on the problems both solved
@@ -67,6 +67,7 @@ def main():
             rows = {
                 "BITstar": run(m, world, robot, pairs, "BITstar", args.bit_limit),
                 "lattice": run(m, world, robot, pairs, "lattice", 10.0),
+                "lattice w=1.05": run(m, world, robot, pairs, "lattice", 10.0, heuristic_weight=1.05),
                 "lattice w=1.1": run(m, world, robot, pairs, "lattice", 10.0, heuristic_weight=1.1),
                 "RRTConnect+sc": run(m, world, robot, pairs, "RRTConnect", 10.0),
             }
