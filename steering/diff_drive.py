@@ -37,6 +37,7 @@ def dd_unit(x: float, y: float, phi: float, spin: np.ndarray, val: np.ndarray) -
     ``val[i]`` seconds (an angle of 2 val[i] rad), else a straight of signed
     length ``val[i]``.  Returns the number of segments (3 or 4, some possibly 0).
     """
+    x0, y0, phi0 = x, y, phi
     mirror = phi < 0.0
     if mirror:
         phi, y = -phi, -y
@@ -76,6 +77,22 @@ def dd_unit(x: float, y: float, phi: float, spin: np.ndarray, val: np.ndarray) -
             j = n - 1 - i
             spin[i], spin[j] = spin[j], spin[i]
             val[i], val[j] = val[j], val[i]
+    # the last segment ends exactly at the goal from where the others end: near phi = +-pi the closed forms
+    # divide small differences by sin(phi), and the rest would miss the goal by up to a millimetre
+    px, py, pt = x0, y0, phi0
+    for i in range(n - 1):
+        if spin[i]:
+            pt += 2.0 * val[i]
+        else:
+            px += val[i] * math.cos(pt)
+            py += val[i] * math.sin(pt)
+    if spin[n - 1]:
+        turn = (-pt + math.pi) % (2.0 * math.pi) - math.pi
+        if abs(abs(turn) - math.pi) < 1e-9 and (turn > 0.0) != (val[n - 1] > 0.0):
+            turn = -turn  # a half turn either way: the closed form's way
+        val[n - 1] = 0.5 * turn
+    else:
+        val[n - 1] = -(px * math.cos(pt) + py * math.sin(pt))
     return n
 
 

@@ -136,3 +136,25 @@ def test_from_wheels():
     assert np.allclose(np.abs(u), 10.0)
     with pytest.raises(SteeringError, match="wheel radius"):
         DiffDrive(1, 1).wheel_speeds(p)
+
+
+def test_ends_at_the_goal_when_the_headings_are_nearly_opposite(rng):
+    # the closed forms divide by sin(phi), phi the heading change: near a half turn they had missed the goal
+    # by up to a millimetre (hypothesis found (0, 0, 1e-9) -> (1, 0, 3.1415926535897922), 6e-8 m off)
+    sf = DiffDrive(0.4, 1.3)
+    cases = [((0.0, 0.0, 1e-9), (1.0, 0.0, 3.1415926535897922))]
+    for _ in range(3000):
+        q0 = rng.uniform((-3, -3, -math.pi), (3, 3, math.pi))
+        eps = 10.0 ** rng.uniform(-15, -5) * rng.choice([-1.0, 1.0])
+        lateral = 10.0 ** rng.uniform(-16, -6) * rng.choice([-1.0, 1.0])
+        d = rng.uniform(0.01, 4.0)
+        # the goal on the line of the start's heading, facing back at it (up to eps), a hair off the line
+        ahead = np.array([math.cos(q0[2]), math.sin(q0[2])])
+        side = np.array([-ahead[1], ahead[0]])
+        goal = q0[:2] + d * rng.choice([-1.0, 1.0]) * ahead + lateral * side
+        cases.append((tuple(q0), (*goal, q0[2] + math.pi + eps)))
+    for q0, q1 in cases:
+        p = sf.path(q0, q1)
+        assert pose_error(p.sample(0.05)[-1], q1) < 1e-9 and pose_error(p.end, q1) < 1e-9, (q0, q1)
+        assert p.cost == pytest.approx(sf.distance(q0, q1), abs=1e-12)
+        assert sf.distance(q1, q0) == pytest.approx(p.cost, abs=1e-9)  # symmetric
