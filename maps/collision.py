@@ -126,7 +126,7 @@ class CollisionWorld:
         self._shapes = None
         self._field = None
         self._derived: dict = {}
-        self._proven: dict = {}  # segments path_free has passed, keyed by motion: certification skips them
+        self._proven: set = set()  # the motions of segments path_free has passed: certification skips them
         if map.is_grid and not map.polygons:
             self._masks, self._mcounts = build_masks(footprint, map.resolution)
             self._margin = CLEAR_MARGIN * map.resolution
@@ -436,7 +436,7 @@ class CollisionWorld:
         if free:
             if len(self._proven) >= PROVEN_CAP:
                 self._proven.clear()
-            self._proven.update((_motion(seg), None) for seg in segs)
+            self._proven.update(_motion(seg) for seg in segs)
         return free
 
     def segments_free(self, starts: np.ndarray, twists: np.ndarray, durations: np.ndarray) -> bool:

@@ -185,14 +185,20 @@ def _fork_worker(listener: socket.socket, conn: socket.socket, workers: dict) ->
         return None
     if pid == 0:
         try:
-            for f in (listener, conn, ours, *(w["ctl"] for w in workers.values())):
-                f.close()  # another worker's line held open here would not close when the zygote leaves
+            _close_inherited(listener, workers, conn, ours)
             _worker(theirs)
         finally:
             os._exit(0)
     theirs.close()
-    workers[pid] = w = {"pid": pid, "ctl": ours, "idle": False}
+    workers[pid] = w = {"ctl": ours, "idle": False}
     return w
+
+
+def _close_inherited(listener: socket.socket, workers: dict, *more: socket.socket) -> None:
+    """In a fresh fork: close the zygote's listener, its ends of the workers' lines (held open here, a
+    line would not close when the zygote leaves) and ``more``."""
+    for f in (listener, *(w["ctl"] for w in workers.values()), *more):
+        f.close()
 
 
 def _hand_over(w: dict, conn: socket.socket, raw: bytes) -> bool:
@@ -210,7 +216,7 @@ def _warm(problem, conn: socket.socket, raw: bytes, listener: socket.socket, wor
     """Whether the job went to a warm worker (an idle one, else a new one if there may be more)."""
     if getattr(problem, "planner", None) not in WARM_PLANNERS:
         return False
-    for w in list(workers.values()):
+    for w in workers.values():
         if w["idle"] and _hand_over(w, conn, raw):
             return True
     if len(workers) < MAX_WORKERS:
@@ -258,7 +264,7 @@ def main() -> None:
     sys.stdout.buffer.write(READY)
     sys.stdout.buffer.flush()
     stdin = sys.stdin.fileno()
-    workers: dict = {}  # pid -> {"pid", "ctl": the zygote's end of its line, "idle"}
+    workers: dict = {}  # pid -> {"ctl": the zygote's end of its line, "idle"}
     while True:
         lines = {w["ctl"]: w for w in workers.values()}
         ready = select.select([listener, stdin, *lines], [], [], 0.2)[0]
@@ -279,9 +285,7 @@ def main() -> None:
                 if not _warm(job[0], conn, raw, listener, workers):
                     world, built = _world(job[0])
                     if os.fork() == 0:
-                        listener.close()
-                        for w in workers.values():
-                            w["ctl"].close()
+                        _close_inherited(listener, workers)
                         _child(conn, *job, world, built)
             conn.close()
     for w in workers.values():

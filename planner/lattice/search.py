@@ -71,7 +71,7 @@ def h2_scale(res: float, inscribed_radius: float, weighted: bool = False) -> int
     return max(1, int(inscribed_radius / ((H2_BLOCK_WEIGHTED if weighted else H2_BLOCK) * res) + 1e-9))
 
 
-def weighted(problem) -> bool:
+def weighted_throughout(problem) -> bool:
     """Whether the problem's search is weighted A* throughout (``lattice`` with heuristic_weight > 1;
     ``lattice-anytime`` ends with weight 1)."""
     return problem.planner == "lattice" and problem.heuristic_weight > 1.0
@@ -84,7 +84,7 @@ def grids(problem, world, res: float) -> tuple[Map, np.ndarray, np.ndarray, np.n
     footprint's inscribed radius of clearance), their number to a row, and the cells to a block's side.
     Made once per collision world, resolution and block size."""
 
-    s2 = h2_scale(res, world.footprint.inscribed_radius, weighted(problem))
+    s2 = h2_scale(res, world.footprint.inscribed_radius, weighted_throughout(problem))
 
     def make():
         grid = lattice_grid(problem, res)
