@@ -25,6 +25,12 @@ HEADING_BINS = 64
 #: travel apart, so no point of the footprint between two of them is farther than this from where it is
 #: at the nearer one
 CLEAR_MARGIN = 0.25
+#: the least clearance (m) by which the walk of :func:`span_verdict` proves a motion free: a motion that comes
+#: nearer an obstacle without touching it, far below any tolerance of FCL's, is left to the continuous check
+PROOF_CLEARANCE = 1e-4
+#: steps of that walk's conservative advancement in a row, at most (a motion sliding along a wall a fraction of
+#: a millimetre off would take thousands; the continuous check takes a few calls)
+PROOF_STEPS = 256
 
 
 _MASKS: dict = {}
@@ -185,6 +191,54 @@ def pose_free(x, y, th, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, ra
 
 
 @numba.njit(cache=True)
+def pose_clearance(x, y, th, cap, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, radius, masks, mcounts,
+                   bins) -> float:
+    """The distance (m) from the footprint at the world pose (x, y, th) to the nearest occupied cell square or
+    the edge of the bounds, or ``cap`` when that is more (``masks`` built for a margin of at least cap, so
+    every cell nearer than cap is in them); -1 when the footprint overlaps one or leaves the bounds (touching,
+    within TOUCH, counts as overlapping, as in :func:`pose_free`)."""
+    h, w = occ.shape
+    th = (th + math.pi) % (2.0 * math.pi) - math.pi
+    c, s = math.cos(th), math.sin(th)
+    npieces = pieces.shape[0]
+    px = np.empty((npieces, pieces.shape[1]))
+    py = np.empty((npieces, pieces.shape[1]))
+    best = cap
+    if radius > 0.0:
+        best = min(best, x - bx0 - radius, bx1 - x - radius, y - by0 - radius, by1 - y - radius)
+    else:
+        for p in range(npieces):
+            for v in range(counts[p]):
+                X = x + c * pieces[p, v, 0] - s * pieces[p, v, 1]
+                Y = y + s * pieces[p, v, 0] + c * pieces[p, v, 1]
+                best = min(best, X - bx0, bx1 - X, Y - by0, by1 - Y)  # a convex piece is nearest the edge at a vertex
+                px[p, v], py[p, v] = X, Y
+    if best <= TOUCH:
+        return -1.0
+    row = int(math.floor((y - oy) / res))
+    col = int(math.floor((x - ox) / res))
+    k = 0 if bins == 1 else min(int((th + math.pi) / (2.0 * math.pi) * bins), bins - 1)
+    for m in range(mcounts[k]):
+        r, cc = row + masks[k, m, 0], col + masks[k, m, 1]
+        if r < 0 or r >= h or cc < 0 or cc >= w or not occ[r, cc]:
+            continue
+        x0, y0 = ox + cc * res, oy + r * res
+        x1, y1 = x0 + res, y0 + res
+        if radius > 0.0:
+            d = _point_rect(x, y, x0, y0, x1, y1) - radius
+        else:
+            d = math.inf
+            for p in range(npieces):
+                if _poly_hits_box(px[p], py[p], counts[p], x0, y0, x1, y1):
+                    return -1.0
+                d = min(d, _polygon_rect(px[p], py[p], counts[p], x0, y0, x1, y1))
+        if d <= TOUCH:
+            return -1.0
+        best = min(best, d)
+    return best
+
+
+@numba.njit(cache=True)
 def first_hit(poses, occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts) -> int:
     """Index of the first pose (N, 3) in collision, or -1."""
     bins = masks.shape[0]
@@ -217,10 +271,12 @@ def span_verdict(x, y, th, vx, vy, w, t0, t1, reach, dist, res, ox, oy, bounds, 
     the footprint's ``reach`` about its reference point, up to room / speed later (no footprint point moves
     faster than speed = |v| + |w| reach), so open space is crossed in long strides; elsewhere by a pose
     whose footprint, grown by ``margin`` (m; :func:`pose_clear`, ``cmasks`` built for it), meets nothing,
-    which proves it free margin / speed either side.  Where a grown pose meets an obstacle the pose itself
-    is checked exactly (``masks``): in collision, the motion collides (1); if not, it is unknown (2), and
-    the walk goes on in steps of twice the margin looking for a colliding pose.  The end pose is checked
-    first, the likeliest place for a contact.
+    which proves it free margin / speed either side; and where a grown pose meets an obstacle, by
+    conservative advancement: the footprint's exact clearance c (:func:`pose_clearance`) proves the motion
+    free c / speed on.  Only where the footprint comes within PROOF_CLEARANCE of an obstacle (or the
+    advancement takes PROOF_STEPS steps in a row) is a pose checked exactly (``masks``): in collision, the
+    motion collides (1); if not, it is unknown (2), and the walk goes on in steps of twice the margin
+    looking for a colliding pose.  The end pose is checked first, the likeliest place for a contact.
     """
     speed = math.hypot(vx, vy) + abs(w) * reach
     bins = masks.shape[0]
@@ -245,11 +301,31 @@ def span_verdict(x, y, th, vx, vy, w, t0, t1, reach, dist, res, ox, oy, bounds, 
                 t += room / speed
                 continue
         s = min(t + step, t1)
-        px, py, pt = twist_pose(x, y, th, vx, vy, w, s)
-        if out == 0 and pose_clear(px, py, pt, margin, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3],
+        qx, qy, qt = twist_pose(x, y, th, vx, vy, w, s)
+        if out == 0 and pose_clear(qx, qy, qt, margin, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3],
                                    pieces, counts, radius, cmasks, cmcounts, cbins):
             t = s + step
             continue
+        if out == 0:
+            # conservative advancement from t: the footprint there, clear by clr, stays clear until its fastest
+            # point has moved clr, so the motion is free until then (back to the strides once clr reaches the margin)
+            clr = margin
+            for _ in range(PROOF_STEPS):
+                clr = pose_clearance(px, py, pt, margin, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3],
+                                   pieces, counts, radius, cmasks, cmcounts, cbins)
+                if clr < 0.0:
+                    return 1
+                if clr <= PROOF_CLEARANCE:
+                    break
+                t += (clr - 0.5 * PROOF_CLEARANCE) / speed
+                if clr >= margin or t >= t1:
+                    break
+                px, py, pt = twist_pose(x, y, th, vx, vy, w, t)
+            if clr > PROOF_CLEARANCE and (clr >= margin or t >= t1):
+                continue
+            s = min(t + step, t1)
+            qx, qy, qt = twist_pose(x, y, th, vx, vy, w, s)
+        px, py, pt = qx, qy, qt
         if not pose_free(px, py, pt, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3], pieces, counts,
                          radius, masks, mcounts, bins):
             return 1

@@ -374,6 +374,7 @@ def test_the_cheap_verdict_is_sound_and_clears_motions_near_walls(rng, shape):
         t_hit, _ = first_sampled_hit(dense, ref, world._reach)
         if verdict == 0:
             assert t_hit is None, f"called free, but the footprint collides at {t_hit} s on {seg}"
+            assert _fcl_contact(world, seg, t1) is None, f"called free, but FCL finds a contact on {seg}"
             counts["free"] += 1
             poses = world_poses(seg, np.linspace(0.0, t1, 50))
             if min(shapely.distance(ref.footprints(poses)[0], obstacles)) < 0.03:
@@ -385,6 +386,21 @@ def test_the_cheap_verdict_is_sound_and_clears_motions_near_walls(rng, shape):
             counts["unknown"] += 1
     assert counts["free, within 3 cm of an obstacle"] > 25 and counts["colliding"] > 100, counts
     assert counts["unknown"] > 0, counts  # conservative: some motions close to obstacles are left to FCL
+
+
+def _fcl_contact(world, seg, t1):
+    """FCL's first contact time on the segment's motion up to t1, FCL alone (no cheap verdict first): in
+    turns of at most MAX_TURN and spans of at most SPAN m, as the continuous check takes them."""
+    from maps.collision import MAX_TURN, SPAN
+
+    speed = math.hypot(*seg.twist[:2]) + abs(seg.twist[2]) * world._reach
+    pieces = max(1, math.ceil(abs(seg.twist[2]) * t1 / MAX_TURN - 1e-12))
+    n = pieces * max(1, math.ceil(speed * t1 / pieces / SPAN))
+    for i in range(n):
+        t = world._span_contact(seg, t1 * i / n, t1 * (i + 1) / n)
+        if t is not None:
+            return t
+    return None
 
 
 def world_poses(seg, ts):
@@ -409,10 +425,12 @@ def test_the_cheap_verdict_by_hand():
     occ[20:, :] = True
     world = CollisionWorld(maps.Map.from_grid(occ, 0.05), BOX)
     assert world._margin == pytest.approx(0.0125)
-    for gap, verdict in ((0.03, 0), (0.005, 2)):
+    # 3 cm off: strides; 5 mm off for 0.5 m: conservative advancement proves it; for 2 m, it takes more than
+    # PROOF_STEPS steps in a row, and 0.05 mm off is below PROOF_CLEARANCE: both left to FCL
+    for gap, t1, verdict in ((0.03, 4.0, 0), (0.005, 1.0, 0), (0.005, 4.0, 2), (0.00005, 1.0, 2)):
         y = 1.0 - 0.2 - gap
-        assert _verdict(world, 0.5, y, 0.0, 0.5, 0.0, 0.0, 0.0, 4.0) == verdict
-        path = ReedsShepp(0.5).path((0.5, y, 0.0), (2.5, y, 0.0))
+        assert _verdict(world, 0.5, y, 0.0, 0.5, 0.0, 0.0, 0.0, t1) == verdict, (gap, t1)
+        path = ReedsShepp(0.5).path((0.5, y, 0.0), (0.5 + 0.5 * t1, y, 0.0))
         # free either way, by FCL if need be (first_collision first: it does not check again what path_free passed)
         assert world.first_collision(path) is None and world.path_free(path)
         assert world.first_collision(path) is None
