@@ -23,7 +23,7 @@ from maps.collision import warm_up as collision_warm_up
 from planner.metrics import path_metrics
 from planner.problem import Problem, Result, Stats, goal_reached
 from planner.sampled import SampledRefusal
-from planner.shortcut import shortcut
+from planner.shortcut import leg_costs, shortcut
 from steering import SteeringFunction
 from steering.path import concatenate
 
@@ -111,7 +111,7 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
             states, legs = sub.states, None
     if legs is None:
         legs = [sf.path(a, b) for a, b in zip(states, states[1:])]
-    before = float(sum(p.cost for p in legs))
+    before = float(sum(leg_costs(legs)))
     states, legs, checks = shortcut(states, legs, sf, world, ctx.deadline,
                                     rng=np.random.default_rng(problem.seed) if problem.shortcut == "random" else None)
     stats.motion_checks += checks

@@ -83,6 +83,33 @@ def test_every_model_in_the_shipped_parking_lot():
         check_plan(m, corners, solve(p), p)
 
 
+
+def test_the_shortcut_is_never_costlier_joins_only_free_paths_and_is_a_fixed_point():
+    from maps.collision import CollisionWorld
+    from planner.reference import reference_path
+    from planner.shortcut import shortcut
+    from steering import ReedsShepp
+
+    m = lot()
+    fp = Footprint.box(1.0, 0.6, rear=0.3)
+    sf = ReedsShepp(1.0)
+    corners = reference_path(m, (1.8, 8.0), (15.85, 2.5), 0.7)
+    # a jagged route: poses about every metre along the grid route's straights, each heading along its own
+    xy = np.concatenate([np.linspace(a, b, max(2, int(np.hypot(*(b - a))) + 1))[:-1]
+                         for a, b in zip(corners, corners[1:])] + [corners[-1:]])
+    heading = np.arctan2(np.diff(xy[:, 1]), np.diff(xy[:, 0]))
+    states = [(float(x), float(y), float(t)) for (x, y), t in zip(xy, np.append(heading, -math.pi / 2))]
+    legs = [sf.path(a, b) for a, b in zip(states, states[1:])]
+    out, out_legs, checks = shortcut(states, legs, sf, CollisionWorld(m, fp))
+    assert out[0] == states[0] and out[-1] == states[-1] and len(out) < len(states)
+    assert sum(p.cost for p in out_legs) <= sum(p.cost for p in legs) + 1e-9
+    fresh = CollisionWorld(m, fp)  # no memory of what the shortcut's world passed
+    joins = [p for p in out_legs if not any(p is q for q in legs)]
+    assert joins and checks >= len(joins)
+    assert all(fresh.first_collision(p) is None for p in joins)
+    again, _, _ = shortcut(out, out_legs, sf, CollisionWorld(m, fp))
+    assert again == out  # one pass is all it takes
+
 @needs_shared
 @pytest.mark.parametrize("mapfile,start,goal", [
     ("ros/depot.yaml", (2.0, 2.0, 0.0), (28.0, 13.0, 1.57)),
