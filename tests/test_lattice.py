@@ -449,7 +449,7 @@ def test_lattice_astar_cost_equals_a_brute_force_dijkstra(small_graph, monkeypat
         assert np.allclose(a.end[:2], b.start[:2], atol=1e-9) and abs(wrap(a.end[2] - b.start[2])) < 1e-9
 
 
-@pytest.mark.parametrize("weight", [1.5, 3.0])
+@pytest.mark.parametrize("weight", [1.05, 1.5, 3.0, 5.0])  # below GREEDY_WEIGHT, the greedy search's plan bounds it
 def test_weighted_astar_stays_within_its_bound(small_graph, monkeypatch, weight):
     problem, s, lat, world, edges, analytic = small_graph
     monkeypatch.setattr(LS, "ANALYTIC_RATIO", 1e12)

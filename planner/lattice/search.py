@@ -9,7 +9,10 @@ within the goal tolerance ends a plan too (planner.run then tries to join it
 to the exact goal).  ``lattice`` is plain A* (optimal over the lattice and the
 analytic expansions it tried), or with ``heuristic_weight`` w > 1 weighted
 A*, whose plan costs at most w times that optimum and which expands far
-fewer states; ``lattice-anytime`` starts with the heuristic inflated by
+fewer states (below GREEDY_WEIGHT, a plan found with that weight first prunes
+it and ends it as soon as no open state can beat that plan within w: the
+bound holds, since it holds for any plan the search has when it ends);
+``lattice-anytime`` starts with the heuristic inflated by
 ANYTIME_WEIGHTS[0] (or w if larger) and lowers it while time remains, each
 search pruned by the best cost found so far, and returns the best plan at the
 limit, or sooner when the search with weight 1 has ended (then it is optimal).
@@ -20,6 +23,7 @@ from __future__ import annotations
 import math
 import mmap
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -32,6 +36,9 @@ from planner.lattice.primitives import placed
 from planner.sampled import SampledRefusal
 
 ANYTIME_WEIGHTS = (3.0, 2.0, 1.5, 1.2, 1.0)
+#: weighted A* (``lattice`` with heuristic_weight w > 1) first finds a plan with this weight, whose cost then
+#: prunes the search with w and ends it as soon as no open state can beat it by w's bound
+GREEDY_WEIGHT = ANYTIME_WEIGHTS[0]
 #: expansions between looks at the clock
 CHUNK = 2048
 #: analytic expansion every (grid cells to the goal) / RATIO expansions, every one within RATIO cells
@@ -374,21 +381,58 @@ class _Search:
             if time.perf_counter() >= deadline:
                 return "ran out of time"
 
-    def plan(self) -> tuple[list, list]:
-        """The best plan found: its states (start first) and the exact path of each leg."""
+    def plan(self) -> tuple:
+        """The best plan found, as the lattice's keys and primitives (K.chain's, goal first) and the analytic
+        expansion's path at its end (None if it ends at a lattice state): what :meth:`legs` makes it of, kept
+        small since a later search may find a better one (and starts on a fresh table)."""
         key = int(self.I[K.I_GOAL_KEY])
-        tail = self.analytic.get(key) if self.I[K.I_GOAL_KIND] == 1 else None
         keys, prims = K.chain(self.keys, self.par, self.prim, key)
+        return keys, prims, self.analytic.get(key) if self.I[K.I_GOAL_KIND] == 1 else None
+
+    def legs(self, plan: tuple) -> tuple[list, "PlacedLegs"]:
+        """A plan of :meth:`plan`'s: its states (start first) and the exact path of each leg."""
+        keys, prims, tail = plan
         states = [self.pose(int(k)) for k in keys[::-1]]
-        legs = [self.start_path(-int(prims[-1]) - 1)]
+        legs = PlacedLegs(self.lat, self.start_path(-int(prims[-1]) - 1))
         for i in range(len(keys) - 2, -1, -1):  # from the state after the start edge's
             px, py, _ = states[len(keys) - 2 - i]
-            legs.append(placed(self.lat.primitive(int(prims[i])).path, px, py))
+            legs.place(int(prims[i]), px, py)
         states.insert(0, self.problem.start)
         if tail is not None:
             states.append(self.problem.goal)
             legs.append(tail)
         return states, legs
+
+
+class PlacedLegs(Sequence):
+    """A lattice plan's legs: the start edge's path, each primitive's exact path placed at its state, and
+    any appended (the analytic expansion's).  A primitive's path is placed only when first asked for, since
+    the shortcut replaces most of them unseen; ``costs`` knows them all before."""
+
+    def __init__(self, lat: Lattice, first):
+        self._lat = lat
+        self._items: list = [first]  # a Path, or (primitive, x, y) until asked for
+        self.costs: list[float] = [first.cost]
+
+    def place(self, p: int, x: float, y: float) -> None:
+        self._items.append((p, x, y))
+        self.costs.append(self._lat.primitive(p).path.cost)
+
+    def append(self, path) -> None:
+        self._items.append(path)
+        self.costs.append(path.cost)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        item = self._items[i]
+        if isinstance(item, tuple):
+            p, x, y = item
+            item = self._items[i] = placed(self._lat.primitive(p).path, x, y)
+        return item
 
 
 def search(problem, ctx):
@@ -405,13 +449,15 @@ def search(problem, ctx):
     if problem.planner == "lattice-anytime":
         top = max(problem.heuristic_weight, ANYTIME_WEIGHTS[0])
         weights = (top,) + tuple(w for w in ANYTIME_WEIGHTS if w < top)
+    elif weighted_throughout(problem) and problem.heuristic_weight < GREEDY_WEIGHT:
+        weights = (GREEDY_WEIGHT, problem.heuristic_weight)
     best, note = None, ""
     for w in weights:
         stop = s.run(w, best[0] if best else math.inf, deadline)
         while s.F[K.F_GOAL_COST] < (best[0] if best else math.inf) and not s.first_leg_free():
             stop = s.run(w, best[0] if best else math.inf, deadline)  # again, without that start edge
         if s.F[K.F_GOAL_COST] < (best[0] if best else math.inf):
-            best = (float(s.F[K.F_GOAL_COST]), *s.plan())
+            best = (float(s.F[K.F_GOAL_COST]), s.plan())
         if stop:
             note = stop
             break
@@ -424,7 +470,8 @@ def search(problem, ctx):
             return None, f"{problem.planner} found no path: {note} after {s.expanded} expansions{first}", None
         return None, s.unreachable() or f"{problem.planner} found no path: the lattice holds none from the start " \
                      f"to the goal ({s.expanded} expansions)", None
-    return best[1], "", best[2]
+    states, legs = s.legs(best[1])
+    return states, "", legs
 
 
 def preload(problem, world) -> None:
