@@ -449,6 +449,30 @@ def test_lattice_astar_cost_equals_a_brute_force_dijkstra(small_graph, monkeypat
         assert np.allclose(a.end[:2], b.start[:2], atol=1e-9) and abs(wrap(a.end[2] - b.start[2])) < 1e-9
 
 
+def test_a_search_hands_on_its_arrays_zeroed_and_the_next_plans_as_from_fresh_ones(small_graph):
+    problem, s, lat, world, edges, analytic = small_graph
+    sf = SMALL.steering
+    goals = [SMALL_GOAL, (2.6, 1.2, math.pi / 2), (1.8, 1.0, -math.pi / 2), (1.65, 1.95, math.pi)]
+
+    def plans():
+        out = []
+        for goal in goals:
+            p = Problem(problem.map, SMALL, SMALL_START, goal, planner="lattice", headings=8)
+            states, why, legs = LS.search(p, Context(sf, world, Stats(), 0.0, 1e18))
+            assert why == ""
+            d2, nxt2, prv2, lut, filled = LS._SPARE[(len(s.prv2), len(s.lut))]
+            assert not prv2.any() and not lut.any()  # handed on as zero as fresh pages
+            out.append((states, [p.cost for p in legs]))
+        return out
+
+    reused = plans()  # each search after the first takes the arrays the one before handed on
+    for goal, (states, costs) in zip(goals, reused):
+        LS._SPARE.clear()  # fresh pages
+        p = Problem(problem.map, SMALL, SMALL_START, goal, planner="lattice", headings=8)
+        st, _, legs = LS.search(p, Context(sf, world, Stats(), 0.0, 1e18))
+        assert st == states and [q.cost for q in legs] == costs
+
+
 @pytest.mark.parametrize("weight", [1.05, 1.5, 3.0, 5.0])  # below GREEDY_WEIGHT, the greedy search's plan bounds it
 def test_weighted_astar_stays_within_its_bound(small_graph, monkeypatch, weight):
     problem, s, lat, world, edges, analytic = small_graph

@@ -71,7 +71,7 @@ INF = math.inf
 EMPTY, DONE, YIELD, REQUEST, GROW_TABLE, GROW_HEAP, LIMIT, CAP = range(8)
 # int counters I[...]
 (I_HEAP, I_STATES, I_EXPANDED, I_SINCE, I_GOAL_KEY, I_REQ_KEY, I_HEAP2, I_LIMIT, I_CAP, I_GOAL_KIND, I_POPS2,
- I_CUR2, I_SX2, I_SY2) = range(14)
+ I_CUR2, I_SX2, I_SY2, I_FILLED) = range(15)
 # float values F[...]
 F_GOAL_COST, F_WEIGHT, F_RATIO, F_REQ_G = range(4)
 
@@ -338,10 +338,11 @@ def _lut_index(jx, jy, k, nx, H, win, gcx, gcy):
 
 @numba.njit(cache=True)
 def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, s2, d2, nxt2, prv2, head2, I,
-            slack, unit, model, bp, goal, win, lut, gcx, gcy, raw, bk, bl, spin, val):
+            slack, unit, model, bp, goal, win, lut, filled, gcx, gcy, raw, bk, bl, spin, val):
     """The heuristic of lattice state (column jx, row jy, heading k): the largest of the lower bounds
-    of the module text (the steering cost computed and kept in ``lut`` if it is not yet), inf when the goal
-    is out of reach.  The search's loop does the same in line."""
+    of the module text (the steering cost computed and kept in ``lut`` if it is not yet, its entry logged
+    in ``filled``: :func:`_fill`), inf when the goal is out of reach.  The search's loop does the same in
+    line."""
     x, y = ox + (jx + 0.5) * res, oy + (jy + 0.5) * res
     h = _cheap_h(h2_query(free2, nx2, res * s2, d2, nxt2, prv2, head2, I, h2_cell(jx, jy, nx2, s2)), x, y,
                  goal[0], goal[1], slack, unit)
@@ -349,8 +350,21 @@ def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, s2, d2, nxt2, p
     if h == INF or li < 0:
         return h
     if lut[li] == 0.0:
-        lut[li] = _kept(steer_bound(model, bp, x, y, headings[k], goal[0], goal[1], goal[2], raw, bk, bl, spin, val))
+        _fill(lut, li, steer_bound(model, bp, x, y, headings[k], goal[0], goal[1], goal[2], raw, bk, bl, spin, val),
+              filled, I)
     return max(h, lut[li])
+
+
+@numba.njit(cache=True, inline="always")
+def _fill(lut, li, bound, filled, I):
+    """Keep the steering-cost bound of ``lut`` entry li (:func:`_kept`) and log li in ``filled`` (its first
+    I[I_FILLED] entries, while they fit: I[I_FILLED] counts on), so the table can be made zero again by
+    clearing those entries only (planner.lattice.search reuses it)."""
+    lut[li] = _kept(bound)
+    n = I[I_FILLED]
+    if n < filled.shape[0]:
+        filled[n] = li
+    I[I_FILLED] = n + 1
 
 
 @numba.njit(cache=True, inline="always")
@@ -368,7 +382,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         occ, clear, nx, ny, H, G, res, ox, oy, headings,
         hptr, pdx, pdy, pend, pcost, pdir, pbox, sptr, scells, dptr, dcells, drad, gear_penalty,
         free2, nx2, s2, d2, nxt2, prv2, head2, slack, unit,
-        model, bp, goal, tol_pos, tol_head, win, lut, gcx, gcy,
+        model, bp, goal, tol_pos, tol_head, win, lut, filled, gcx, gcy,
         chunk, analytic, pp, bounds, pieces, counts, radius, masks, mcounts, reach, prefilter):
     """Expand states until the open list is empty or no open state can improve on the goal (DONE),
     or Python is needed (YIELD after ``chunk`` expansions, REQUEST, GROW_*, LIMIT, CAP)."""
@@ -416,7 +430,8 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         li = _lut_index(ix, iy, k, nx, H, win, gcx, gcy)
         if li >= 0 and hf_full < INF:
             if lut[li] == 0.0:
-                lut[li] = _kept(steer_bound(model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val))
+                _fill(lut, li, steer_bound(model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val),
+                      filled, I)
             hf_full = max(hf_full, lut[li])
         if gp + w * hf_full > f + 1e-12:
             if gp + hf_full < F[F_GOAL_COST]:

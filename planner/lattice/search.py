@@ -60,6 +60,12 @@ LUT_CAP = 16_000_000
 #: the README), and the inscribed radius / H2_BLOCK_WEIGHTED for weighted A* (which expands so few states
 #: that the grid search is most of its work)
 H2_BLOCK, H2_BLOCK_WEIGHTED = 2.0, 1.0
+#: the steering-cost table's entries a search logs as it fills them; a search that fills more hands no arrays
+#: on (:meth:`_Search.release`)
+FILL_LOG = 1 << 16
+#: the last search's arrays, made zero again, for the next one of the same sizes (a warm worker plans job after
+#: job, and fresh zeroed pages cost a fault each where a search first touches them); at most one set is kept
+_SPARE: dict = {}
 
 
 _h2_cell = K.h2_cell.py_func  # from Python, plain arithmetic: no compiled call's start-up in a fresh fork
@@ -70,6 +76,15 @@ def zero_pages(n: int, dtype) -> np.ndarray:
     a search touches sparsely costs only what it touches (np.zeros may reuse, and so clear, freed memory)."""
     dtype = np.dtype(dtype)
     return np.frombuffer(mmap.mmap(-1, max(n, 1) * dtype.itemsize), dtype=dtype)[:n]
+
+
+def _arrays(n2: int, nlut: int) -> tuple:
+    """A search's zeroed arrays: the grid search's d2, nxt2, prv2 (n2 each), the steering-cost table (nlut)
+    and its fill log: the last search's if it had these sizes (:meth:`_Search.release`), else fresh pages."""
+    kit = _SPARE.pop((n2, nlut), None)
+    if kit is None:
+        kit = (*(zero_pages(n2, np.int32) for _ in range(3)), zero_pages(nlut, np.float32), np.empty(FILL_LOG, np.int64))
+    return kit
 
 
 def h2_scale(res: float, inscribed_radius: float, weighted: bool = False) -> int:
@@ -84,14 +99,18 @@ def weighted_throughout(problem) -> bool:
     return problem.planner == "lattice" and problem.heuristic_weight > 1.0
 
 
-def grids(problem, world, res: float) -> tuple[Map, np.ndarray, np.ndarray, np.ndarray, int, int]:
+def grids(problem, world, res: float, weighted: bool | None = None) -> tuple[Map, np.ndarray, np.ndarray, np.ndarray,
+                                                                            int, int]:
     """The lattice's grid (the map, or the polygon map rasterised at ``res``), its occupancy, its clearance
     field (m, a lower bound from any point of a cell; inf where the map has no obstacle: no bound), the
     grid heuristic's blocks (flat, with the blocked border of kernel.h2_cell: open where some point has the
     footprint's inscribed radius of clearance), their number to a row, and the cells to a block's side.
-    Made once per collision world, resolution and block size."""
+    Made once per collision world, resolution and block size (the weighted search's, :func:`h2_scale`, when
+    ``weighted``; None: as the problem's search takes them)."""
 
-    s2 = h2_scale(res, world.footprint.inscribed_radius, weighted_throughout(problem))
+    if weighted is None:
+        weighted = weighted_throughout(problem)
+    s2 = h2_scale(res, world.footprint.inscribed_radius, weighted)
 
     def make():
         grid = lattice_grid(problem, res)
@@ -128,10 +147,15 @@ class _Search:
         self.gear_penalty = sf.gear_change_penalty if rs else 0.0
         self.slack = 2.0 * math.sqrt(2.0) * self.res * self.block
         self.unit = cost_per_metre(sf)
-        n2 = len(self.free2)
-        self.d2, self.nxt2, self.prv2 = (zero_pages(n2, np.int32) for _ in range(3))
+        if self.nx * self.ny * self.H <= LUT_CAP:
+            self.win = -1  # one entry per lattice state
+            nlut = self.nx * self.ny * self.H
+        else:
+            self.win = int((math.sqrt(LUT_CAP / self.H) - 1) // 2)
+            nlut = (2 * self.win + 1) ** 2 * self.H
+        self.d2, self.nxt2, self.prv2, self.lut, self.filled = _arrays(len(self.free2), nlut)
         self.head2 = np.empty(K.H2_RING + 1, np.int32)
-        self.I = np.zeros(14, np.int64)
+        self.I = np.zeros(15, np.int64)
         self.F = np.zeros(4)
         goal = problem.goal
         self.goal = np.array(goal, dtype=np.float64)
@@ -154,12 +178,6 @@ class _Search:
             self.bp = np.array([2.0 * sf.v_max / sf.omega_max, sf.omega_max])
         else:
             self.bp = np.array(omni_limits(sf))
-        if self.nx * self.ny * self.H <= LUT_CAP:
-            self.win = -1  # one entry per lattice state
-            self.lut = zero_pages(self.nx * self.ny * self.H, np.float32)
-        else:
-            self.win = int((math.sqrt(LUT_CAP / self.H) - 1) // 2)
-            self.lut = zero_pages((2 * self.win + 1) ** 2 * self.H, np.float32)
         self.cap = int(problem.max_states or MAX_STATES)
         self.limit = int(problem.max_iterations) if problem.max_iterations else 2 ** 62
         self.start_paths: list = []  # the start edges' paths, by edge index (None until asked)
@@ -197,7 +215,7 @@ class _Search:
         iy, ix = divmod(key // (self.G * self.H), self.nx)
         return float(K.state_h(ix, iy, k, self.nx, self.H, self.res, self.ox, self.oy, self.headings, self.free2,
                                self.nx2, self.block, self.d2, self.nxt2, self.prv2, self.head2, self.I, self.slack, self.unit,
-                               self.model, self.bp, self.goal, self.win, self.lut, self.gcx, self.gcy, np.zeros(5),
+                               self.model, self.bp, self.goal, self.win, self.lut, self.filled, self.gcx, self.gcy, np.zeros(5),
                                np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4)))
 
     def start_edges(self) -> str:
@@ -343,7 +361,8 @@ class _Search:
                      self.gear_penalty, self.free2, self.nx2, self.block, self.d2, self.nxt2, self.prv2, self.head2,
                      self.slack, self.unit, self.model, self.bp, self.goal,
                      self.problem.goal_tolerance[0], self.problem.goal_tolerance[1],
-                     self.win, self.lut, self.gcx, self.gcy, CHUNK, analytic, *self.refusal.kernel_args())
+                     self.win, self.lut, self.filled, self.gcx, self.gcy, CHUNK, analytic,
+                     *self.refusal.kernel_args())
 
     def try_analytic(self) -> None:
         key = int(self.I[K.I_REQ_KEY])
@@ -380,6 +399,17 @@ class _Search:
                 return ""
             if time.perf_counter() >= deadline:
                 return "ran out of time"
+
+    def release(self) -> None:
+        """Hand this search's arrays on to the next search of the same sizes, made zero again (the grid
+        search's states, and the steering-cost table's entries it logged), unless the log overflowed."""
+        n = int(self.I[K.I_FILLED])
+        if n > len(self.filled):
+            return
+        self.lut[self.filled[:n]] = 0.0
+        self.prv2[:] = K.UNSEEN  # d2 and nxt2 are read only where prv2 says a cell was seen
+        _SPARE.clear()
+        _SPARE[(len(self.prv2), len(self.lut))] = (self.d2, self.nxt2, self.prv2, self.lut, self.filled)
 
     def plan(self) -> tuple:
         """The best plan found, as the lattice's keys and primitives (K.chain's, goal first) and the analytic
@@ -441,6 +471,14 @@ def search(problem, ctx):
     lat = lattice_for(problem)
     readied = time.perf_counter() - t0  # seconds: a robot's first plan generates its primitives and sweeps
     s = _Search(problem, ctx, lat)
+    try:
+        return _searched(s, problem, ctx, readied)
+    finally:
+        s.release()
+
+
+def _searched(s: _Search, problem, ctx, readied: float):
+    """:func:`search` once its set-up is made (``readied``: seconds the primitives took)."""
     why = s.start_edges()
     if why:
         return None, why, None
@@ -477,13 +515,14 @@ def search(problem, ctx):
 def preload(problem, world) -> None:
     """Make what every plan of this robot on this map would make again, when it is quick: the robot's
     readied primitives if they are on disk or in memory already (generating them takes seconds, and is the
-    plan's own work), all their exact paths, and the lattice's grids (planner.zygote calls this before it
-    forks, so its children inherit them)."""
+    plan's own work), all their exact paths, and the lattice's grids with either search's blocks
+    (planner.zygote calls this before it forks, so its children inherit them)."""
     lat = lattice_for(problem, make=False)
     if lat is None:
         return
     lat.make_all()
-    grids(problem, world, lat.resolution)
+    for weighted in (False, True):  # either search's blocks: a robot's next plan on the map may take the other
+        grids(problem, world, lat.resolution, weighted)
 
 
 def warm_up() -> None:
