@@ -139,16 +139,36 @@ def _poly_hits_box(px, py, n, x0, y0, x1, y1) -> bool:
 
 
 @numba.njit(cache=True, inline="always")
+def _footprint_at(x, y, th, pieces, counts):
+    """(th wrapped to [-pi, pi), and the vertices px, py of the footprint's pieces with its reference point at
+    (x, y) and heading th)."""
+    th = (th + math.pi) % (2.0 * math.pi) - math.pi
+    c, s = math.cos(th), math.sin(th)
+    px = np.empty((pieces.shape[0], pieces.shape[1]))
+    py = np.empty((pieces.shape[0], pieces.shape[1]))
+    for p in range(pieces.shape[0]):
+        for v in range(counts[p]):
+            px[p, v] = x + c * pieces[p, v, 0] - s * pieces[p, v, 1]
+            py[p, v] = y + s * pieces[p, v, 0] + c * pieces[p, v, 1]
+    return th, px, py
+
+
+@numba.njit(cache=True, inline="always")
+def _cell_bin(x, y, th, ox, oy, res, bins):
+    """The cell (row, column) holding the point (x, y) and the heading bin of the masks (build_masks) that
+    holds heading th (rad, in [-pi, pi))."""
+    k = 0 if bins == 1 else min(int((th + math.pi) / (2.0 * math.pi) * bins), bins - 1)
+    return int(math.floor((y - oy) / res)), int(math.floor((x - ox) / res)), k
+
+
+@numba.njit(cache=True, inline="always")
 def pose_clear(x, y, th, margin, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, radius, masks, mcounts, bins):
     """Whether the footprint at the world pose (x, y, th), grown by ``margin`` (m), stays inside the bounds
     and meets no occupied cell (conservative for margin > 0: each cell is grown by the margin as a square;
     exact for 0).  ``masks`` must be built for at least this margin."""
     h, w = occ.shape
-    th = (th + math.pi) % (2.0 * math.pi) - math.pi
-    c, s = math.cos(th), math.sin(th)
     npieces = pieces.shape[0]
-    px = np.empty((npieces, pieces.shape[1]))
-    py = np.empty((npieces, pieces.shape[1]))
+    th, px, py = _footprint_at(x, y, th, pieces, counts)
     if radius > 0.0:
         rm = radius + margin
         if x - rm < bx0 or x + rm > bx1 or y - rm < by0 or y + rm > by1:
@@ -156,14 +176,10 @@ def pose_clear(x, y, th, margin, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, c
     else:
         for p in range(npieces):
             for v in range(counts[p]):
-                X = x + c * pieces[p, v, 0] - s * pieces[p, v, 1]
-                Y = y + s * pieces[p, v, 0] + c * pieces[p, v, 1]
+                X, Y = px[p, v], py[p, v]
                 if X - margin < bx0 or X + margin > bx1 or Y - margin < by0 or Y + margin > by1:
                     return False
-                px[p, v], py[p, v] = X, Y
-    row = int(math.floor((y - oy) / res))
-    col = int(math.floor((x - ox) / res))
-    k = 0 if bins == 1 else min(int((th + math.pi) / (2.0 * math.pi) * bins), bins - 1)
+    row, col, k = _cell_bin(x, y, th, ox, oy, res, bins)
     for m in range(mcounts[k]):
         r, cc = row + masks[k, m, 0], col + masks[k, m, 1]
         if r < 0 or r >= h or cc < 0 or cc >= w or not occ[r, cc]:
@@ -198,26 +214,18 @@ def pose_clearance(x, y, th, cap, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, 
     every cell nearer than cap is in them); -1 when the footprint overlaps one or leaves the bounds (touching,
     within TOUCH, counts as overlapping, as in :func:`pose_free`)."""
     h, w = occ.shape
-    th = (th + math.pi) % (2.0 * math.pi) - math.pi
-    c, s = math.cos(th), math.sin(th)
     npieces = pieces.shape[0]
-    px = np.empty((npieces, pieces.shape[1]))
-    py = np.empty((npieces, pieces.shape[1]))
+    th, px, py = _footprint_at(x, y, th, pieces, counts)
     best = cap
     if radius > 0.0:
         best = min(best, x - bx0 - radius, bx1 - x - radius, y - by0 - radius, by1 - y - radius)
     else:
         for p in range(npieces):
-            for v in range(counts[p]):
-                X = x + c * pieces[p, v, 0] - s * pieces[p, v, 1]
-                Y = y + s * pieces[p, v, 0] + c * pieces[p, v, 1]
-                best = min(best, X - bx0, bx1 - X, Y - by0, by1 - Y)  # a convex piece is nearest the edge at a vertex
-                px[p, v], py[p, v] = X, Y
+            for v in range(counts[p]):  # a convex piece is nearest the edge at a vertex
+                best = min(best, px[p, v] - bx0, bx1 - px[p, v], py[p, v] - by0, by1 - py[p, v])
     if best <= TOUCH:
         return -1.0
-    row = int(math.floor((y - oy) / res))
-    col = int(math.floor((x - ox) / res))
-    k = 0 if bins == 1 else min(int((th + math.pi) / (2.0 * math.pi) * bins), bins - 1)
+    row, col, k = _cell_bin(x, y, th, ox, oy, res, bins)
     for m in range(mcounts[k]):
         r, cc = row + masks[k, m, 0], col + masks[k, m, 1]
         if r < 0 or r >= h or cc < 0 or cc >= w or not occ[r, cc]:
