@@ -317,19 +317,20 @@ def span_verdict(x, y, th, vx, vy, w, t0, t1, reach, dist, res, ox, oy, bounds, 
         if out == 0:
             # conservative advancement from t: the footprint there, clear by clr, stays clear until its fastest
             # point has moved clr, so the motion is free until then (back to the strides once clr reaches the margin)
-            clr = margin
+            proven = False  # up to t1, or up to where the strides may take over again
             for _ in range(PROOF_STEPS):
                 clr = pose_clearance(px, py, pt, margin, occ, res, ox, oy, bounds[0], bounds[1], bounds[2], bounds[3],
-                                   pieces, counts, radius, cmasks, cmcounts, cbins)
+                                     pieces, counts, radius, cmasks, cmcounts, cbins)
                 if clr < 0.0:
                     return 1
                 if clr <= PROOF_CLEARANCE:
                     break
                 t += (clr - 0.5 * PROOF_CLEARANCE) / speed
                 if clr >= margin or t >= t1:
+                    proven = True
                     break
                 px, py, pt = twist_pose(x, y, th, vx, vy, w, t)
-            if clr > PROOF_CLEARANCE and (clr >= margin or t >= t1):
+            if proven:
                 continue
             s = min(t + step, t1)
             qx, qy, qt = twist_pose(x, y, th, vx, vy, w, s)

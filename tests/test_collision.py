@@ -281,7 +281,6 @@ def test_small_world_by_hand():
         pytest.approx([0.35, 0.0], abs=1e-3)
 
 
-
 def test_certification_after_path_free_finds_the_same_contact():
     # a plan's joins pass path_free before certification, which then does not check them again: a path of
     # such joins and a colliding one gets the contact a world that has checked nothing finds
@@ -299,6 +298,7 @@ def test_certification_after_path_free_finds_the_same_contact():
     assert ref is not None and ref.segment >= sum(len(p.segments) for p in free)
     assert c == ref
     assert seen.first_collision(concatenate(free)) is None
+
 
 @needs_shared
 def test_circle_and_concave_footprints_agree_with_references(rng):

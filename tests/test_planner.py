@@ -83,7 +83,6 @@ def test_every_model_in_the_shipped_parking_lot():
         check_plan(m, corners, solve(p), p)
 
 
-
 def test_the_shortcut_is_never_costlier_joins_only_free_paths_and_is_a_fixed_point():
     from maps.collision import CollisionWorld
     from planner.reference import reference_path
@@ -109,6 +108,7 @@ def test_the_shortcut_is_never_costlier_joins_only_free_paths_and_is_a_fixed_poi
     assert all(fresh.first_collision(p) is None for p in joins)
     again, _, _ = shortcut(out, out_legs, sf, CollisionWorld(m, fp))
     assert again == out  # one pass is all it takes
+
 
 @needs_shared
 @pytest.mark.parametrize("mapfile,start,goal", [

@@ -369,9 +369,9 @@ def _fill(lut, li, bound, filled, I):
 
 @numba.njit(cache=True, inline="always")
 def _kept(bound):
-    # 0 in the table is "not yet computed" (it starts zero: fresh pages, or cleared by the search before); kept in float32, shaved so
-    # the rounding never lifts it above the bound, and a bound of 0 kept as 1e-30, which no cost comparison
-    # of the search (1e-12 apart) can tell from 0
+    # 0 in the table is "not yet computed" (it starts zero: fresh pages, or cleared by the search before);
+    # kept in float32, shaved so the rounding never lifts it above the bound, and a bound of 0 kept as 1e-30,
+    # which no cost comparison of the search (1e-12 apart) can tell from 0
     return max(bound * (1.0 - 1e-6), 1e-30)
 
 

@@ -99,8 +99,8 @@ def weighted_throughout(problem) -> bool:
     return problem.planner == "lattice" and problem.heuristic_weight > 1.0
 
 
-def grids(problem, world, res: float, weighted: bool | None = None) -> tuple[Map, np.ndarray, np.ndarray, np.ndarray,
-                                                                            int, int]:
+def grids(problem, world, res: float,
+          weighted: bool | None = None) -> tuple[Map, np.ndarray, np.ndarray, np.ndarray, int, int]:
     """The lattice's grid (the map, or the polygon map rasterised at ``res``), its occupancy, its clearance
     field (m, a lower bound from any point of a cell; inf where the map has no obstacle: no bound), the
     grid heuristic's blocks (flat, with the blocked border of kernel.h2_cell: open where some point has the
