@@ -13,8 +13,8 @@ import re
 import sys
 from typing import Sequence
 
-import steering
-from steering import DiffDrive, Dubins, Omni, Path, ReedsShepp
+from wheelplan import steering
+from wheelplan.steering import DiffDrive, Dubins, Omni, Path, ReedsShepp
 
 # maps (and matplotlib for pictures) load only for the commands that need them: `steer` stays quick
 MAP_OPTIONS = {"unknown": str, "cell_size": float, "scale": float, "resolution": float, "threshold": float}
@@ -84,7 +84,7 @@ def add_robot_flags(p: argparse.ArgumentParser) -> None:
 
 def parse_footprint(text: str):
     """A footprint from 'circle:R', 'box:LxW[,rear]' or 'polygon:x1,y1;x2,y2;...' (metres)."""
-    from maps.footprint import Footprint
+    from wheelplan.maps.footprint import Footprint
 
     kind, _, rest = text.partition(":")
     try:
@@ -104,7 +104,7 @@ def parse_footprint(text: str):
 
 
 def footprint_from_dict(d, where: str):
-    from maps.footprint import Footprint
+    from wheelplan.maps.footprint import Footprint
 
     if not isinstance(d, dict) or "type" not in d:
         raise UsageError(f"{where}: footprint must be a mapping with a 'type' (circle, box, polygon)")
@@ -123,14 +123,14 @@ def footprint_from_dict(d, where: str):
 
 def robot_from_args(args):
     """The planner.Robot the flags (or --robot-file) describe; only the flags given are passed on."""
-    from maps.footprint import Footprint
-    from planner import Robot
+    from wheelplan.maps.footprint import Footprint
+    from wheelplan.planner import Robot
 
     params, footprint, model = {}, None, args.robot
     if args.robot_file:
         import yaml
 
-        from maps.files import read_text
+        from wheelplan.maps.files import read_text
 
         try:
             doc = yaml.safe_load(read_text(args.robot_file))
@@ -157,7 +157,7 @@ def robot_from_args(args):
 
 def path_document(sf: steering.SteeringFunction, p: Path, step: float) -> dict:
     """A JSON-ready description of a steering path: segments in SI units and sampled poses."""
-    from api.documents import segments_document
+    from wheelplan.api.documents import segments_document
 
     return {
         "robot": sf.name,
@@ -232,7 +232,7 @@ def map_info(m, path: str) -> dict:
 
 
 def cmd_map(args) -> int:
-    import maps
+    from wheelplan import maps
 
     m = maps.load(args.file, **map_options(args))
     if args.map_command == "info":
@@ -252,7 +252,7 @@ def cmd_map(args) -> int:
                 print(f"  polygons    {info['polygons']} ({100 * info['occupancy']:.2f} % of the bounds)")
             print(f"  bounds      x {b[0]:g} .. {b[2]:g} m, y {b[1]:g} .. {b[3]:g} m ({info['width_m']:g} x {info['height_m']:g} m)")
         return 0
-    from api.render import FORMATS, save_map_picture
+    from wheelplan.api.render import FORMATS, save_map_picture
 
     if os.path.splitext(args.out)[1].lower() not in FORMATS:
         raise UsageError(f"-o must end in .png or .svg, got {args.out!r}")
@@ -270,8 +270,8 @@ def add_map_flags(c: argparse.ArgumentParser) -> None:
 
 
 def cmd_solve(args) -> int:
-    import maps
-    from planner import Problem, solve
+    from wheelplan import maps
+    from wheelplan.planner import Problem, solve
 
     m = maps.load(args.map, **map_options(args))
     robot = robot_from_args(args)
@@ -299,17 +299,17 @@ def cmd_solve(args) -> int:
                       primitives=args.primitives, headings=args.headings, heuristic_weight=args.heuristic_weight,
                       non_straight_penalty=args.non_straight_penalty, max_iterations=args.max_iterations)
     if args.primitives:  # a bad file is the user's error (exit 2), found here rather than in the worker
-        from planner.lattice.formats import load_primitives
+        from wheelplan.planner.lattice.formats import load_primitives
 
         load_primitives(args.primitives, robot)
     result = solve(problem, keep_warm=False)
     if args.out:
-        from api.documents import plan_document
+        from wheelplan.api.documents import plan_document
 
         with open(args.out, "w") as f:
             json.dump(plan_document(problem, result, args.step), f, indent=1)
     if args.picture:
-        from api.render import save_plan_picture
+        from wheelplan.api.render import save_plan_picture
 
         save_plan_picture(problem, result, args.picture)
     if result.status == "exact":
@@ -323,9 +323,9 @@ def cmd_solve(args) -> int:
 
 
 def cmd_primitives(args) -> int:
-    from planner.lattice.formats import load_primitives, write_nav2
-    from planner.lattice.prepared import readied
-    from planner.lattice.primitives import cached
+    from wheelplan.planner.lattice.formats import load_primitives, write_nav2
+    from wheelplan.planner.lattice.primitive_cache import readied
+    from wheelplan.planner.lattice.primitives import cached
 
     robot = robot_from_args(args)
     if args.action == "generate":
@@ -348,9 +348,9 @@ def cmd_primitives(args) -> int:
 def _ready_example_lattice(m) -> None:
     """Generate (once: it is kept on disk) the lattice primitives of the example's car, so that the example
     request with "planner": "lattice" does not spend its 2 s limit generating them (about 2 s)."""
-    from maps.footprint import Footprint
-    from planner import Robot
-    from planner.lattice.prepared import readied
+    from wheelplan.maps.footprint import Footprint
+    from wheelplan.planner import Robot
+    from wheelplan.planner.lattice.primitive_cache import readied
 
     readied(Robot("reeds-shepp", {"turning_radius": 2.5}, Footprint.box(3.6, 1.6, 0.7)), m.resolution)
 
@@ -358,15 +358,15 @@ def _ready_example_lattice(m) -> None:
 def cmd_serve(args) -> int:
     import uvicorn
 
-    from api.service import Limits, create_app
+    from wheelplan.api.service import Limits, create_app
 
     app = create_app(db=args.db, workers=args.workers, token=args.token, limits=Limits(queue=args.queue))
     if args.example:
-        import maps
+        from wheelplan import maps
 
         store = app.state.store
         if not any(m["name"] == os.path.basename(args.example) for m in store.list_maps()):
-            from api.service import map_summary
+            from wheelplan.api.service import map_summary
 
             m = maps.load(args.example)
             store.add_map(m, os.path.basename(args.example), map_summary(m))
@@ -404,7 +404,7 @@ def make_parser() -> argparse.ArgumentParser:
     v.add_argument("--degrees", action="store_true", help="theta of --start and --goal in degrees")
     v.add_argument("--scen", help="MovingAI .scen file: take start and goal from query --index")
     v.add_argument("--index", type=int, default=0, help="query number in --scen (from 0)")
-    from planner.registry import PLANNERS
+    from wheelplan.planner.registry import PLANNERS
 
     v.add_argument("--planner", default="rrtconnect", help="one of: " + ", ".join(PLANNERS) + " (any case)")
     v.add_argument("--smooth", choices=("subdivision",), help="smooth the planner's waypoints by recursive subdivision")

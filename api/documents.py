@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from planner import Problem, Result
+from wheelplan.planner import Problem, Result
 
 SCHEMA_VERSION = 1
 

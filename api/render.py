@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import PathPatch  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
 
-from maps import Map  # noqa: E402
+from wheelplan.maps import Map  # noqa: E402
 
 FORMATS = (".png", ".svg")
 
@@ -86,7 +86,7 @@ def save_plan_picture(problem, result, out: str, step: float = 0.02) -> None:
             next_outline = 0.0
             spacing = max(0.5, 2.0 * fp.circumscribed_radius)
             for seg in path.segments:
-                from steering.twist import twist_poses
+                from wheelplan.steering.twist import twist_poses
 
                 n = max(2, int(np.ceil(max(seg.length, abs(seg.angle) * fp.circumscribed_radius) / step)) + 1)
                 q = twist_poses(*seg.start, *seg.twist, np.linspace(0, seg.duration, n))

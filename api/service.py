@@ -1,6 +1,6 @@
 """The planning service: a FastAPI application over the planner, with stored maps and plans.
 
-Plans run in worker processes (planner.isolation: a crash or an overrun ends
+Plans run in worker processes (planner.pool_client: a crash or an overrun ends
 that plan, never the service) on a pool of threads, one per concurrent plan.
 Errors are RFC 9457 problem documents (application/problem+json).
 """
@@ -26,12 +26,12 @@ from fastapi.responses import JSONResponse, PlainTextResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-import maps
-from api.documents import plan_document
-from api.store import Store
-from maps import Map
-from maps.footprint import Footprint
-from planner import MODELS, PARAMETERS, PLANNERS, Problem, Robot, solve
+from wheelplan import maps
+from wheelplan.api.documents import plan_document
+from wheelplan.api.store import Store
+from wheelplan.maps import Map
+from wheelplan.maps.footprint import Footprint
+from wheelplan.planner import MODELS, PARAMETERS, PLANNERS, Problem, Robot, solve
 
 NAV2_CODES = {"NONE": 0, "UNKNOWN": 200, "INVALID_PLANNER": 201, "START_OUTSIDE_MAP": 203, "GOAL_OUTSIDE_MAP": 204,
               "START_OCCUPIED": 205, "GOAL_OCCUPIED": 206, "TIMEOUT": 207, "NO_VALID_PATH": 208}
@@ -311,7 +311,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     @contextlib.asynccontextmanager
     async def lifespan(app):
-        from planner.isolation import start
+        from wheelplan.planner.pool_client import start
 
         threading.Thread(target=start, name="zygote-start", daemon=True).start()  # warm before the first plan
         yield
@@ -363,7 +363,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     @app.get("/readyz")
     def readyz():
-        from planner.isolation import is_ready
+        from wheelplan.planner.pool_client import is_ready
 
         return {"status": "ok", "workers": workers, "queue": state["pending"],
                 "planning": "ready" if is_ready() else "starting"}
@@ -465,7 +465,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     @app.get("/v1/maps/{mid}/picture.{ext}", dependencies=[Depends(auth)])
     async def map_picture(mid: str, ext: Literal["png", "svg"]):
-        from api.render import save_map_picture
+        from wheelplan.api.render import save_map_picture
 
         m = _map_or_404(mid)
         with tempfile.TemporaryDirectory() as d:
@@ -579,8 +579,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     @app.get("/v1/plans/{pid}/picture.{ext}", dependencies=[Depends(auth)])
     async def plan_picture(pid: str, ext: Literal["png", "svg"]):
-        from api.render import save_plan_picture
-        from planner import Result
+        from wheelplan.api.render import save_plan_picture
+        from wheelplan.planner import Result
 
         p = _plan_or_404(pid)
         if p["state"] in ("queued", "running"):
@@ -606,7 +606,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
 def _path_from_doc(doc: dict):
     """A steering Path rebuilt from a plan document's segments (for pictures)."""
-    from steering import Path, Segment
+    from wheelplan.steering import Path, Segment
 
     segs = tuple(Segment(s["kind"], s["direction"], s["length"], s["angle"], s["duration"], tuple(s["start"]), tuple(s["end"]),
                          (s["controls"]["v_x"], s["controls"]["v_y"], s["controls"]["omega"])) for s in doc.get("segments") or [])

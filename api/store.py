@@ -12,7 +12,7 @@ import uuid
 import numpy as np
 import shapely
 
-from maps import Map
+from wheelplan.maps import Map
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS maps (id TEXT PRIMARY KEY, name TEXT, created REAL, meta TEXT, data BLOB);

@@ -23,12 +23,11 @@ import time
 import numpy as np
 import shapely
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-import maps  # noqa: E402
-from maps.collision import CollisionWorld  # noqa: E402
-from maps.footprint import Footprint  # noqa: E402
-from steering import Path, Segment  # noqa: E402
-from steering.twist import twist_pose, twist_poses  # noqa: E402
+from wheelplan import maps  # noqa: E402
+from wheelplan.maps.collision import CollisionWorld  # noqa: E402
+from wheelplan.maps.footprint import Footprint  # noqa: E402
+from wheelplan.steering import Path, Segment  # noqa: E402
+from wheelplan.steering.twist import twist_pose, twist_poses  # noqa: E402
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "maps")
 MAPS = {

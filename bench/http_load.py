@@ -26,10 +26,9 @@ from concurrent.futures import ThreadPoolExecutor
 import httpx
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-import maps  # noqa: E402
-from maps.footprint import Footprint  # noqa: E402
-from planner import Problem, Robot, solve  # noqa: E402
+from wheelplan import maps  # noqa: E402
+from wheelplan.maps.footprint import Footprint  # noqa: E402
+from wheelplan.planner import Problem, Robot, solve  # noqa: E402
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 LOT = os.path.join(ROOT, "examples", "parking_lot.yaml")
@@ -41,9 +40,8 @@ def start_server(db, workers):
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
     s.close()
-    env = dict(os.environ, PYTHONPATH=os.path.abspath(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.Popen([sys.executable, "-m", "api.cli", "serve", "--host", "127.0.0.1", "--port", str(port),
-                             "--db", db, "--workers", str(workers), "--queue", "256"], env=env,
+    proc = subprocess.Popen([sys.executable, "-m", "wheelplan.api.cli", "serve", "--host", "127.0.0.1", "--port", str(port),
+                             "--db", db, "--workers", str(workers), "--queue", "256"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"
     deadline = time.time() + 300

@@ -24,9 +24,8 @@ import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-from maps.footprint import Footprint  # noqa: E402
-from planner import Problem, Robot, solve  # noqa: E402
+from wheelplan.maps.footprint import Footprint  # noqa: E402
+from wheelplan.planner import Problem, Robot, solve  # noqa: E402
 
 sys.path.insert(1, os.path.dirname(__file__))
 from ompl_plan import DATA, problems  # noqa: E402

@@ -26,13 +26,12 @@ import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-import maps  # noqa: E402
-from maps.collision import CollisionWorld  # noqa: E402
-from maps.footprint import Footprint  # noqa: E402
-from planner import Problem, Robot, solve  # noqa: E402
-from steering import ReedsShepp  # noqa: E402
-from steering.path import concatenate  # noqa: E402
+from wheelplan import maps  # noqa: E402
+from wheelplan.maps.collision import CollisionWorld  # noqa: E402
+from wheelplan.maps.footprint import Footprint  # noqa: E402
+from wheelplan.planner import Problem, Robot, solve  # noqa: E402
+from wheelplan.steering import ReedsShepp  # noqa: E402
+from wheelplan.steering.path import concatenate  # noqa: E402
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "maps")
 MAPS = {

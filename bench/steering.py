@@ -20,8 +20,7 @@ import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-from steering import DiffDrive, Dubins, Omni, ReedsShepp  # noqa: E402
+from wheelplan.steering import DiffDrive, Dubins, Omni, ReedsShepp  # noqa: E402
 
 
 def poses(rng, n):

@@ -36,16 +36,16 @@ import numpy as np
 from scipy.ndimage import distance_transform_edt
 import shapely
 
-from maps.convert import rectangles
-from maps.errors import MapFormatError
-from maps.footprint import Footprint
-from maps.gridcheck import (CLEAR_MARGIN, build_masks, first_hit, pack_pieces, poses_free, rect_buckets, segments_verdict,
+from wheelplan.maps.convert import rectangles
+from wheelplan.maps.errors import MapFormatError
+from wheelplan.maps.footprint import Footprint
+from wheelplan.maps.gridcheck import (CLEAR_MARGIN, build_masks, first_hit, pack_pieces, poses_free, rect_buckets, segments_verdict,
                             spans_verdict)
-from maps.gridcheck import clearances as grid_clearances
-from maps.map import Map
-from steering import Path
-from steering.base import as_pose, as_poses
-from steering.twist import twist_pose, twist_poses
+from wheelplan.maps.gridcheck import clearances as grid_clearances
+from wheelplan.maps.map import Map
+from wheelplan.steering import Path
+from wheelplan.steering.base import as_pose, as_poses
+from wheelplan.steering.twist import twist_pose, twist_poses
 
 _Z = 1.0  # prism height (m)
 #: largest rotation of one FCL screw motion (rad)
@@ -495,7 +495,7 @@ def _motion(seg) -> tuple:
 
 def _segment(start, twist, duration):
     """A Segment for the continuous check, from arrays (its kind and length do not matter there)."""
-    from steering import Segment
+    from wheelplan.steering import Segment
 
     x, y, th = (float(v) for v in start)
     vx, vy, w = (float(v) for v in twist)

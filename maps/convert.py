@@ -7,8 +7,8 @@ import math
 import numpy as np
 import shapely
 
-from maps.errors import MapFormatError
-from maps.map import MAX_CELLS, Map, check_cells
+from wheelplan.maps.errors import MapFormatError
+from wheelplan.maps.map import MAX_CELLS, Map, check_cells
 
 
 def rectangles(m: Map) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from maps.errors import MapFormatError
+from wheelplan.maps.errors import MapFormatError
 
 
 def read_text(path: str) -> str:

@@ -9,7 +9,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon
 
-from maps.errors import MapFormatError
+from wheelplan.maps.errors import MapFormatError
 
 
 def _positive(v, name) -> float:
@@ -75,7 +75,7 @@ class Footprint:
     def from_svg(cls, path: str, scale: float = 1.0, reference=None) -> "Footprint":
         """The first shape of an SVG file (world coordinates (x, -y) * scale), with the robot's reference point
         at ``reference`` (x, y) in those coordinates; default the centre of its bounding box."""
-        from maps.polygons import svg_polygons
+        from wheelplan.maps.polygons import svg_polygons
 
         polys, _ = svg_polygons(path, scale)
         if not polys:

@@ -17,7 +17,7 @@ import math
 import numba
 import numpy as np
 
-from steering.twist import twist_pose
+from wheelplan.steering.twist import twist_pose
 
 TOUCH = 1e-9
 HEADING_BINS = 64

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 
-from maps.errors import MapFormatError
-from maps.map import MAX_CELLS, Map
-from maps.ros import read_image
+from wheelplan.maps.errors import MapFormatError
+from wheelplan.maps.map import MAX_CELLS, Map
+from wheelplan.maps.ros import read_image
 
 
 def load_image(path: str, resolution: float = 0.05, threshold: float = 0.5, origin=(0.0, 0.0),

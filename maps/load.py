@@ -5,12 +5,12 @@ from __future__ import annotations
 import inspect
 import os
 
-from maps.errors import MapFormatError
-from maps.image import load_image
-from maps.map import Map
-from maps.movingai import load_movingai
-from maps.polygons import load_geojson, load_svg, load_wkt
-from maps.ros import load_ros
+from wheelplan.maps.errors import MapFormatError
+from wheelplan.maps.image import load_image
+from wheelplan.maps.map import Map
+from wheelplan.maps.movingai import load_movingai
+from wheelplan.maps.polygons import load_geojson, load_svg, load_wkt
+from wheelplan.maps.ros import load_ros
 
 READERS = {
     ".yaml": load_ros, ".yml": load_ros,

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from maps.errors import MapFormatError
+from wheelplan.maps.errors import MapFormatError
 
 #: default largest grid a loader accepts (cells)
 MAX_CELLS = 50_000_000

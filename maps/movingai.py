@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from maps.errors import MapFormatError
-from maps.files import read_text
-from maps.map import MAX_CELLS, Map, check_cells
+from wheelplan.maps.errors import MapFormatError
+from wheelplan.maps.files import read_text
+from wheelplan.maps.map import MAX_CELLS, Map, check_cells
 
 PASSABLE = frozenset(".G")
 BLOCKED = frozenset("@OTSW")

@@ -9,10 +9,10 @@ import numpy as np
 import shapely
 from shapely.geometry import MultiPolygon, Polygon, shape
 
-from maps.errors import MapFormatError
-from maps.files import read_text
-from maps.map import Map
-from maps.svg import svg_shapes
+from wheelplan.maps.errors import MapFormatError
+from wheelplan.maps.files import read_text
+from wheelplan.maps.map import Map
+from wheelplan.maps.svg import svg_shapes
 
 log = logging.getLogger("wheelplan.maps")
 

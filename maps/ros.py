@@ -9,9 +9,9 @@ import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
 
-from maps.errors import MapFormatError
-from maps.files import read_text
-from maps.map import MAX_CELLS, Map, check_cells
+from wheelplan.maps.errors import MapFormatError
+from wheelplan.maps.files import read_text
+from wheelplan.maps.map import MAX_CELLS, Map, check_cells
 
 
 def _number(doc: dict, key: str, path: str, default=None) -> float:

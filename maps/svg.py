@@ -13,7 +13,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from maps.errors import MapFormatError
+from wheelplan.maps.errors import MapFormatError
 
 #: line segments per flattened curve
 CURVE_STEPS = 16

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from steering import DiffDrive, Omni, ReedsShepp, SteeringFunction
+from wheelplan.steering import DiffDrive, Omni, ReedsShepp, SteeringFunction
 
 
 def omni_limits(sf: Omni) -> tuple[float, float]:

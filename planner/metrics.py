@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from steering import Path
+from wheelplan.steering import Path
 
 SMOOTHNESS_STEP = 0.1
 CLEARANCE_STEP = 0.05

@@ -11,10 +11,10 @@ does call from Python decides everything that matters:
   diff drive and omni, penalised length for Reeds-Shepp with penalties), so the
   optimising planners optimise the true cost; its heuristic is a lower bound
   on any motion's cost (planner.bounds.lower_bound), so it is admissible.
-planner.run joins the solution's states by our steering paths, shortcuts them
+planner.pipeline joins the solution's states by our steering paths, shortcuts them
 and certifies the whole path again before it is returned.
 
-Run this in a worker process (planner.isolation): OMPL holds the GIL while it
+Run this in a worker process (planner.pool_client): OMPL holds the GIL while it
 plans and can crash on misuse.  This module silences the bindings' reference
 leak report at interpreter exit ("nanobind: leaked ..."), which no user should see.
 """
@@ -31,8 +31,8 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from planner.bounds import lower_bound
-from planner.problem import Problem
+from wheelplan.planner.bounds import lower_bound
+from wheelplan.planner.problem import Problem
 
 ou.setLogLevel(ou.LOG_NONE)
 
@@ -178,7 +178,7 @@ def _prm_query(planner, si, problem, sf, world, counters, deadline) -> list[tupl
 
 
 def search(problem: Problem, ctx) -> tuple[list[tuple] | None, str, None]:
-    """OMPL's search for ``problem``: the solution's states (start first), or None; why; no legs (planner.run)."""
+    """OMPL's search for ``problem``: the solution's states (start first), or None; why; no legs (planner.pipeline)."""
     ou.RNG.setSeed(int(problem.seed) % (2 ** 31 - 1) or 1)  # before anything draws from OMPL's RNG
     sf, world, stats = ctx.sf, ctx.world, ctx.stats
     counters = _Counters()

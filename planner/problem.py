@@ -7,11 +7,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from maps import Map
-from planner.errors import PlannerError
-from planner.robot import Robot
-from steering import Path
-from steering.base import SteeringError, as_pose
+from wheelplan.maps import Map
+from wheelplan.planner.errors import PlannerError
+from wheelplan.planner.robot import Robot
+from wheelplan.steering import Path
+from wheelplan.steering.base import SteeringError, as_pose
 
 STATUSES = ("exact", "approximate", "failed", "invalid_start", "invalid_goal", "timeout")
 
@@ -61,7 +61,7 @@ class Problem:
         if not (pos >= 0 and head >= 0 and math.isfinite(pos) and math.isfinite(head)):
             raise PlannerError(f"goal_tolerance must be finite and >= 0, got {self.goal_tolerance!r}")
         object.__setattr__(self, "goal_tolerance", (pos, head))
-        from planner.registry import canonical_planner
+        from wheelplan.planner.registry import canonical_planner
 
         object.__setattr__(self, "planner", canonical_planner(self.planner))
         if self.smooth not in (None, "subdivision"):

@@ -14,8 +14,8 @@ import numba
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
-from maps import Map, rasterize
-from planner.errors import PlannerError
+from wheelplan.maps import Map, rasterize
+from wheelplan.planner.errors import PlannerError
 
 SQRT2 = math.sqrt(2.0)
 

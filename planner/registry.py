@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from planner.errors import PlannerError
+from wheelplan.planner.errors import PlannerError
 
 #: canonical names, as OMPL spells them; lookups are case-insensitive
 OMPL_PLANNERS = ("RRTConnect", "RRT", "RRTstar", "InformedRRTstar", "BITstar", "AORRTC", "PRMstar", "FMT", "BFMT", "KPIECE1")

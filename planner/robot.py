@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from maps.footprint import Footprint
-from planner.errors import PlannerError
-from steering import DiffDrive, Dubins, Omni, ReedsShepp, SteeringFunction
+from wheelplan.maps.footprint import Footprint
+from wheelplan.planner.errors import PlannerError
+from wheelplan.steering import DiffDrive, Dubins, Omni, ReedsShepp, SteeringFunction
 
 MODELS = ("dubins", "reeds-shepp", "diff-drive", "omni")
 

@@ -7,9 +7,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from maps.collision import CollisionWorld
-from planner.sampled import SampledRefusal
-from steering import Path, SteeringFunction
+from wheelplan.maps.collision import CollisionWorld
+from wheelplan.maps.refusal import SampledRefusal
+from wheelplan.steering import Path, SteeringFunction
 
 
 def leg_costs(legs) -> list[float]:

@@ -1,11 +1,11 @@
 """Exact obstacle-free steering functions for wheeled robots (numpy and numba only)."""
 
-from steering.base import SteeringError, SteeringFunction, wrap_angle
-from steering.diff_drive import DiffDrive
-from steering.dubins import Dubins
-from steering.kinematics import TwistPolyhedron, Wheel
-from steering.omni import Omni
-from steering.reeds_shepp import ReedsShepp
-from steering.path import Path, Segment
+from wheelplan.steering.base import SteeringError, SteeringFunction, wrap_angle
+from wheelplan.steering.diff_drive import DiffDrive
+from wheelplan.steering.dubins import Dubins
+from wheelplan.steering.kinematics import TwistPolyhedron, Wheel
+from wheelplan.steering.omni import Omni
+from wheelplan.steering.reeds_shepp import ReedsShepp
+from wheelplan.steering.path import Path, Segment
 
 __all__ = ["DiffDrive", "Dubins", "Omni", "Path", "ReedsShepp", "Segment", "SteeringError", "SteeringFunction", "TwistPolyhedron", "Wheel", "wrap_angle"]

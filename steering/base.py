@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from steering.path import Path
+    from wheelplan.steering.path import Path
 
 TWO_PI = 2.0 * math.pi
 

@@ -13,9 +13,9 @@ import math
 import numba
 import numpy as np
 
-from steering.base import SteeringError, SteeringFunction, as_pose, positive
-from steering.path import Path, Segment
-from steering.twist import relative_pose, twist_pose
+from wheelplan.steering.base import SteeringError, SteeringFunction, as_pose, positive
+from wheelplan.steering.path import Path, Segment
+from wheelplan.steering.twist import relative_pose, twist_pose
 
 #: segments shorter than this (in turning radii) are dropped: they are round-off
 ZERO_LENGTH = 1e-12

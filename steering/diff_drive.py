@@ -19,10 +19,10 @@ import math
 import numba
 import numpy as np
 
-from steering.base import SteeringError, SteeringFunction, as_pose, pose_pairs, positive
-from steering.kinematics import diff_drive_wheel_speeds
-from steering.path import Path, Segment
-from steering.twist import relative_pose, twist_pose
+from wheelplan.steering.base import SteeringError, SteeringFunction, as_pose, pose_pairs, positive
+from wheelplan.steering.kinematics import diff_drive_wheel_speeds
+from wheelplan.steering.path import Path, Segment
+from wheelplan.steering.twist import relative_pose, twist_pose
 
 HALF_PI = 0.5 * math.pi
 #: segments shorter than this (s in the unit problem) are dropped: they are round-off

@@ -11,9 +11,9 @@ import math
 import numba
 import numpy as np
 
-from steering.base import pose_pairs
-from steering.car import CarSteering, to_local
-from steering.path import Path
+from wheelplan.steering.base import pose_pairs
+from wheelplan.steering.car import CarSteering, to_local
+from wheelplan.steering.path import Path
 
 TWO_PI = 2.0 * math.pi
 _NAN = math.nan

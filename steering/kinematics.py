@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from steering.base import SteeringError, as_pose, positive, wrap_angle
+from wheelplan.steering.base import SteeringError, as_pose, positive, wrap_angle
 
 
 @dataclass(frozen=True)

@@ -14,10 +14,10 @@ import math
 import numba
 import numpy as np
 
-from steering.base import SteeringError, SteeringFunction, as_pose, pose_pairs
-from steering.kinematics import TwistPolyhedron, Wheel
-from steering.path import Path, Segment
-from steering.twist import relative_pose, twist_between, twist_pose
+from wheelplan.steering.base import SteeringError, SteeringFunction, as_pose, pose_pairs
+from wheelplan.steering.kinematics import TwistPolyhedron, Wheel
+from wheelplan.steering.path import Path, Segment
+from wheelplan.steering.twist import relative_pose, twist_between, twist_pose
 
 
 @numba.njit(cache=True)

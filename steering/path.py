@@ -7,8 +7,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from steering.base import SteeringError, positive
-from steering.twist import twist_poses
+from wheelplan.steering.base import SteeringError, positive
+from wheelplan.steering.twist import twist_poses
 
 Pose = tuple[float, float, float]
 

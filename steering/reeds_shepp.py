@@ -16,11 +16,11 @@ import math
 import numba
 import numpy as np
 
-from steering.base import SteeringError, pose_pairs, positive
-from steering.car import ZERO_LENGTH, CarSteering, to_local
-from steering.dubins import KAPPA as DUBINS_KAPPA
-from steering.dubins import dubins_words
-from steering.path import Path
+from wheelplan.steering.base import SteeringError, pose_pairs, positive
+from wheelplan.steering.car import ZERO_LENGTH, CarSteering, to_local
+from wheelplan.steering.dubins import KAPPA as DUBINS_KAPPA
+from wheelplan.steering.dubins import dubins_words
+from wheelplan.steering.path import Path
 
 PI = math.pi
 QUARTER_EXCESS = math.pi / 2.0 - math.sqrt(2.0)  # a quarter arc's length less its chord (radius 1)

@@ -14,7 +14,7 @@ from conftest import pose_error
 def _command():
     # the console script installed beside this interpreter, as a user runs it
     exe = os.path.join(os.path.dirname(sys.executable), "wheelplan")
-    return [exe] if os.path.exists(exe) else [sys.executable, "-m", "api.cli"]
+    return [exe] if os.path.exists(exe) else [sys.executable, "-m", "wheelplan.api.cli"]
 
 
 def wheelplan(*args):

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 import shapely
 
-import maps
-from maps.collision import CollisionWorld
-from maps.gridcheck import span_verdict
-from maps.footprint import Footprint
-from steering import DiffDrive, Omni, ReedsShepp
-from steering.path import concatenate
+from wheelplan import maps
+from wheelplan.maps.collision import CollisionWorld
+from wheelplan.maps.gridcheck import span_verdict
+from wheelplan.maps.footprint import Footprint
+from wheelplan.steering import DiffDrive, Omni, ReedsShepp
+from wheelplan.steering.path import concatenate
 
 SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "maps")
 needs_shared = pytest.mark.skipif(not os.path.isdir(SHARED), reason="../shared/data is not in this clone (developers' workspace only)")
@@ -391,7 +391,7 @@ def test_the_cheap_verdict_is_sound_and_clears_motions_near_walls(rng, shape):
 def _fcl_contact(world, seg, t1):
     """FCL's first contact time on the segment's motion up to t1, FCL alone (no cheap verdict first): in
     turns of at most MAX_TURN and spans of at most SPAN m, as the continuous check takes them."""
-    from maps.collision import MAX_TURN, SPAN
+    from wheelplan.maps.collision import MAX_TURN, SPAN
 
     speed = math.hypot(*seg.twist[:2]) + abs(seg.twist[2]) * world._reach
     pieces = max(1, math.ceil(abs(seg.twist[2]) * t1 / MAX_TURN - 1e-12))

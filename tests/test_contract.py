@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import pose_error, random_poses
-from steering import DiffDrive, Dubins, Omni, ReedsShepp, SteeringError
+from wheelplan.steering import DiffDrive, Dubins, Omni, ReedsShepp, SteeringError
 
 MODELS = {
     "dubins": Dubins(0.7, speed=2.0),

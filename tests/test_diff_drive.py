@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import pose_error, random_poses
-from steering import DiffDrive, SteeringError
+from wheelplan.steering import DiffDrive, SteeringError
 
 TAU = 2 * math.pi
 KS = (-2, -1, 0, 1, 2)

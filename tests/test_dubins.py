@@ -7,7 +7,7 @@ import pytest
 from ompl import base as ob
 
 from conftest import ompl_distances, random_poses
-from steering import Dubins
+from wheelplan.steering import Dubins
 
 TAU = 2 * math.pi
 

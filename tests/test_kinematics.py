@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from conftest import pose_error, random_poses
-from steering import DiffDrive, Dubins, Omni, ReedsShepp, SteeringError
-from steering.kinematics import (car_steering, diff_drive_wheel_speeds, odometry, odometry_matrix,
+from wheelplan.steering import DiffDrive, Dubins, Omni, ReedsShepp, SteeringError
+from wheelplan.steering.kinematics import (car_steering, diff_drive_wheel_speeds, odometry, odometry_matrix,
                                  odometry_matrix_diff_drive, odometry_step)
 
 

@@ -10,17 +10,17 @@ import numpy as np
 import pytest
 import shapely
 
-import maps
-from maps.collision import CollisionWorld
-from maps.footprint import Footprint
-from planner import PlannerError, Problem, Robot, solve
-from planner.lattice import prepared
-from planner.lattice import search as LS
-from planner.lattice.formats import load_primitives, read_nav2, read_sbpl, write_nav2
-from planner.lattice.primitives import PRUNE_CELLS, PRUNE_COST, cached, generate, lattice_headings, placed
-from planner.lattice.swept import swept_cells
-from planner.run import Context, plan
-from planner.problem import Stats
+from wheelplan import maps
+from wheelplan.maps.collision import CollisionWorld
+from wheelplan.maps.footprint import Footprint
+from wheelplan.planner import PlannerError, Problem, Robot, solve
+from wheelplan.planner.lattice import primitive_cache
+from wheelplan.planner.lattice import search as LS
+from wheelplan.planner.lattice.formats import load_primitives, read_nav2, read_sbpl, write_nav2
+from wheelplan.planner.lattice.primitives import PRUNE_CELLS, PRUNE_COST, cached, generate, lattice_headings, placed
+from wheelplan.planner.lattice.swept import swept_cells
+from wheelplan.planner.pipeline import Context, plan
+from wheelplan.planner.problem import Stats
 from test_planner import box_corners, check_plan, check_poses, lot
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
@@ -134,13 +134,13 @@ def test_generated_sets_are_cached_on_disk_by_their_parameters(tmp_path):
 def test_a_readied_lattice_is_kept_and_loads_to_the_same_arrays_and_paths(tmp_path, monkeypatch):
     m = small_world()
     problem = Problem(m, SMALL, SMALL_START, SMALL_GOAL, planner="lattice", headings=8)
-    monkeypatch.setattr(prepared, "_MEMO", type(prepared._MEMO)())
-    fresh = prepared.prepare(prepared.primitive_set(problem), SMALL.footprint)
-    first = prepared.lattice_for(problem)
-    assert prepared.lattice_for(problem) is first  # kept in the process
+    monkeypatch.setattr(primitive_cache, "_MEMO", type(primitive_cache._MEMO)())
+    fresh = primitive_cache.prepare(primitive_cache.primitive_set(problem), SMALL.footprint)
+    first = primitive_cache.lattice_for(problem)
+    assert primitive_cache.lattice_for(problem) is first  # kept in the process
     assert len(list((tmp_path / "cache" / "lattice").iterdir())) == 1
-    monkeypatch.setattr(prepared, "_MEMO", type(prepared._MEMO)())
-    loaded = prepared.lattice_for(problem)  # from the disk, without its Primitive objects
+    monkeypatch.setattr(primitive_cache, "_MEMO", type(primitive_cache._MEMO)())
+    loaded = primitive_cache.lattice_for(problem)  # from the disk, without its Primitive objects
     assert loaded.primitives is None
     for name in ("hptr", "pstart", "pdx", "pdy", "pend", "pcost", "pturn", "pdir", "pbox", "sptr", "scells", "dptr",
                  "dcells", "drad"):
@@ -152,7 +152,7 @@ def test_a_readied_lattice_is_kept_and_loads_to_the_same_arrays_and_paths(tmp_pa
     # another footprint is another lattice
     other = Problem(m, Robot("reeds-shepp", {"turning_radius": 0.3}, Footprint.box(0.3, 0.3)), SMALL_START,
                     SMALL_GOAL, planner="lattice", headings=8)
-    assert prepared.lattice_for(other) is not loaded
+    assert primitive_cache.lattice_for(other) is not loaded
     assert len(list((tmp_path / "cache" / "lattice").iterdir())) == 2
 
 
@@ -312,7 +312,7 @@ SMALL_START, SMALL_GOAL = (0.45, 0.45, 0.0), (2.55, 0.45, 0.0)
 def ready(problem):
     world = CollisionWorld(problem.map, problem.robot.footprint)
     ctx = Context(problem.robot.steering, world, Stats(), 0.0, 1e18)
-    lat = prepared.prepare(prepared.primitive_set(problem), problem.robot.footprint)
+    lat = primitive_cache.prepare(primitive_cache.primitive_set(problem), problem.robot.footprint)
     s = LS._Search(problem, ctx, lat)
     assert s.start_edges() == ""
     return s, lat, world

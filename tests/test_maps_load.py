@@ -7,8 +7,8 @@ import re
 import numpy as np
 import pytest
 
-import maps
-from maps import MapFormatError
+from wheelplan import maps
+from wheelplan.maps import MapFormatError
 
 SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "maps")
 needs_shared = pytest.mark.skipif(not os.path.isdir(SHARED), reason="../shared/data is not in this clone (developers' workspace only)")

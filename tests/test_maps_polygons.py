@@ -11,9 +11,9 @@ import pytest
 import shapely
 from PIL import Image
 
-import maps
-from maps import MapFormatError
-from maps.footprint import Footprint
+from wheelplan import maps
+from wheelplan.maps import MapFormatError
+from wheelplan.maps.footprint import Footprint
 
 SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "maps")
 needs_shared = pytest.mark.skipif(not os.path.isdir(SHARED), reason="../shared/data is not in this clone (developers' workspace only)")

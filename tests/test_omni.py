@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from conftest import pose_error, random_poses
-from steering import Omni, SteeringError, TwistPolyhedron, Wheel
-from steering.kinematics import odometry_matrix
+from wheelplan.steering import Omni, SteeringError, TwistPolyhedron, Wheel
+from wheelplan.steering.kinematics import odometry_matrix
 
 S3 = math.sin(math.pi / 3)
 

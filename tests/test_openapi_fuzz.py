@@ -11,7 +11,7 @@ from test_service import Server
 
 @pytest.fixture(scope="module")
 def live(tmp_path_factory):
-    from api.service import Limits
+    from wheelplan.api.service import Limits
 
     srv = Server(db=str(tmp_path_factory.mktemp("fuzz") / "f.db"), workers=2,
                  limits=Limits(time_limit=0.5, map_cells=10_000, poses=5_000, queue=8))

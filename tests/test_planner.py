@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import shapely
 
-import maps
-from maps.footprint import Footprint
-from planner import PlannerError, Problem, Robot, solve
+from wheelplan import maps
+from wheelplan.maps.footprint import Footprint
+from wheelplan.planner import PlannerError, Problem, Robot, solve
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 SHARED = os.path.join(ROOT, "..", "shared", "data", "maps")
@@ -84,10 +84,10 @@ def test_every_model_in_the_shipped_parking_lot():
 
 
 def test_the_shortcut_is_never_costlier_joins_only_free_paths_and_is_a_fixed_point():
-    from maps.collision import CollisionWorld
-    from planner.reference import reference_path
-    from planner.shortcut import shortcut
-    from steering import ReedsShepp
+    from wheelplan.maps.collision import CollisionWorld
+    from wheelplan.planner.reference import reference_path
+    from wheelplan.planner.shortcut import shortcut
+    from wheelplan.steering import ReedsShepp
 
     m = lot()
     fp = Footprint.box(1.0, 0.6, rear=0.3)
@@ -193,9 +193,9 @@ def _zygote_job(problem):
     import socket
     import struct
 
-    from planner import isolation
+    from wheelplan.planner import pool_client
 
-    z = isolation._ready_zygote()
+    z = pool_client._ready_zygote()
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
         conn.connect(z["path"])
         job = pickle.dumps((problem, None))
@@ -210,7 +210,7 @@ def _zygote_job(problem):
 
 
 def test_lattice_jobs_go_to_a_warm_worker_and_plan_as_in_process():
-    from planner.run import plan
+    from wheelplan.planner.pipeline import plan
 
     m = lot()
     robot = Robot("reeds-shepp", {"turning_radius": 1.5}, Footprint.box(1.0, 0.6))
@@ -232,7 +232,7 @@ def test_lattice_jobs_go_to_a_warm_worker_and_plan_as_in_process():
 def test_a_warm_worker_s_crash_and_hang_are_survived_and_jobs_at_once_all_planned():
     from concurrent.futures import ThreadPoolExecutor
 
-    from planner.zygote import MAX_WORKERS
+    from wheelplan.planner.pool_server import MAX_WORKERS
 
     m = lot()
     robot = Robot("diff-drive", {}, Footprint.circle(0.3))
@@ -251,19 +251,19 @@ def test_a_warm_worker_s_crash_and_hang_are_survived_and_jobs_at_once_all_planne
 
 
 def test_the_zygote_keeps_a_map_and_footprint_s_collision_world():
-    from maps.collision import world_key
-    from planner import zygote
-    from planner.run import plan
+    from wheelplan.maps.collision import world_key
+    from wheelplan.planner import pool_server
+    from wheelplan.planner.pipeline import plan
 
     m = lot()
     robot = Robot("diff-drive", {}, Footprint.circle(0.3))
     p = Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), time_limit=1.0, seed=3)
-    zygote._worlds.clear()
-    world, built = zygote._world(p)
+    pool_server._worlds.clear()
+    world, built = pool_server._world(p)
     assert world is not None and built > 0
     # the same content in another Map object is the same world; a cell or the footprint changed is another
     again = maps.Map.from_grid(m.occupied.copy(), m.resolution, m.origin)
-    kept_world, looked_up = zygote._world(Problem(again, robot, p.start, p.goal))
+    kept_world, looked_up = pool_server._world(Problem(again, robot, p.start, p.goal))
     assert kept_world is world and looked_up < built
     changed = m.occupied.copy()
     changed[0, 0] = not changed[0, 0]
@@ -277,18 +277,18 @@ def test_the_zygote_keeps_a_map_and_footprint_s_collision_world():
     # before it forks, and the plan on them is the plan made from scratch
     lat = Problem(m, robot, p.start, p.goal, planner="lattice", time_limit=10.0, headings=8)
     own = plan(lat)
-    zygote._worlds.clear()
-    world, built = zygote._world(lat)
-    from planner.lattice.search import h2_scale
+    pool_server._worlds.clear()
+    world, built = pool_server._world(lat)
+    from wheelplan.planner.lattice.search import h2_scale
 
     key = ("lattice grids", m.resolution, h2_scale(m.resolution, robot.footprint.inscribed_radius))
     assert world.derived(key, lambda: None) is not None  # made by the zygote
     kept = plan(lat, world, built)
     assert own.stats.expansions > 0 and own.status == kept.status == "exact" and np.array_equal(own.path.sample(0.05), kept.path.sample(0.05))
-    for i in range(zygote.WORLDS + 1):
-        zygote._world(Problem(m, Robot("diff-drive", {}, Footprint.circle(0.1 + 0.01 * i)), p.start, p.goal))
-    assert len(zygote._worlds) == zygote.WORLDS
-    zygote._worlds.clear()
+    for i in range(pool_server.WORLDS + 1):
+        pool_server._world(Problem(m, Robot("diff-drive", {}, Footprint.circle(0.1 + 0.01 * i)), p.start, p.goal))
+    assert len(pool_server._worlds) == pool_server.WORLDS
+    pool_server._worlds.clear()
 
 
 def test_problem_validation():
@@ -310,8 +310,8 @@ def test_problem_validation():
 
 def test_cost_heuristics_are_lower_bounds(rng):
     """No steering path, and no chain of them through a random via pose, costs less than the heuristic."""
-    from planner.bounds import lower_bound
-    from steering import DiffDrive, Omni, ReedsShepp
+    from wheelplan.planner.bounds import lower_bound
+    from wheelplan.steering import DiffDrive, Omni, ReedsShepp
 
     for sf in (Omni.four_mecanum(0.05, 0.3, 0.2, 10.0), Omni.three_omniwheel(0.05, 0.2, 8.0), DiffDrive(0.5, 1.0),
                ReedsShepp(0.5, reverse_penalty=0.5, gear_change_penalty=1.0)):
@@ -327,10 +327,10 @@ WARM_CHECK = r"""
 import sys
 import numba
 from numba.core.registry import CPUDispatcher
-import maps
-from maps.footprint import Footprint
-from planner import Problem, Robot
-from planner.run import plan, warm_up
+from wheelplan import maps
+from wheelplan.maps.footprint import Footprint
+from wheelplan.planner import Problem, Robot
+from wheelplan.planner.pipeline import plan, warm_up
 
 def signatures():
     out = {}

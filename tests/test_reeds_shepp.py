@@ -7,7 +7,7 @@ import pytest
 from ompl import base as ob
 
 from conftest import ompl_distances, pose_error, random_poses
-from steering import ReedsShepp
+from wheelplan.steering import ReedsShepp
 
 
 def rs_ompl(r, q0, q1):

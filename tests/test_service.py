@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 import uvicorn
 
-import maps
-from api.service import Limits, create_app
-from planner import Problem, Robot
-from maps.footprint import Footprint
+from wheelplan import maps
+from wheelplan.api.service import Limits, create_app
+from wheelplan.planner import Problem, Robot
+from wheelplan.maps.footprint import Footprint
 from test_planner import LOT, SHARED, box_corners, check_poses, needs_shared
 
 LOT_PGM = LOT.replace(".yaml", ".pgm")

@@ -24,11 +24,11 @@ import os
 
 import numpy as np
 
-from maps.files import read_text
-from planner.errors import PlannerError
-from planner.lattice.primitives import Primitive, PrimitiveSet, lattice_headings, steered
-from steering.base import wrap_angle, wrap_angles
-from steering.path import concatenate
+from wheelplan.maps.files import read_text
+from wheelplan.planner.errors import PlannerError
+from wheelplan.planner.lattice.primitives import Primitive, PrimitiveSet, lattice_headings, steered
+from wheelplan.steering.base import wrap_angle, wrap_angles
+from wheelplan.steering.path import concatenate
 
 #: a step's steering cost over its lower bound beyond which the robot cannot follow the file
 STEP_SLACK = 1.5

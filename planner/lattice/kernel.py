@@ -44,12 +44,12 @@ import math
 import numba
 import numpy as np
 
-from steering.car import to_local
-from steering.diff_drive import dd_unit, dd_unit_args
-from steering.dubins import dubins_best
-from steering.reeds_shepp import rs_best_into
-from planner.sampled import DIFF_DRIVE, DUBINS, OMNI, REEDS_SHEPP, steer_samples_free
-from steering.twist import relative_pose
+from wheelplan.steering.car import to_local
+from wheelplan.steering.diff_drive import dd_unit, dd_unit_args
+from wheelplan.steering.dubins import dubins_best
+from wheelplan.steering.reeds_shepp import rs_best_into
+from wheelplan.maps.refusal import DIFF_DRIVE, DUBINS, OMNI, REEDS_SHEPP, steer_samples_free
+from wheelplan.steering.twist import relative_pose
 
 OCTILE = 1.0 / math.cos(math.pi / 8.0)
 #: cells the lazy grid search settles at most per query, and per call of the lattice search before it

@@ -31,10 +31,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planner.errors import PlannerError
-from steering import Path, SteeringFunction
-from steering.base import wrap_angle
-from steering.path import Segment
+from wheelplan.planner.errors import PlannerError
+from wheelplan.steering import Path, SteeringFunction
+from wheelplan.steering.base import wrap_angle
+from wheelplan.steering.path import Segment
 
 #: shortest straight primitive, in cells
 MIN_STRAIGHT = 3.0

@@ -5,7 +5,7 @@ nearest lattice states; the search (planner.lattice.kernel) runs A* over the
 lattice; every so often, more often nearer the goal, it asks for an analytic
 expansion: the steering path from the state it expanded straight to the exact
 goal, taken when it is collision-free by the exact check.  A lattice state
-within the goal tolerance ends a plan too (planner.run then tries to join it
+within the goal tolerance ends a plan too (planner.pipeline then tries to join it
 to the exact goal).  ``lattice`` is plain A* (optimal over the lattice and the
 analytic expansions it tried), or with ``heuristic_weight`` w > 1 weighted
 A*, whose plan costs at most w times that optimum and which expands far
@@ -27,13 +27,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from maps import Map
-from maps.collision import clearance_field
-from planner.bounds import cost_per_metre, omni_limits
-from planner.lattice import kernel as K
-from planner.lattice.prepared import Lattice, lattice_for, lattice_grid
-from planner.lattice.primitives import placed
-from planner.sampled import SampledRefusal
+from wheelplan.maps import Map
+from wheelplan.maps.collision import clearance_field
+from wheelplan.planner.bounds import cost_per_metre, omni_limits
+from wheelplan.planner.lattice import kernel as K
+from wheelplan.planner.lattice.primitive_cache import Lattice, lattice_for, lattice_grid
+from wheelplan.planner.lattice.primitives import placed
+from wheelplan.maps.refusal import SampledRefusal
 
 ANYTIME_WEIGHTS = (3.0, 2.0, 1.5, 1.2, 1.0)
 #: weighted A* (``lattice`` with heuristic_weight w > 1) first finds a plan with this weight, whose cost then
@@ -466,7 +466,7 @@ class PlacedLegs(Sequence):
 
 
 def search(problem, ctx):
-    """The lattice planners' search: (states, why, legs) for planner.run."""
+    """The lattice planners' search: (states, why, legs) for planner.pipeline."""
     t0 = time.perf_counter()
     lat = lattice_for(problem)
     readied = time.perf_counter() - t0  # seconds: a robot's first plan generates its primitives and sweeps
@@ -516,7 +516,7 @@ def preload(problem, world) -> None:
     """Make what every plan of this robot on this map would make again, when it is quick: the robot's
     readied primitives if they are on disk or in memory already (generating them takes seconds, and is the
     plan's own work), all their exact paths, and the lattice's grids with either search's blocks
-    (planner.zygote calls this before it forks, so its children inherit them)."""
+    (planner.pool_server calls this before it forks, so its children inherit them)."""
     lat = lattice_for(problem, make=False)
     if lat is None:
         return
@@ -527,12 +527,12 @@ def preload(problem, world) -> None:
 
 def warm_up() -> None:
     """Load the lattice planner's compiled kernels (a tiny plan, a sweep, a table growth)."""
-    from maps.footprint import Footprint
-    from maps.gridcheck import pack_pieces
-    from planner.lattice.swept import _sweep
-    from planner.problem import Problem
-    from planner.robot import Robot
-    from planner.run import plan
+    from wheelplan.maps.footprint import Footprint
+    from wheelplan.maps.gridcheck import pack_pieces
+    from wheelplan.planner.lattice.swept import _sweep
+    from wheelplan.planner.problem import Problem
+    from wheelplan.planner.robot import Robot
+    from wheelplan.planner.pipeline import plan
 
     occ = np.zeros((24, 24), dtype=bool)
     occ[8:16, 12] = True

@@ -19,10 +19,10 @@ import os
 import numba
 import numpy as np
 
-from maps.footprint import Footprint
-from maps.gridcheck import _poly_hits_box, pack_pieces
-from planner.lattice.primitives import PrimitiveSet, cache_dir, cache_write
-from steering.base import wrap_angles
+from wheelplan.maps.footprint import Footprint
+from wheelplan.maps.gridcheck import _poly_hits_box, pack_pieces
+from wheelplan.planner.lattice.primitives import PrimitiveSet, cache_dir, cache_write
+from wheelplan.steering.base import wrap_angles
 
 #: bump when the sweep changes, so cached sweeps are made anew
 SWEEP_VERSION = 2

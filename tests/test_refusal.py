@@ -1,14 +1,14 @@
-"""planner.sampled: a refusal is a proof that the steering function's own path collides."""
+"""maps.refusal: a refusal is a proof that the steering function's own path collides."""
 
 import numpy as np
 import pytest
 
-import maps
-from maps.collision import CollisionWorld
-from maps.footprint import Footprint
-from planner.sampled import SampledRefusal, model_of, steer_pieces, steer_samples_free
-from planner import Robot
-from steering import DiffDrive, Dubins, ReedsShepp
+from wheelplan import maps
+from wheelplan.maps.collision import CollisionWorld
+from wheelplan.maps.footprint import Footprint
+from wheelplan.maps.refusal import SampledRefusal, model_of, steer_pieces, steer_samples_free
+from wheelplan.planner import Robot
+from wheelplan.steering import DiffDrive, Dubins, ReedsShepp
 
 
 def room():

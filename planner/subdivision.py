@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from maps.collision import CollisionWorld
-from planner.errors import PlannerError
-from steering import SteeringFunction
+from wheelplan.maps.collision import CollisionWorld
+from wheelplan.planner.errors import PlannerError
+from wheelplan.steering import SteeringFunction
 
 MIN_PIECE = 0.02  # m of reference length
 LATTICE_STEP = 0.05  # m between the poses of a lattice reference
@@ -152,8 +152,8 @@ def lattice_reference(problem, ctx) -> np.ndarray | None:
     with half the time left), poses every LATTICE_STEP m, for where no grid route subdivides."""
     import dataclasses
 
-    from planner.lattice.search import search as lattice_search
-    from steering.path import concatenate
+    from wheelplan.planner.lattice.search import search as lattice_search
+    from wheelplan.steering.path import concatenate
 
     sub = dataclasses.replace(problem, planner="lattice", heuristic_weight=max(1.5, problem.heuristic_weight))
     half = dataclasses.replace(ctx, deadline=time.perf_counter() + 0.5 * (ctx.deadline - time.perf_counter()))
@@ -169,7 +169,7 @@ def search(problem, ctx) -> tuple[list[tuple] | None, str, None]:
     from the end of a straight drive along the start's heading to the start of one into the goal's; where
     that fails too (grid maps), the lattice planner's path as the reference; then a reference from
     RRTConnect in plain SE(2) with the real footprint, then subdivision again."""
-    from planner.reference import reference_path
+    from wheelplan.planner.reference import reference_path
 
     fp = problem.robot.footprint
 

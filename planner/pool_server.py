@@ -1,4 +1,4 @@
-"""The zygote: ``python -m planner.zygote SOCKET`` warms up once, then forks a child per OMPL plan.
+"""The zygote: ``python -m planner.pool_server SOCKET`` warms up once, then forks a child per OMPL plan.
 
 Start-up (imports, loading the compiled kernels) costs about 0.75 s of CPU; a
 fork of a process that has done it costs a few milliseconds, so the zygote
@@ -6,7 +6,7 @@ does it once and every OMPL plan runs in a fresh fork of it (the others in
 its warm workers, below).  A child plans once
 and exits, so a crash takes only that child, and OMPL's seed always takes
 effect (it does only before the RNG's first use, and the zygote never uses
-it).  numba's threading layer is the fork-safe workqueue (planner.isolation
+it).  numba's threading layer is the fork-safe workqueue (planner.pool_client
 sets NUMBA_THREADING_LAYER), so the children may run parallel kernels the
 zygote ran while it warmed up.
 
@@ -17,7 +17,7 @@ plans, writes the pickled Result and leaves with os._exit (which skips the
 bindings' leak report at interpreter finalisation).  Before it forks, the
 zygote makes sure it holds the job's collision world (its map and footprint:
 the obstacles, the distance field, the footprint's cell masks) and what the
-job's search keeps for them (planner.run.preload: a lattice's primitives and
+job's search keeps for them (planner.pipeline.preload: a lattice's primitives and
 grids), so a child inherits them built: the zygote keeps the last WORLDS
 worlds, and each plan counts in its planning time what was made for its job.  The zygote reaps its
 children and writes the exit status of each that failed to SOCKET.<pid>.exit, so a client
@@ -90,10 +90,10 @@ def _job(conn: socket.socket):
 
 def _world(problem):
     """(the collision world of the problem's map and footprint, with what its search keeps for them
-    (planner.run.preload); seconds spent making them now); (None, 0) when the world cannot be built here
+    (planner.pipeline.preload); seconds spent making them now); (None, 0) when the world cannot be built here
     (the child then builds it, and reports what is wrong)."""
-    from maps.collision import CollisionWorld, world_key
-    from planner.run import preload
+    from wheelplan.maps.collision import CollisionWorld, world_key
+    from wheelplan.planner.pipeline import preload
 
     t0 = time.perf_counter()
     try:
@@ -117,8 +117,8 @@ def _world(problem):
 
 def _serve(conn: socket.socket, problem, fault, world, built: float) -> None:
     """One job on its connection: this process's pid, then the plan's pickled Result."""
-    from planner import run
-    from planner.problem import Result
+    from wheelplan.planner import pipeline
+    from wheelplan.planner.problem import Result
 
     try:
         conn.sendall(struct.pack("<Q", os.getpid()))
@@ -129,7 +129,7 @@ def _serve(conn: socket.socket, problem, fault, world, built: float) -> None:
     if fault == "hang":
         time.sleep(3600)
     try:
-        result = run.plan(problem, world, built)
+        result = pipeline.plan(problem, world, built)
     except Exception as e:  # a planner's failure is a result, not a crash
         result = Result("failed", f"{type(e).__name__}: {e}", None, problem.planner)
     try:
@@ -249,11 +249,11 @@ def _reap(path: str, workers: dict) -> None:
 
 def main() -> None:
     path = sys.argv[1]
-    from planner import ompl_backend  # noqa: F401  (OMPL loaded, its RNG untouched)
-    from planner import run
-    from planner.isolation import READY
+    from wheelplan.planner import ompl_backend  # noqa: F401  (OMPL loaded, its RNG untouched)
+    from wheelplan.planner import pipeline
+    from wheelplan.planner.pool_client import READY
 
-    run.warm_up()
+    pipeline.warm_up()
     # the warm state moves to the collector's permanent generation, so a child's collections do not write
     # to (and so copy) every page the zygote holds
     gc.collect()

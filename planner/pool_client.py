@@ -1,6 +1,6 @@
 """Run each plan in another process: OMPL holds the GIL and can crash; the caller must not.
 
-Every OMPL plan runs in its own fork of a warm zygote (planner.zygote: imports
+Every OMPL plan runs in its own fork of a warm zygote (planner.pool_server: imports
 done and compiled kernels loaded once), so a plan costs a fork, not a start-up;
 such a child plans once and exits, so OMPL's seed always takes effect (it does
 only before the RNG's first use).  The planners that use no OMPL (the lattice,
@@ -27,7 +27,7 @@ import tempfile
 import threading
 import time
 
-from planner.problem import Problem, Result, Stats
+from wheelplan.planner.problem import Problem, Result, Stats
 
 #: the byte the zygote writes when it is ready for jobs
 READY = b"R"
@@ -47,12 +47,10 @@ class Cancelled(Exception):
 
 def _start_zygote() -> dict:
     env = dict(os.environ)
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     env["NUMBA_THREADING_LAYER"] = "workqueue"  # fork-safe, unlike GNU OpenMP
     tmp = tempfile.mkdtemp(prefix="wheelplan-")
     path = os.path.join(tmp, "zygote.sock")
-    proc = subprocess.Popen([sys.executable, "-m", "planner.zygote", path], stdin=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-m", "wheelplan.planner.pool_server", path], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     return {"proc": proc, "path": path, "dir": tmp, "ready": False}
 

@@ -6,15 +6,15 @@ import os
 import numpy as np
 import pytest
 
-import maps
-from maps.collision import CollisionWorld
-from maps.footprint import Footprint
-from planner import Problem, Robot, solve
-from planner.metrics import curvature_figures, path_metrics, smoothness
-from planner.reference import inflated
-from planner.smoothing import subdivide
-from steering import DiffDrive, Dubins, Omni, ReedsShepp
-from steering.path import concatenate
+from wheelplan import maps
+from wheelplan.maps.collision import CollisionWorld
+from wheelplan.maps.footprint import Footprint
+from wheelplan.planner import Problem, Robot, solve
+from wheelplan.planner.metrics import curvature_figures, path_metrics, smoothness
+from wheelplan.planner.reference import inflated
+from wheelplan.planner.subdivision import subdivide
+from wheelplan.steering import DiffDrive, Dubins, Omni, ReedsShepp
+from wheelplan.steering.path import concatenate
 from test_planner import LOT, SHARED, box_corners, check_plan, needs_shared
 
 
@@ -82,7 +82,7 @@ def test_subdivision_succeeds_from_a_jagged_reference(mapfile, opts, start, goal
     assert sub.ok, sub.reason
     path = concatenate([robot.steering.path(a, b) for a, b in zip(sub.states, sub.states[1:])])
     problem = Problem(m, robot, start, goal)
-    from planner import Result
+    from wheelplan.planner import Result
 
     check_plan(m, box_corners(0.6, 0.4, 0.3), Result("exact", path=path), problem)
 

@@ -1,14 +1,14 @@
 """One planning pipeline for every search: check, search, join, smooth, shortcut, certify.
 
 A search (OMPL's planners in planner.ompl_backend, the subdivision planner in
-planner.smoothing, the lattice planners in planner.lattice.search) returns
+planner.subdivision, the lattice planners in planner.lattice.search) returns
 waypoints, start first, why when it has none, and the exact path of each leg
 between waypoints when that is not the steering function's own (lattice
 primitives).  Everything else is here, the same for all of them: the start
 and goal are checked, the direct steering path is tried first, the waypoints
 are joined by exact steering paths, optionally smoothed by recursive subdivision, shortcut (never worse),
 and the whole path is certified by the exact continuous check before it is
-returned.  Runs in a worker process (planner.isolation).
+returned.  Runs in a worker process (planner.pool_client).
 """
 
 from __future__ import annotations
@@ -18,14 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from maps.collision import CollisionWorld
-from maps.collision import warm_up as collision_warm_up
-from planner.metrics import path_metrics
-from planner.problem import Problem, Result, Stats, goal_reached
-from planner.sampled import SampledRefusal
-from planner.shortcut import leg_costs, shortcut
-from steering import SteeringFunction
-from steering.path import concatenate
+from wheelplan.maps.collision import CollisionWorld
+from wheelplan.maps.collision import warm_up as collision_warm_up
+from wheelplan.planner.metrics import path_metrics
+from wheelplan.planner.problem import Problem, Result, Stats, goal_reached
+from wheelplan.maps.refusal import SampledRefusal
+from wheelplan.planner.shortcut import leg_costs, shortcut
+from wheelplan.steering import SteeringFunction
+from wheelplan.steering.path import concatenate
 
 #: part of the time limit kept for joining, smoothing, shortcutting and certifying
 POST_FRACTION = 0.15
@@ -48,11 +48,11 @@ class Context:
 
 def _search(problem: Problem):
     if problem.planner == "subdivision":
-        from planner.smoothing import search
+        from wheelplan.planner.subdivision import search
     elif problem.planner in ("lattice", "lattice-anytime"):
-        from planner.lattice.search import search
+        from wheelplan.planner.lattice.search import search
     else:
-        from planner.ompl_backend import search
+        from wheelplan.planner.ompl_backend import search
     return search
 
 
@@ -60,7 +60,7 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
     """Solve ``problem`` in this process; the time limit counts from this call.
 
     world: the collision world of the problem's map and footprint when the caller has it built already
-    (planner.zygote keeps them); setup_time: seconds the caller spent building it for this plan, counted
+    (planner.pool_server keeps them); setup_time: seconds the caller spent building it for this plan, counted
     in stats.planning_time.
     """
     t0 = time.perf_counter()
@@ -103,7 +103,7 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
                 legs.append(join)
             exact = True
     if problem.smooth == "subdivision" and problem.planner != "subdivision":
-        from planner.smoothing import subdivide
+        from wheelplan.planner.subdivision import subdivide
 
         sub = subdivide(np.array(states), sf, world, deadline=ctx.deadline)
         stats.motion_checks += sub.checks
@@ -128,19 +128,19 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
 
 def preload(problem: Problem, world: CollisionWorld) -> None:
     """Make in this process what the problem's search keeps from plan to plan for its robot and map
-    (planner.zygote calls this before it forks a plan's child, so the child inherits it)."""
+    (planner.pool_server calls this before it forks a plan's child, so the child inherits it)."""
     if problem.planner in ("lattice", "lattice-anytime"):
-        from planner.lattice.search import preload as lattice_preload
+        from wheelplan.planner.lattice.search import preload as lattice_preload
 
         lattice_preload(problem, world)
 
 
 def warm_up() -> None:
     """Load (or compile, on a first run) every compiled kernel a plan uses, so planning time is planning."""
-    from maps import Map
-    from maps.footprint import Footprint
-    from planner.reference import reference_path
-    from planner.robot import Robot
+    from wheelplan.maps import Map
+    from wheelplan.maps.footprint import Footprint
+    from wheelplan.planner.reference import reference_path
+    from wheelplan.planner.robot import Robot
 
     m = Map.from_grid(np.zeros((20, 20), dtype=bool), 0.1)
     for robot in (Robot("dubins"), Robot("reeds-shepp"), Robot("diff-drive"), Robot("omni")):
@@ -158,7 +158,7 @@ def warm_up() -> None:
     CollisionWorld(m, Footprint.circle(0.1)).are_free(np.array([(0.5, 0.5, 0.0)]))
     collision_warm_up()
     reference_path(Map.from_grid(np.zeros((10, 10), dtype=bool), 0.1), (0.2, 0.2, 0.0), (0.8, 0.7, 0.0), 0.05)
-    from planner import metrics, smoothing  # noqa: F401  (imported now, not in the first plan's time)
-    from planner.lattice.search import warm_up as lattice_warm_up
+    from wheelplan.planner import metrics, subdivision  # noqa: F401  (imported now, not in the first plan's time)
+    from wheelplan.planner.lattice.search import warm_up as lattice_warm_up
 
     lattice_warm_up()

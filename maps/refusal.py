@@ -15,13 +15,13 @@ import math
 import numba
 import numpy as np
 
-from maps.gridcheck import pose_free
-from steering import DiffDrive, Dubins, ReedsShepp
-from steering.car import to_local
-from steering.diff_drive import dd_unit, dd_unit_args
-from steering.dubins import KAPPA, dubins_best
-from steering.reeds_shepp import rs_best_into
-from steering.twist import relative_pose, twist_between, twist_pose
+from wheelplan.maps.gridcheck import pose_free
+from wheelplan.steering import DiffDrive, Dubins, ReedsShepp
+from wheelplan.steering.car import to_local
+from wheelplan.steering.diff_drive import dd_unit, dd_unit_args
+from wheelplan.steering.dubins import KAPPA, dubins_best
+from wheelplan.steering.reeds_shepp import rs_best_into
+from wheelplan.steering.twist import relative_pose, twist_between, twist_pose
 
 DUBINS, REEDS_SHEPP, DIFF_DRIVE, OMNI = 0, 1, 2, 3
 

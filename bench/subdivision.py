@@ -1,6 +1,6 @@
 """The subdivision planner (grid reference, recursive subdivision, shortcut) against OMPL BITstar with 10 s.
 
-    .venv/bin/python bench/smoothing.py [--pairs 20] [--maps depot,Denver_1_256]
+    .venv/bin/python bench/subdivision.py [--pairs 20] [--maps depot,Denver_1_256]
 
 For each map, `--pairs` random start/goal pairs of free poses (fixed seed) for a
 0.6 x 0.4 m box, a Reeds-Shepp car (0.5 m radius) and a diff drive (0.5 m/s,
@@ -21,8 +21,7 @@ import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-from planner import Problem, Robot, solve  # noqa: E402
+from wheelplan.planner import Problem, Robot, solve  # noqa: E402
 
 from ompl_plan import DATA, FOOTPRINT, problems  # noqa: E402
 
@@ -37,7 +36,7 @@ def main():
     ap.add_argument("--bitstar", type=float, default=10.0, help="BITstar's time limit (s)")
     args = ap.parse_args()
     if not os.path.isdir(DATA):
-        sys.exit("bench/smoothing.py reads the maps of ../shared/data, which this checkout does not have")
+        sys.exit("bench/subdivision.py reads the maps of ../shared/data, which this checkout does not have")
     print(f"{args.pairs} pairs per map, 0.6 x 0.4 m box; subdivision (2 s limit) vs BITstar ({args.bitstar:g} s)")
     hdr = (f"{'map':13s} {'robot':12s} {'ref exists':>10s} {'success':>8s} {'median ms':>10s} {'p95 ms':>8s} "
            f"{'BIT* ok':>8s} {'cost/BIT* med':>14s} {'worst':>7s} {'colliding':>10s}")

@@ -21,13 +21,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from maps import Map
-from maps.convert import rasterize
-from planner.errors import PlannerError
-from planner.lattice.formats import load_primitives
-from planner.lattice.primitives import (Primitive, PrimitiveSet, cache_dir, cache_key, cache_write, cached,
+from wheelplan.maps import Map
+from wheelplan.maps.convert import rasterize
+from wheelplan.planner.errors import PlannerError
+from wheelplan.planner.lattice.formats import load_primitives
+from wheelplan.planner.lattice.primitives import (Primitive, PrimitiveSet, cache_dir, cache_key, cache_write, cached,
                                         lattice_headings, steered)
-from planner.lattice.swept import SWEEP_VERSION, swept_cells
+from wheelplan.planner.lattice.swept import SWEEP_VERSION, swept_cells
 
 #: the grid of a polygon map, when no primitive file says otherwise (m)
 POLYGON_RESOLUTION = 0.05
