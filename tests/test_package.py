@@ -1,6 +1,7 @@
 """The installed distribution: one top-level package, ``wheelplan``, whose subpackages are the repository's folders."""
 
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -9,8 +10,11 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_the_wheel_holds_only_the_wheelplan_package(tmp_path):
+    src = tmp_path / "src"  # a copy: building writes build/ and egg-info beside the sources
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".venv", ".git", "__pycache__", "*.nbi", "*.nbc", "build",
+                                                             "*.egg-info", "test-output"))
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--quiet",
-                    "--disable-pip-version-check", "-w", str(tmp_path), ROOT], check=True, capture_output=True)
+                    "--disable-pip-version-check", "-w", str(tmp_path), str(src)], check=True, capture_output=True)
     (wheel,) = tmp_path.glob("wheelplan-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     tops = {n.split("/")[0] for n in names if not n.split("/")[0].endswith(".dist-info")}
