@@ -25,6 +25,16 @@ _NUMBER = r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?"
 _POSE = re.compile(rf"^{_NUMBER}(,{_NUMBER}){{2}}$")
 
 
+def exit_status(outcome) -> int:
+    """The exit status of ``wheelplan solve`` for a plan's Outcome: 0 a path to the goal; 1 planned, but no path
+    to the goal (approximate, timeout, no valid path, start or goal outside the map or occupied); 3 the planner
+    failed or crashed; 130 cancelled.  (2 is bad input, before any plan.)"""
+    from wheelplan.planner.outcome import Outcome  # here: `wheelplan steer` loads no planner
+
+    table = {Outcome.EXACT: 0, Outcome.CANCELLED: 130, Outcome.CRASHED: 3, Outcome.FAILED: 3}
+    return table.get(outcome, 1)
+
+
 class UsageError(Exception):
     """Bad command-line input: printed as one line, exit status 2."""
 
@@ -271,7 +281,7 @@ def add_map_flags(c: argparse.ArgumentParser) -> None:
 
 def cmd_solve(args) -> int:
     from wheelplan import maps
-    from wheelplan.planner import Problem, solve
+    from wheelplan.planner import Outcome, Problem, solve
 
     m = maps.load(args.map, **map_options(args))
     robot = robot_from_args(args)
@@ -312,14 +322,14 @@ def cmd_solve(args) -> int:
         from wheelplan.api.render import save_plan_picture
 
         save_plan_picture(problem, result, args.picture)
-    if result.status == "exact":
+    if result.status == Outcome.EXACT:
         p = result.path
         print(f"exact: cost {p.cost:.3f}, length {p.length:.3f} m, duration {p.duration:.3f} s, {p.cusps} cusps, "
               f"{len(p.segments)} segments, planned in {result.stats.planning_time:.2f} s"
               + (f"; wrote {args.out}" if args.out else "") + (f", {args.picture}" if args.picture else ""))
         return 0
     print(f"wheelplan: {result.status}: {result.reason}", file=sys.stderr)
-    return 1
+    return exit_status(result.status)
 
 
 def cmd_primitives(args) -> int:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from wheelplan.planner import Problem, Result
+from wheelplan.planner import NAV2_CODE, Outcome, Problem, Result
 
 SCHEMA_VERSION = 1
 
@@ -14,8 +14,10 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05) -> dict:
     path = result.path
     doc = {
         "version": SCHEMA_VERSION,
-        "status": result.status,
+        "status": result.status.value,
         "reason": result.reason,
+        "error_code": NAV2_CODE[result.status],  # nav2's ComputePathToPose code for the outcome
+        "error_msg": "" if result.status == Outcome.EXACT else result.reason,
         "planner": result.planner or problem.planner,
         "robot": problem.robot.describe(),
         "start": list(problem.start),

@@ -31,10 +31,12 @@ from wheelplan.api.documents import plan_document
 from wheelplan.api.store import Store
 from wheelplan.maps import Map
 from wheelplan.maps.footprint import Footprint
-from wheelplan.planner import MODELS, PARAMETERS, PLANNERS, Problem, Robot, solve
+from wheelplan.planner import MODELS, NAV2_CODE, PARAMETERS, PLANNERS, Outcome, Problem, Robot, solve
+from wheelplan.planner.outcome import NAV2_INVALID_PLANNER
+from wheelplan.planner.pipeline import outside_map
 
-NAV2_CODES = {"NONE": 0, "UNKNOWN": 200, "INVALID_PLANNER": 201, "START_OUTSIDE_MAP": 203, "GOAL_OUTSIDE_MAP": 204,
-              "START_OCCUPIED": 205, "GOAL_OCCUPIED": 206, "TIMEOUT": 207, "NO_VALID_PATH": 208}
+#: a finished plan's state in the store and in GET /v1/plans, from its outcome (every other outcome: "done")
+PLAN_STATE = {Outcome.CANCELLED: "cancelled", Outcome.CRASHED: "failed", Outcome.FAILED: "failed"}
 
 
 @dataclass
@@ -185,7 +187,7 @@ class PlanDocument(BaseModel):
     model_config = ConfigDict(extra="allow")
     id: str | None = None
     state: str | None = Field(None, description="queued, running, done, failed, cancelled")
-    status: str | None = Field(None, description="exact, approximate, failed, invalid_start, invalid_goal, timeout")
+    status: Outcome | None = Field(None, description="how the plan ended")
     reason: str | None = None
     error_code: int | None = Field(None, description="nav2 ComputePathToPose error code (0 = NONE)")
     error_msg: str | None = None
@@ -238,20 +240,6 @@ def robot_from_request(r: RobotIn) -> Robot:
         fp = (Footprint.circle(f.radius) if f.type == "circle" else
               Footprint.box(f.length, f.width, rear=f.rear) if f.type == "box" else Footprint.polygon(f.points))
     return Robot(r.model, params, fp)
-
-
-def nav2_code(status: str, reason: str) -> tuple[int, str]:
-    if status == "exact":
-        return NAV2_CODES["NONE"], ""
-    if status in ("invalid_start", "invalid_goal"):
-        which = "START" if status == "invalid_start" else "GOAL"
-        kind = "OUTSIDE_MAP" if "outside" in reason else "OCCUPIED"
-        return NAV2_CODES[f"{which}_{kind}"], reason
-    if status == "timeout":
-        return NAV2_CODES["TIMEOUT"], reason
-    if status == "approximate" or "no path" in reason or "no reference path" in reason:
-        return NAV2_CODES["NO_VALID_PATH"], reason
-    return NAV2_CODES["UNKNOWN"], reason
 
 
 def nav_msgs_path(doc: dict) -> dict:
@@ -502,7 +490,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             msg = str(e)
             field = next((f for f in ("planner", "start", "goal", "time_limit", "seed", "goal_tolerance", "headings",
                                       "heuristic_weight", "non_straight_penalty", "max_iterations") if f in msg), None)
-            extra = {"error_code": NAV2_CODES["INVALID_PLANNER"]} if field == "planner" else {}
+            extra = {"error_code": NAV2_INVALID_PLANNER} if field == "planner" else {}
             raise Problem9457(422, "Invalid request", msg, field, **extra) from None
         return p, req.map_id
 
@@ -511,18 +499,16 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             store.set_plan(pid, "running")
             r = solve(problem, cancel=cancels[pid], _fault=fault)
             doc = plan_document(problem, r, step)
-            doc["error_code"], doc["error_msg"] = nav2_code(r.status, r.reason)
             doc["id"] = pid
             with metrics.lock:
-                metrics.plans[(problem.planner, r.status)] += 1
-                metrics.plan_time[(problem.planner, r.status)] += r.stats.wall_time
-                if "crashed" in r.reason:
-                    metrics.crashes += 1
-            store.set_plan(pid, "cancelled" if r.reason == "cancelled" else "done", doc)
+                metrics.plans[(problem.planner, r.status.value)] += 1
+                metrics.plan_time[(problem.planner, r.status.value)] += r.stats.wall_time
+                metrics.crashes += r.status == Outcome.CRASHED
+            store.set_plan(pid, PLAN_STATE.get(r.status, "done"), doc)
             return doc
         except Exception as e:  # never lose a plan to a bug
-            doc = {"id": pid, "status": "failed", "reason": f"{type(e).__name__}: {e}",
-                   "error_code": NAV2_CODES["UNKNOWN"], "error_msg": str(e)}
+            doc = {"id": pid, "status": Outcome.FAILED, "reason": f"{type(e).__name__}: {e}",
+                   "error_code": NAV2_CODE[Outcome.FAILED], "error_msg": str(e)}
             store.set_plan(pid, "failed", doc)
             return doc
         finally:
@@ -537,7 +523,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         """Plan; with 'Prefer: respond-async' answers 202 at once with Location: /v1/plans/{id}."""
         problem, map_id = _problem(req)
         n = (math.hypot(problem.goal[0] - problem.start[0], problem.goal[1] - problem.start[1]) * 20 + 1) / req.step
-        if n > limits.poses:
+        if n > limits.poses and outside_map(problem) is None:  # an end off the map is its own answer (203, 204)
             raise Problem9457(422, "Invalid request", f"step {req.step:g} m would return too many poses (limit {limits.poses})", "step")
         fault = request.headers.get("x-wheelplan-fault") if fault_hook else None
         with lock:

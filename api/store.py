@@ -13,6 +13,7 @@ import numpy as np
 import shapely
 
 from wheelplan.maps import Map
+from wheelplan.planner.outcome import NAV2_CODE, Outcome
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS maps (id TEXT PRIMARY KEY, name TEXT, created REAL, meta TEXT, data BLOB);
@@ -130,5 +131,6 @@ class Store:
         """Mark plans left queued or running by a stopped service as failed, with ``reason``."""
         rows = self._q("SELECT id FROM plans WHERE state IN ('queued', 'running')")
         for (pid,) in rows:
-            self.set_plan(pid, "failed", {"status": "failed", "reason": reason})
+            self.set_plan(pid, "failed", {"status": Outcome.FAILED.value, "reason": reason,
+                                          "error_code": NAV2_CODE[Outcome.FAILED], "error_msg": reason})
         return len(rows)

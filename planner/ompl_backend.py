@@ -32,6 +32,8 @@ from ompl import geometric as og
 from ompl import util as ou
 
 from wheelplan.planner.bounds import lower_bound
+from wheelplan.planner.context import Context, Found
+from wheelplan.planner.outcome import Outcome
 from wheelplan.planner.problem import Problem
 
 ou.setLogLevel(ou.LOG_NONE)
@@ -177,8 +179,13 @@ def _prm_query(planner, si, problem, sf, world, counters, deadline) -> list[tupl
     return None
 
 
-def search(problem: Problem, ctx) -> tuple[list[tuple] | None, str, None]:
-    """OMPL's search for ``problem``: the solution's states (start first), or None; why; no legs (planner.pipeline)."""
+#: the Outcome of an OMPL PlannerStatus that came with no solution path (others: NO_VALID_PATH)
+_OUTCOME_OF_STATUS = {ob.PlannerStatus.TIMEOUT: Outcome.TIMEOUT, ob.PlannerStatus.ABORT: Outcome.FAILED,
+                      ob.PlannerStatus.CRASH: Outcome.FAILED}
+
+
+def search(problem: Problem, ctx: Context) -> Found:
+    """OMPL's search for ``problem``: the solution's states (start first), or why there are none."""
     ou.RNG.setSeed(int(problem.seed) % (2 ** 31 - 1) or 1)  # before anything draws from OMPL's RNG
     sf, world, stats = ctx.sf, ctx.world, ctx.stats
     counters = _Counters()
@@ -201,10 +208,11 @@ def search(problem: Problem, ctx) -> tuple[list[tuple] | None, str, None]:
     ss.setPlanner(planner)
     budget = ctx.search_budget()
     if budget <= 0:
-        return None, "no time left for planning after set-up", None
+        return Found.none(Outcome.TIMEOUT, "no time left for planning after set-up")
     if problem.planner in ("FMT", "BFMT"):
         planner.setNumSamples(int(max(100, min(1000, FMT_SAMPLES_PER_SECOND * budget))))
     states = None
+    ended = Outcome.TIMEOUT  # the roadmap grew for the whole budget
     if problem.planner == "PRMstar":
         ss.setup()
         planner.growRoadmap(budget)
@@ -212,7 +220,8 @@ def search(problem: Problem, ctx) -> tuple[list[tuple] | None, str, None]:
         text = "no roadmap path"
     else:
         status = ss.solve(budget)
-        text = status.asString() if hasattr(status, "asString") else str(status)
+        text = status.asString()
+        ended = _OUTCOME_OF_STATUS.get(status.getStatus(), Outcome.NO_VALID_PATH)
         if ss.haveSolutionPath():
             sol = ss.getSolutionPath()
             states = [_pose(sol.getState(i)) for i in range(sol.getStateCount())]
@@ -221,4 +230,6 @@ def search(problem: Problem, ctx) -> tuple[list[tuple] | None, str, None]:
     stats.states = pd.numVertices()
     stats.collision_checks += counters.poses
     stats.motion_checks += counters.motions
-    return states, f"{problem.planner} found no path in {budget:.2f} s ({text})", None
+    if states:
+        return Found(states)
+    return Found.none(ended, f"{problem.planner} found no path in {budget:.2f} s ({text})")

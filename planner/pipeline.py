@@ -8,60 +8,69 @@ primitives).  Everything else is here, the same for all of them: the start
 and goal are checked, the direct steering path is tried first, the waypoints
 are joined by exact steering paths, optionally smoothed by recursive subdivision, shortcut (never worse),
 and the whole path is certified by the exact continuous check before it is
-returned.  Runs in a worker process (planner.pool_client).
+returned.  Runs in a worker process (wheelplan.planner.pool_client), or in the caller's.
 """
 
 from __future__ import annotations
 
+import importlib
+import threading
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from wheelplan.maps.collision import CollisionWorld
-from wheelplan.maps.collision import warm_up as collision_warm_up
+from wheelplan.planner.context import Context, Found
 from wheelplan.planner.metrics import path_metrics
+from wheelplan.planner.outcome import Outcome
 from wheelplan.planner.problem import Problem, Result, Stats, goal_reached
-from wheelplan.maps.refusal import SampledRefusal
+from wheelplan.planner.registry import OMPL_PLANNERS
 from wheelplan.planner.shortcut import leg_costs, shortcut
-from wheelplan.steering import SteeringFunction
+from wheelplan.planner.subdivision import subdivide
+from wheelplan.planner.termination import Termination
 from wheelplan.steering.path import concatenate
 
-#: part of the time limit kept for joining, smoothing, shortcutting and certifying
-POST_FRACTION = 0.15
+#: the module holding each planner's ``search`` (imported when first asked for: OMPL loads in a second)
+SEARCH_MODULE = {"subdivision": "wheelplan.planner.subdivision", "lattice": "wheelplan.planner.lattice.search",
+                 "lattice-anytime": "wheelplan.planner.lattice.search",
+                 **{name: "wheelplan.planner.ompl_backend" for name in OMPL_PLANNERS}}
 
 
-@dataclass
-class Context:
-    """What a search gets: the steering function, the collision world, the clock and the counters."""
-
-    sf: SteeringFunction
-    world: CollisionWorld
-    stats: Stats
-    t0: float
-    deadline: float
-
-    def search_budget(self) -> float:
-        """Seconds the search may take, keeping POST_FRACTION of what is left for the rest."""
-        return (self.deadline - time.perf_counter()) * (1.0 - POST_FRACTION)
+def search_of(planner: str):
+    """The search function of a planner (canonical name): ``search(problem, ctx) -> Found``."""
+    return importlib.import_module(SEARCH_MODULE[planner]).search
 
 
-def _search(problem: Problem):
-    if problem.planner == "subdivision":
-        from wheelplan.planner.subdivision import search
-    elif problem.planner in ("lattice", "lattice-anytime"):
-        from wheelplan.planner.lattice.search import search
-    else:
-        from wheelplan.planner.ompl_backend import search
-    return search
+def outside_map(problem: Problem) -> tuple[Outcome, str] | None:
+    """(START_OUTSIDE_MAP or GOAL_OUTSIDE_MAP, reason) when an end of the problem lies outside its map, else None."""
+    xmin, ymin, xmax, ymax = problem.map.bounds
+    for name, q, outcome in (("start", problem.start, Outcome.START_OUTSIDE_MAP),
+                             ("goal", problem.goal, Outcome.GOAL_OUTSIDE_MAP)):
+        if not (xmin <= q[0] <= xmax and ymin <= q[1] <= ymax):
+            return outcome, f"the {name} {q} is outside the map {problem.map.bounds}"
+    return None
 
 
-def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: float = 0.0) -> Result:
+def endpoint_outcome(problem: Problem, world: CollisionWorld) -> tuple[Outcome, str] | None:
+    """(outcome, reason) when the start or goal is outside the map or its footprint collides there, else None:
+    outside the map is looked at first, for both ends, as nav2 does."""
+    outside = outside_map(problem)
+    if outside is not None:
+        return outside
+    for name, q, outcome in (("start", problem.start, Outcome.INVALID_START),
+                             ("goal", problem.goal, Outcome.INVALID_GOAL)):
+        if not world.is_free(q):
+            return outcome, f"the robot's footprint at the {name} {q} collides with an obstacle or the map's edge"
+    return None
+
+
+def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: float = 0.0,
+         cancel: threading.Event | None = None) -> Result:
     """Solve ``problem`` in this process; the time limit counts from this call.
 
     world: the collision world of the problem's map and footprint when the caller has it built already
-    (planner.pool_server keeps them); setup_time: seconds the caller spent building it for this plan, counted
-    in stats.planning_time.
+    (wheelplan.planner.pool_server keeps them); setup_time: seconds the caller spent building it for this
+    plan, counted in stats.planning_time; cancel: when set, the search stops with Outcome.CANCELLED.
     """
     t0 = time.perf_counter()
     robot = problem.robot
@@ -69,30 +78,28 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
     if world is None:
         world = CollisionWorld(problem.map, robot.footprint)
     stats = Stats()
-    ctx = Context(sf, world, stats, t0, t0 + problem.time_limit)
+    term = Termination(t0 + problem.time_limit, problem.max_iterations, cancel)
+    ctx = Context(sf, world, stats, term)
 
-    def done(status, reason="", path=None):
+    def done(status: Outcome, reason="", path=None):
         stats.planning_time = time.perf_counter() - t0 + setup_time
         r = Result(status, reason, path, problem.planner, stats)
         if path is not None:
             r.metrics = path_metrics(path, world)
         return r
 
-    xmin, ymin, xmax, ymax = problem.map.bounds
-    for name, q in (("start", problem.start), ("goal", problem.goal)):
-        if not (xmin <= q[0] <= xmax and ymin <= q[1] <= ymax):
-            return done(f"invalid_{name}", f"the {name} {q} is outside the map {problem.map.bounds}")
-        if not world.is_free(q):
-            return done(f"invalid_{name}", f"the robot's footprint at the {name} {q} collides with an obstacle "
-                                           "or the map's edge")
+    bad = endpoint_outcome(problem, world)
+    if bad is not None:
+        return done(*bad)
     direct = sf.path(problem.start, problem.goal)
     stats.motion_checks += 1
     if world.path_free(direct):  # the obstacle-free optimum is free: nothing beats it
-        return done("exact", path=direct)
+        return done(Outcome.EXACT, path=direct)
 
-    states, why, legs = _search(problem)(problem, ctx)
+    found: Found = search_of(problem.planner)(problem, ctx)
+    states, legs = found.states, found.legs
     if not states:
-        return done("timeout" if time.perf_counter() >= ctx.deadline - 1e-3 or "found no path" in why else "failed", why)
+        return done(found.outcome or Outcome.FAILED, found.reason)
     exact = goal_reached(states[-1], problem.goal, problem.goal_tolerance)
     if not exact:
         stats.motion_checks += 1
@@ -103,8 +110,6 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
                 legs.append(join)
             exact = True
     if problem.smooth == "subdivision" and problem.planner != "subdivision":
-        from wheelplan.planner.subdivision import subdivide
-
         sub = subdivide(np.array(states), sf, world, deadline=ctx.deadline)
         stats.motion_checks += sub.checks
         if sub.ok:
@@ -119,46 +124,17 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
     stats.shortcut_gain = max(0.0, before - path.cost)
     contact = world.first_collision(path)
     if contact is not None:
-        return done("failed", f"the solution failed certification at segment {contact.segment} ({contact.pose})")
+        return done(Outcome.FAILED, f"the solution failed certification at segment {contact.segment} ({contact.pose})")
     if exact:
-        return done("exact", path=path)
-    return done("approximate", f"{problem.planner} reached {tuple(round(v, 3) for v in path.end)}, "
-                               f"not the goal, in {problem.time_limit:g} s", path)
+        return done(Outcome.EXACT, path=path)
+    return done(Outcome.APPROXIMATE, f"{problem.planner} reached {tuple(round(v, 3) for v in path.end)}, "
+                                     f"not the goal, in {problem.time_limit:g} s", path)
 
 
 def preload(problem: Problem, world: CollisionWorld) -> None:
     """Make in this process what the problem's search keeps from plan to plan for its robot and map
-    (planner.pool_server calls this before it forks a plan's child, so the child inherits it)."""
+    (wheelplan.planner.pool_server calls this before it forks a plan's child, so the child inherits it)."""
     if problem.planner in ("lattice", "lattice-anytime"):
         from wheelplan.planner.lattice.search import preload as lattice_preload
 
         lattice_preload(problem, world)
-
-
-def warm_up() -> None:
-    """Load (or compile, on a first run) every compiled kernel a plan uses, so planning time is planning."""
-    from wheelplan.maps import Map
-    from wheelplan.maps.footprint import Footprint
-    from wheelplan.planner.reference import reference_path
-    from wheelplan.planner.robot import Robot
-
-    m = Map.from_grid(np.zeros((20, 20), dtype=bool), 0.1)
-    for robot in (Robot("dubins"), Robot("reeds-shepp"), Robot("diff-drive"), Robot("omni")):
-        sf = robot.steering
-        world = CollisionWorld(m, Footprint.box(0.2, 0.1))
-        a, b = (0.5, 0.5, 0.0), (1.5, 1.2, 1.0)
-        world.path_free(sf.path(a, b))
-        world.first_collision(sf.path(a, b))
-        refusal = SampledRefusal(sf, world)
-        refusal.refuses(a, b)
-        refusal.last_unrefused(a, np.array([b]), np.ones(1, dtype=bool), 0, 1)
-        for n in (1, 1024):  # the few-pairs kernels, and the cars' threaded ones (from 256 pairs)
-            sf.distance_many(np.tile(a, (n, 1)), np.tile(b, (n, 1)))
-        sf.distance(a, b)
-    CollisionWorld(m, Footprint.circle(0.1)).are_free(np.array([(0.5, 0.5, 0.0)]))
-    collision_warm_up()
-    reference_path(Map.from_grid(np.zeros((10, 10), dtype=bool), 0.1), (0.2, 0.2, 0.0), (0.8, 0.7, 0.0), 0.05)
-    from wheelplan.planner import metrics, subdivision  # noqa: F401  (imported now, not in the first plan's time)
-    from wheelplan.planner.lattice.search import warm_up as lattice_warm_up
-
-    lattice_warm_up()

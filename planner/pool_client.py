@@ -6,8 +6,8 @@ such a child plans once and exits, so OMPL's seed always takes effect (it does
 only before the RNG's first use).  The planners that use no OMPL (the lattice,
 subdivision) run in the zygote's warm workers, which plan job after job.  The
 time limit counts from when the process starts planning; one that crashes
-gives a 'failed' result naming the signal, one that overruns its time limit by
-GRACE seconds is killed and gives 'timeout'.  The zygote is started on first
+gives Outcome.CRASHED naming the signal, one that overruns its time limit by
+GRACE seconds is killed and gives Outcome.TIMEOUT.  The zygote is started on first
 use (or by :func:`start`) and restarted if it dies.
 """
 
@@ -27,6 +27,7 @@ import tempfile
 import threading
 import time
 
+from wheelplan.planner.outcome import Outcome
 from wheelplan.planner.problem import Problem, Result, Stats
 
 #: the byte the zygote writes when it is ready for jobs
@@ -161,7 +162,7 @@ def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | No
     """Plan in the zygote's fork or warm worker; always returns a Result, never raises for the planner's failure.
 
     keep_warm: leave the zygote running for the next call (False: stop it after this plan, for one-off use).
-    cancel: when set, the plan is stopped and the result is 'failed' with reason 'cancelled'.
+    cancel: when set, the plan is stopped and its outcome is Outcome.CANCELLED.
     stats.wall_time is the wall-clock time of this call, start-up and hand-over included.
     """
     t0 = time.perf_counter()
@@ -180,7 +181,7 @@ def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | No
             data = _read(conn, None, time.perf_counter() + problem.time_limit + GRACE, cancel)
             if data is None:
                 _kill(pid)
-                result = Result("timeout", f"the planner overran its {problem.time_limit:g} s limit by {GRACE:g} s "
+                result = Result(Outcome.TIMEOUT, f"the planner overran its {problem.time_limit:g} s limit by {GRACE:g} s "
                                            "and was stopped", None, problem.planner)
             elif data:
                 result = pickle.loads(data)
@@ -188,13 +189,13 @@ def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | No
                 code = _exit_status(z, pid)
                 why = (f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else
                        f"exit status {code}" if code is not None else "it died")
-                result = Result("failed", f"the planning worker crashed ({why})", None, problem.planner)
+                result = Result(Outcome.CRASHED, f"the planning worker crashed ({why})", None, problem.planner)
     except Cancelled:
         if pid is not None:
             _kill(pid)
-        result = Result("failed", "cancelled", None, problem.planner)
+        result = Result(Outcome.CANCELLED, "cancelled by the caller", None, problem.planner)
     except (RuntimeError, OSError) as e:
-        result = Result("failed", f"the planning worker could not run: {e}", None, problem.planner)
+        result = Result(Outcome.FAILED, f"the planning worker could not run: {e}", None, problem.planner)
     if not keep_warm:
         _stop_zygote()
     if result.stats is None:

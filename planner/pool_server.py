@@ -17,7 +17,7 @@ plans, writes the pickled Result and leaves with os._exit (which skips the
 bindings' leak report at interpreter finalisation).  Before it forks, the
 zygote makes sure it holds the job's collision world (its map and footprint:
 the obstacles, the distance field, the footprint's cell masks) and what the
-job's search keeps for them (planner.pipeline.preload: a lattice's primitives and
+job's search keeps for them (wheelplan.planner.pipeline.preload: a lattice's primitives and
 grids), so a child inherits them built: the zygote keeps the last WORLDS
 worlds, and each plan counts in its planning time what was made for its job.  The zygote reaps its
 children and writes the exit status of each that failed to SOCKET.<pid>.exit, so a client
@@ -90,7 +90,7 @@ def _job(conn: socket.socket):
 
 def _world(problem):
     """(the collision world of the problem's map and footprint, with what its search keeps for them
-    (planner.pipeline.preload); seconds spent making them now); (None, 0) when the world cannot be built here
+    (wheelplan.planner.pipeline.preload); seconds spent making them now); (None, 0) when the world cannot be built here
     (the child then builds it, and reports what is wrong)."""
     from wheelplan.maps.collision import CollisionWorld, world_key
     from wheelplan.planner.pipeline import preload
@@ -118,6 +118,7 @@ def _world(problem):
 def _serve(conn: socket.socket, problem, fault, world, built: float) -> None:
     """One job on its connection: this process's pid, then the plan's pickled Result."""
     from wheelplan.planner import pipeline
+    from wheelplan.planner.outcome import Outcome
     from wheelplan.planner.problem import Result
 
     try:
@@ -131,7 +132,7 @@ def _serve(conn: socket.socket, problem, fault, world, built: float) -> None:
     try:
         result = pipeline.plan(problem, world, built)
     except Exception as e:  # a planner's failure is a result, not a crash
-        result = Result("failed", f"{type(e).__name__}: {e}", None, problem.planner)
+        result = Result(Outcome.FAILED, f"{type(e).__name__}: {e}", None, problem.planner)
     try:
         conn.sendall(pickle.dumps(result))
     except OSError:
@@ -250,10 +251,10 @@ def _reap(path: str, workers: dict) -> None:
 def main() -> None:
     path = sys.argv[1]
     from wheelplan.planner import ompl_backend  # noqa: F401  (OMPL loaded, its RNG untouched)
-    from wheelplan.planner import pipeline
     from wheelplan.planner.pool_client import READY
+    from wheelplan.planner.warm_up import warm_up
 
-    pipeline.warm_up()
+    warm_up()
     # the warm state moves to the collector's permanent generation, so a child's collections do not write
     # to (and so copy) every page the zygote holds
     gc.collect()

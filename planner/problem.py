@@ -9,11 +9,11 @@ import numpy as np
 
 from wheelplan.maps import Map
 from wheelplan.planner.errors import PlannerError
+from wheelplan.planner.outcome import Outcome
 from wheelplan.planner.robot import Robot
 from wheelplan.steering import Path
 from wheelplan.steering.base import SteeringError, as_pose
 
-STATUSES = ("exact", "approximate", "failed", "invalid_start", "invalid_goal", "timeout")
 
 
 @dataclass(frozen=True)
@@ -98,18 +98,21 @@ class Stats:
 
 @dataclass
 class Result:
-    """What a plan gives: ``status`` (one of STATUSES) and, when there is one, the path.
+    """What a plan gives: ``status``, how it ended, and, when there is one, the path.
 
     ``path`` is one steering Path from the start, every segment exact and
-    certified collision-free; ``reason`` says why when the status is not exact.
+    certified collision-free; ``reason`` says why, in words, when the status is not exact.
     """
 
-    status: str
+    status: Outcome
     reason: str = ""
     path: Path | None = None
     planner: str = ""
     stats: Stats = field(default_factory=Stats)
     metrics: dict = field(default_factory=dict)  # planner.metrics.path_metrics of the path
+
+    def __post_init__(self):
+        self.status = Outcome(self.status)  # a plan document's status string reads back as the same Outcome
 
     @property
     def cost(self) -> float | None:

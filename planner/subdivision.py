@@ -24,7 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wheelplan.maps.collision import CollisionWorld
+from wheelplan.planner.context import Context, Found
 from wheelplan.planner.errors import PlannerError
+from wheelplan.planner.outcome import Outcome
 from wheelplan.steering import SteeringFunction
 
 MIN_PIECE = 0.02  # m of reference length
@@ -156,14 +158,13 @@ def lattice_reference(problem, ctx) -> np.ndarray | None:
     from wheelplan.steering.path import concatenate
 
     sub = dataclasses.replace(problem, planner="lattice", heuristic_weight=max(1.5, problem.heuristic_weight))
-    half = dataclasses.replace(ctx, deadline=time.perf_counter() + 0.5 * (ctx.deadline - time.perf_counter()))
-    states, _, legs = lattice_search(sub, half)
-    if not states:
+    found = lattice_search(sub, ctx.with_deadline(time.perf_counter() + 0.5 * ctx.term.left()))
+    if not found.states:
         return None
-    return concatenate(legs).sample(LATTICE_STEP)
+    return concatenate(found.legs).sample(LATTICE_STEP)
 
 
-def search(problem, ctx) -> tuple[list[tuple] | None, str, None]:
+def search(problem, ctx: Context) -> Found:
     """The subdivision planner: a grid reference path (A* and line of sight on the map inflated by the
     footprint's circumscribed radius), then subdivision; for a car where that stops, the grid reference
     from the end of a straight drive along the start's heading to the start of one into the goal's; where
@@ -197,8 +198,11 @@ def search(problem, ctx) -> tuple[list[tuple] | None, str, None]:
         se2 = se2_reference(problem, ctx, 0.5 * ctx.search_budget())
         if se2 is not None:
             sub = follow(se2)
+    if sub is not None and sub.ok:
+        return Found(sub.states)
+    ended = ctx.term.stop() or Outcome.NO_VALID_PATH
     if sub is None:
-        return None, "no reference path: neither the grid nor RRTConnect in SE(2) joins start and goal for this footprint", None
-    if not sub.ok:
-        return None, f"subdivision stopped at reference piece s = {sub.failed_piece[0]:.4f} .. {sub.failed_piece[1]:.4f}: {sub.reason}", None
-    return sub.states, "", None
+        return Found.none(ended, "no reference path: neither the grid nor RRTConnect in SE(2) joins start and goal "
+                                 "for this footprint")
+    return Found.none(ended, f"subdivision stopped at reference piece s = {sub.failed_piece[0]:.4f} .. "
+                             f"{sub.failed_piece[1]:.4f}: {sub.reason}")

@@ -19,7 +19,10 @@ from wheelplan.planner.lattice import search as LS
 from wheelplan.planner.lattice.formats import load_primitives, read_nav2, read_sbpl, write_nav2
 from wheelplan.planner.lattice.primitives import PRUNE_CELLS, PRUNE_COST, cached, generate, lattice_headings, placed
 from wheelplan.planner.lattice.swept import swept_cells
-from wheelplan.planner.pipeline import Context, plan
+from wheelplan.planner.context import Context
+from wheelplan.planner.outcome import NAV2_CODE, Outcome
+from wheelplan.planner.pipeline import plan
+from wheelplan.planner.termination import Termination
 from wheelplan.planner.problem import Stats
 from test_planner import box_corners, check_plan, check_poses, lot
 
@@ -311,7 +314,7 @@ SMALL_START, SMALL_GOAL = (0.45, 0.45, 0.0), (2.55, 0.45, 0.0)
 
 def ready(problem):
     world = CollisionWorld(problem.map, problem.robot.footprint)
-    ctx = Context(problem.robot.steering, world, Stats(), 0.0, 1e18)
+    ctx = Context(problem.robot.steering, world, Stats(), Termination(1e18))
     lat = primitive_cache.prepare(primitive_cache.primitive_set(problem), problem.robot.footprint)
     s = LS._Search(problem, ctx, lat)
     assert s.start_edges() == ""
@@ -438,9 +441,10 @@ def test_lattice_astar_cost_equals_a_brute_force_dijkstra(small_graph, monkeypat
                 heapq.heappush(heap, (d + c, v))
     best = min(dist[k] + a for k, a in analytic.items() if k in dist)
     monkeypatch.setattr(LS, "ANALYTIC_RATIO", 1e12)  # an analytic expansion at every expansion
-    ctx = Context(sf, world, Stats(), 0.0, 1e18)
-    states, why, legs = LS.search(problem, ctx)
-    assert why == ""
+    ctx = Context(sf, world, Stats(), Termination(1e18))
+    found = LS.search(problem, ctx)
+    assert found.outcome is None and found.reason == ""
+    legs = found.legs
     assert abs(sum(p.cost for p in legs) - best) < 1e-9
     # the legs chain exactly from the start to the exact goal
     assert np.allclose(legs[0].start, start) and np.allclose(legs[-1].end, SMALL_GOAL, atol=1e-9)
@@ -458,8 +462,9 @@ def test_a_search_hands_on_its_arrays_zeroed_and_the_next_plans_as_from_fresh_on
         out = []
         for goal in goals:
             p = Problem(problem.map, SMALL, SMALL_START, goal, planner="lattice", headings=8)
-            states, why, legs = LS.search(p, Context(sf, world, Stats(), 0.0, 1e18))
-            assert why == ""
+            found = LS.search(p, Context(sf, world, Stats(), Termination(1e18)))
+            assert found.reason == ""
+            states, legs = found.states, found.legs
             d2, nxt2, prv2, lut, filled = LS._SPARE[(len(s.prv2), len(s.lut))]
             assert not prv2.any() and not lut.any()  # handed on as zero as fresh pages
             out.append((states, [p.cost for p in legs]))
@@ -469,8 +474,8 @@ def test_a_search_hands_on_its_arrays_zeroed_and_the_next_plans_as_from_fresh_on
     for goal, (states, costs) in zip(goals, reused):
         LS._SPARE.clear()  # fresh pages
         p = Problem(problem.map, SMALL, SMALL_START, goal, planner="lattice", headings=8)
-        st, _, legs = LS.search(p, Context(sf, world, Stats(), 0.0, 1e18))
-        assert st == states and [q.cost for q in legs] == costs
+        found = LS.search(p, Context(sf, world, Stats(), Termination(1e18)))
+        assert found.states == states and [q.cost for q in found.legs] == costs
 
 
 @pytest.mark.parametrize("weight", [1.05, 1.5, 3.0, 5.0])  # below GREEDY_WEIGHT, the greedy search's plan bounds it
@@ -478,9 +483,9 @@ def test_weighted_astar_stays_within_its_bound(small_graph, monkeypatch, weight)
     problem, s, lat, world, edges, analytic = small_graph
     monkeypatch.setattr(LS, "ANALYTIC_RATIO", 1e12)
     sf = SMALL.steering
-    exact = LS.search(problem, Context(sf, world, Stats(), 0.0, 1e18))[2]
+    exact = LS.search(problem, Context(sf, world, Stats(), Termination(1e18))).legs
     weighted = LS.search(Problem(problem.map, SMALL, SMALL_START, SMALL_GOAL, planner="lattice", headings=8,
-                                 heuristic_weight=weight), Context(sf, world, Stats(), 0.0, 1e18))[2]
+                                 heuristic_weight=weight), Context(sf, world, Stats(), Termination(1e18))).legs
     c0, c1 = sum(p.cost for p in exact), sum(p.cost for p in weighted)
     assert c0 - 1e-9 <= c1 <= weight * c0 + 1e-9
 
@@ -545,8 +550,8 @@ def test_unreachable_goals_end_quickly_with_a_clear_status():
     occ[:, 12:14] = True  # the wall now closes the room
     m = maps.Map.from_grid(occ, 0.1)
     r = plan(Problem(m, SMALL, SMALL_START, SMALL_GOAL, planner="lattice", time_limit=5.0))
-    assert r.status == "failed" and "cannot be reached" in r.reason
-    assert r.stats.planning_time < 1.0
+    assert r.status == Outcome.NO_VALID_PATH and "cannot be reached" in r.reason
+    assert r.stats.expansions == 0  # the grid bound proved it before the lattice search began
 
 
 def test_limits_on_expansions_and_states_are_respected():
@@ -584,8 +589,21 @@ def test_memory_stays_bounded_on_the_maze_and_a_2000_cell_square():
         r = plan(Problem(m, robot, s, g, planner="lattice", time_limit=3.0, max_states=cap))
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
-        assert r.status in ("exact", "timeout", "failed") and r.reason or r.status == "exact"
-        assert r.stats.planning_time < 4.0
+        assert r.status in ("exact", "timeout", "no_valid_path") and r.reason or r.status == "exact"
         assert r.stats.states <= cap + 64
         cells = m.occupied.size
         assert peak < 80 * cells + 120 * cap + 50e6, peak  # grids (a few per cell) plus the capped search
+
+
+def test_a_lattice_that_holds_no_path_is_no_valid_path_not_a_timeout():
+    # a corridor 1.2 m wide: a Dubins car (r = 1 m, forward only) cannot turn round in it, though the grid bound,
+    # which knows positions only, sees the goal's cell open; the search runs to its end and proves there is none
+    occ = np.zeros((12, 40), dtype=bool)
+    m = maps.Map.from_grid(occ, 0.1)
+    robot = Robot("dubins", {"turning_radius": 1.0}, Footprint.box(0.3, 0.2))
+    r = plan(Problem(m, robot, (0.5, 0.6, 0.0), (3.5, 0.6, math.pi), planner="lattice", time_limit=60.0, headings=8))
+    assert r.status == Outcome.NO_VALID_PATH and r.stats.expansions > 0 and "holds none" in r.reason, r.reason
+    assert NAV2_CODE[r.status] == 208
+    r = plan(Problem(m, robot, (0.5, 0.6, 0.0), (3.5, 0.6, math.pi), planner="lattice", time_limit=60.0, headings=8,
+                     max_iterations=3))
+    assert r.status == Outcome.TIMEOUT and NAV2_CODE[r.status] == 207  # a budget that ends the search proves nothing

@@ -131,13 +131,12 @@ def test_every_model_on_real_maps(mapfile, start, goal, model, params):
 def test_every_planner_gives_a_checked_result(name):
     m = lot()
     p = Problem(m, Robot("reeds-shepp", {"turning_radius": 1.5}, Footprint.box(1.0, 0.6)), (2.0, 8.0, 0.0),
-                (21.0, 6.5, 0.0), planner=name, time_limit=1.0, seed=2)
+                (21.0, 6.5, 0.0), planner=name, time_limit=2.0, seed=2)
     r = solve(p)
     assert r.planner == p.planner
-    if r.status == "exact":
-        check_plan(m, box_corners(1.0, 0.6, 0.5), r, p)
-    else:  # fixed-sample planners may find nothing in 1 s; they must say so
-        assert r.status in ("timeout", "approximate") and r.reason
+    # an easy problem: every planner finds a path (in well under 0.2 s of search, but for the optimizing ones, which
+    # use their whole limit), and it is exact and collision-free
+    check_plan(m, box_corners(1.0, 0.6, 0.5), r, p)
 
 
 def test_planner_names():
@@ -154,7 +153,7 @@ def test_invalid_start_and_goal():
     r = solve(Problem(m, robot, (12.0, 8.0, 0.0), (5.0, 8.0, 0.0)))  # on the island
     assert r.status == "invalid_start" and "start" in r.reason
     r = solve(Problem(m, robot, (5.0, 8.0, 0.0), (30.0, 8.0, 0.0)))  # off the map
-    assert r.status == "invalid_goal" and "outside" in r.reason
+    assert r.status == "goal_outside_map" and "outside" in r.reason
 
 
 def test_walled_in_goal_is_not_exact():
@@ -181,7 +180,7 @@ def test_worker_crash_and_hang_are_survived():
     m = lot()
     p = Problem(m, Robot("diff-drive", {}, Footprint.circle(0.3)), (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), time_limit=0.5)
     r = solve(p, _fault="segfault")
-    assert r.status == "failed" and "SIGSEGV" in r.reason
+    assert r.status == "crashed" and "SIGSEGV" in r.reason
     r = solve(p, _fault="hang")
     assert r.status == "timeout" and "stopped" in r.reason
     assert solve(p).status == "exact"  # and the caller plans on
@@ -238,7 +237,7 @@ def test_a_warm_worker_s_crash_and_hang_are_survived_and_jobs_at_once_all_planne
     robot = Robot("diff-drive", {}, Footprint.circle(0.3))
     p = Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), planner="lattice", time_limit=0.5, headings=8)
     r = solve(p, _fault="segfault")
-    assert r.status == "failed" and "SIGSEGV" in r.reason
+    assert r.status == "crashed" and "SIGSEGV" in r.reason
     r = solve(p, _fault="hang")
     assert r.status == "timeout" and "stopped" in r.reason
     p = Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), planner="lattice", time_limit=10.0, headings=8)
@@ -330,12 +329,13 @@ from numba.core.registry import CPUDispatcher
 from wheelplan import maps
 from wheelplan.maps.footprint import Footprint
 from wheelplan.planner import Problem, Robot
-from wheelplan.planner.pipeline import plan, warm_up
+from wheelplan.planner.pipeline import plan
+from wheelplan.planner.warm_up import warm_up
 
 def signatures():
     out = {}
     for name, mod in list(sys.modules.items()):
-        if name.split(".")[0] in ("steering", "maps", "planner"):
+        if name.startswith("wheelplan."):
             for attr, obj in vars(mod).items():
                 if isinstance(obj, CPUDispatcher):
                     out[f"{name}.{attr}"] = len(obj.signatures)

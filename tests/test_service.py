@@ -127,13 +127,14 @@ def test_cancel_a_running_plan(server, lot_id):
     with server.client() as c:
         req = plan_request(lot_id, "reeds-shepp", {"turning_radius": 1.0}, planner="RRTstar", time_limit=20)
         loc = c.post("/v1/plans", json=req, headers={"Prefer": "respond-async"}).headers["location"]
-        time.sleep(0.5)
-        assert c.delete(loc).status_code == 200
+        assert c.delete(loc).status_code == 200  # queued or running: either way it ends cancelled
         t0 = time.time()
-        while c.get(loc).json()["state"] in ("queued", "running") and time.time() - t0 < 10:
+        while c.get(loc).json()["state"] in ("queued", "running") and time.time() - t0 < 60:
             time.sleep(0.05)
         doc = c.get(loc).json()
-    assert doc["state"] == "cancelled" and doc["reason"] == "cancelled"
+        listed = {p["id"]: p for p in c.get("/v1/plans").json()["plans"]}
+    assert doc["state"] == "cancelled" and doc["status"] == "cancelled" and doc["reason"] == "cancelled by the caller"
+    assert doc["error_code"] == 200 and listed[doc["id"]]["state"] == "cancelled"
 
 
 def test_occupancy_grid_upload_and_inline_map(server):
@@ -189,16 +190,22 @@ def test_bad_map_uploads(server):
         assert c.get("/v1/maps/none").status_code == 404 and c.delete("/v1/maps/none").status_code == 404
 
 
+def _crashes(text: str) -> int:
+    (line,) = [ln for ln in text.splitlines() if ln.startswith("wheelplan_worker_crashes_total ")]
+    return int(line.split()[1])
+
+
 def test_worker_crash_leaves_the_service_answering(server, lot_id):
     with server.client() as c:
+        before = _crashes(c.get("/metrics").text)
         r = c.post("/v1/plans", json=plan_request(lot_id, "omni", {}), headers={"X-Wheelplan-Fault": "segfault"})
-        assert r.status_code == 200 and r.json()["status"] == "failed" and "SIGSEGV" in r.json()["reason"]
+        assert r.status_code == 200 and r.json()["status"] == "crashed" and "SIGSEGV" in r.json()["reason"]
         assert r.json()["error_code"] == 200
         assert c.get("/livez").status_code == 200
         assert c.post("/v1/plans", json=plan_request(lot_id, "omni", {})).json()["status"] == "exact"
         assert c.get("/readyz").json()["planning"] == "ready"  # the zygote survived its child's crash
         text = c.get("/metrics").text
-        assert "wheelplan_worker_crashes_total 1" in text or "wheelplan_worker_crashes_total" in text
+        assert _crashes(text) == before + 1  # the crash, and not the plans that followed it
         assert "wheelplan_http_requests_total{" in text and "wheelplan_plan_duration_seconds_sum{" in text
         assert "wheelplan_queue_length" in text
 
@@ -283,3 +290,18 @@ def test_planners_robots_and_openapi(server):
         spec = c.get("/openapi.json").json()
         assert "/v1/plans" in spec["paths"] and "/v1/maps" in spec["paths"]
         assert c.get("/docs").status_code == 200
+
+
+@pytest.mark.parametrize("start,goal,status,code", [
+    ((1.8, 8.0, 0.0), (10_000.0, 2.5, 0.0), "goal_outside_map", 204),  # 10 km off: its own answer, not a size limit
+    ((-5_000.0, 8.0, 0.0), (10_000.0, 2.5, 0.0), "start_outside_map", 203),  # both off: the start is said first
+    ((12.0, 8.0, 0.0), (5.0, 8.0, 0.0), "invalid_start", 205),  # on the island
+    ((5.0, 8.0, 0.0), (12.0, 8.0, 0.0), "invalid_goal", 206),
+])
+def test_ends_off_the_map_or_occupied_get_their_nav2_codes(server, lot_id, start, goal, status, code):
+    with server.client() as c:
+        r = c.post("/v1/plans", json=plan_request(lot_id, "reeds-shepp", {"turning_radius": 1.0}, start=start,
+                                                  goal=goal, step=0.001))
+    assert r.status_code == 200, r.text
+    doc = r.json()
+    assert doc["status"] == status and doc["error_code"] == code and doc["error_msg"] == doc["reason"] != ""

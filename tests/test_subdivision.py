@@ -122,7 +122,7 @@ def test_no_reference_path_is_a_clear_failure():
     m = maps.Map.from_grid(occ, 0.1)
     r = solve(Problem(m, Robot("diff-drive", {}, Footprint.circle(0.2)), (0.5, 2.0, 0.0), (3.5, 2.0, 0.0),
                       planner="subdivision", time_limit=1.0))
-    assert r.status == "failed" and "no reference path" in r.reason
+    assert r.status == "no_valid_path" and "no reference path" in r.reason
 
 
 def test_metrics_of_a_straight_line():

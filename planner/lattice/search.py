@@ -20,6 +20,7 @@ limit, or sooner when the search with weight 1 has ended (then it is optimal).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import mmap
 import time
@@ -30,10 +31,13 @@ import numpy as np
 from wheelplan.maps import Map
 from wheelplan.maps.collision import clearance_field
 from wheelplan.planner.bounds import cost_per_metre, omni_limits
+from wheelplan.planner.context import Context, Found
 from wheelplan.planner.lattice import kernel as K
 from wheelplan.planner.lattice.primitive_cache import Lattice, lattice_for, lattice_grid
 from wheelplan.planner.lattice.primitives import placed
 from wheelplan.maps.refusal import SampledRefusal
+from wheelplan.planner.outcome import Outcome
+from wheelplan.planner.termination import Termination
 
 ANYTIME_WEIGHTS = (3.0, 2.0, 1.5, 1.2, 1.0)
 #: weighted A* (``lattice`` with heuristic_weight w > 1) first finds a plan with this weight, whose cost then
@@ -377,8 +381,10 @@ class _Search:
                 self.I[K.I_GOAL_KIND] = 1
                 self.analytic[key] = path
 
-    def run(self, weight: float, goal_cost: float, deadline: float, analytic: bool = True) -> str:
-        """One (weighted) A* to the end, the deadline or a limit: '' when it ended, else why it stopped."""
+    def run(self, weight: float, goal_cost: float, term: Termination,
+            analytic: bool = True) -> tuple[Outcome, str] | None:
+        """One (weighted) A* to its end (None), or until ``term`` or a limit stops it: (TIMEOUT or CANCELLED,
+        what stopped it)."""
         self.fresh(weight, goal_cost)
         while True:
             code = self.step(analytic)
@@ -389,16 +395,18 @@ class _Search:
                 self.grow_table()
             elif code == K.GROW_HEAP:
                 if len(self.hf) >= HEAP_PER_STATE * self.cap:
-                    return f"stopped at the open list's cap of {len(self.hf)} entries ({HEAP_PER_STATE} x max_states)"
+                    return Outcome.TIMEOUT, (f"stopped at the open list's cap of {len(self.hf)} entries "
+                                             f"({HEAP_PER_STATE} x max_states)")
                 self.grow_heap()
             elif code == K.LIMIT:
-                return f"stopped at the limit of {self.limit} expansions"
+                return Outcome.TIMEOUT, f"stopped at the limit of {self.limit} expansions"
             elif code == K.CAP:
-                return f"stopped at the cap of {self.cap} lattice states (max_states)"
+                return Outcome.TIMEOUT, f"stopped at the cap of {self.cap} lattice states (max_states)"
             elif code in (K.DONE, K.EMPTY):
-                return ""
-            if time.perf_counter() >= deadline:
-                return "ran out of time"
+                return None
+            stop = term.stop()
+            if stop is not None:
+                return stop, "ran out of time" if stop == Outcome.TIMEOUT else "cancelled"
 
     def release(self) -> None:
         """Hand this search's arrays on to the next search of the same sizes, made zero again (the grid
@@ -465,8 +473,8 @@ class PlacedLegs(Sequence):
         return item
 
 
-def search(problem, ctx):
-    """The lattice planners' search: (states, why, legs) for planner.pipeline."""
+def search(problem, ctx: Context) -> Found:
+    """The lattice planners' search (wheelplan.planner.context)."""
     t0 = time.perf_counter()
     lat = lattice_for(problem)
     readied = time.perf_counter() - t0  # seconds: a robot's first plan generates its primitives and sweeps
@@ -477,39 +485,41 @@ def search(problem, ctx):
         s.release()
 
 
-def _searched(s: _Search, problem, ctx, readied: float):
+def _searched(s: _Search, problem, ctx: Context, readied: float) -> Found:
     """:func:`search` once its set-up is made (``readied``: seconds the primitives took)."""
     why = s.start_edges()
     if why:
-        return None, why, None
-    deadline = time.perf_counter() + ctx.search_budget()
+        return Found.none(Outcome.NO_VALID_PATH, why)
+    term = dataclasses.replace(ctx.term, deadline=time.perf_counter() + ctx.search_budget())
     weights = (problem.heuristic_weight,)
     if problem.planner == "lattice-anytime":
         top = max(problem.heuristic_weight, ANYTIME_WEIGHTS[0])
         weights = (top,) + tuple(w for w in ANYTIME_WEIGHTS if w < top)
     elif weighted_throughout(problem) and problem.heuristic_weight < GREEDY_WEIGHT:
         weights = (GREEDY_WEIGHT, problem.heuristic_weight)
-    best, note = None, ""
+    best, stopped = None, None
     for w in weights:
-        stop = s.run(w, best[0] if best else math.inf, deadline)
+        stop = s.run(w, best[0] if best else math.inf, term)
         while s.F[K.F_GOAL_COST] < (best[0] if best else math.inf) and not s.first_leg_free():
-            stop = s.run(w, best[0] if best else math.inf, deadline)  # again, without that start edge
+            stop = s.run(w, best[0] if best else math.inf, term)  # again, without that start edge
         if s.F[K.F_GOAL_COST] < (best[0] if best else math.inf):
             best = (float(s.F[K.F_GOAL_COST]), s.plan())
         if stop:
-            note = stop
+            stopped = stop
             break
     ctx.stats.states = int(s.I[K.I_STATES])
     ctx.stats.expansions = s.expanded
     if best is None:
-        if note:
+        if stopped:
             first = (f" (generating this robot's primitives and their swept cells took {readied:.2g} s of the limit, "
                      "once: they are kept for its next plans)" if readied > 0.1 * problem.time_limit else "")
-            return None, f"{problem.planner} found no path: {note} after {s.expanded} expansions{first}", None
-        return None, s.unreachable() or f"{problem.planner} found no path: the lattice holds none from the start " \
-                     f"to the goal ({s.expanded} expansions)", None
+            return Found.none(stopped[0], f"{problem.planner} found no path: {stopped[1]} after {s.expanded} "
+                                          f"expansions{first}")
+        # the search ran to its end: the lattice holds no path (the grid bound may say why)
+        return Found.none(Outcome.NO_VALID_PATH, s.unreachable() or f"{problem.planner} found no path: the lattice "
+                          f"holds none from the start to the goal ({s.expanded} expansions)")
     states, legs = s.legs(best[1])
-    return states, "", legs
+    return Found(states, legs)
 
 
 def preload(problem, world) -> None:
@@ -523,25 +533,3 @@ def preload(problem, world) -> None:
     lat.make_all()
     for weighted in (False, True):  # either search's blocks: a robot's next plan on the map may take the other
         grids(problem, world, lat.resolution, weighted)
-
-
-def warm_up() -> None:
-    """Load the lattice planner's compiled kernels (a tiny plan, a sweep, a table growth)."""
-    from wheelplan.maps.footprint import Footprint
-    from wheelplan.maps.gridcheck import pack_pieces
-    from wheelplan.planner.lattice.swept import _sweep
-    from wheelplan.planner.problem import Problem
-    from wheelplan.planner.robot import Robot
-    from wheelplan.planner.pipeline import plan
-
-    occ = np.zeros((24, 24), dtype=bool)
-    occ[8:16, 12] = True
-    m = Map.from_grid(occ, 0.1)
-    plan(Problem(m, Robot("reeds-shepp", {"turning_radius": 0.3}, Footprint.box(0.3, 0.2)), (0.5, 1.2, 0.0),
-                 (2.0, 1.2, 0.0), planner="lattice", time_limit=5.0, headings=8))
-    pieces, counts = pack_pieces(Footprint.box(0.3, 0.2))
-    _sweep(np.zeros((2, 3)), 0.01, pieces, counts, -1.0, 0.1, 4)
-    keys = np.full(4, -1, np.int64)
-    keys[1] = 7
-    K.rehash(keys, np.zeros(4), np.zeros(4, np.int64), np.zeros(4, np.int64), np.full(8, -1, np.int64),
-             np.zeros(8), np.zeros(8, np.int64), np.zeros(8, np.int64))
