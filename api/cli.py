@@ -14,12 +14,11 @@ import sys
 from typing import Sequence
 
 from wheelplan import steering
-from wheelplan.steering import DiffDrive, Dubins, Omni, Path, ReedsShepp
+from wheelplan.steering import MODELS, DiffDrive, Path
 
 # maps (and matplotlib for pictures) load only for the commands that need them: `steer` stays quick
 MAP_OPTIONS = {"unknown": str, "cell_size": float, "scale": float, "resolution": float, "threshold": float}
 
-ROBOTS = ("dubins", "reeds-shepp", "diff-drive", "omni")
 POSE_OPTIONS = ("--start", "--goal")
 _NUMBER = r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?"
 _POSE = re.compile(rf"^{_NUMBER}(,{_NUMBER}){{2}}$")
@@ -68,27 +67,23 @@ def join_negative_values(argv: Sequence[str]) -> list[str]:
     return out
 
 
-ROBOT_FLAGS = {  # flag -> (parameter, type, help)
-    "--turning-radius": ("turning_radius", float, "m (dubins, reeds-shepp)"),
-    "--speed": ("speed", float, "m/s (dubins, reeds-shepp)"),
-    "--reverse-penalty": ("reverse_penalty", float, "cost factor on reversing (reeds-shepp)"),
-    "--gear-change-penalty": ("gear_change_penalty", float, "m per cusp (reeds-shepp)"),
-    "--wheelbase": ("wheelbase", float, "m, for steering-angle commands (dubins, reeds-shepp)"),
-    "--v-max": ("v_max", float, "m/s (diff-drive)"),
-    "--omega-max": ("omega_max", float, "rad/s (diff-drive)"),
-    "--wheel-radius": ("wheel_radius", float, "m (diff-drive, for wheel speeds; omni)"),
-    "--omni": ("wheels", str, "mecanum | three-omniwheel (omni)"),
-    "--half-length": ("half_length", float, "m: l of (13.10), or d of (13.9) (omni)"),
-    "--half-width": ("half_width", float, "m: w of (13.10) (omni mecanum)"),
-    "--wheel-speed-max": ("wheel_speed_max", float, "rad/s (omni)"),
-}
+def robot_flags() -> dict[str, tuple[str, type, str]]:
+    """--flag -> (parameter, type, help) for every parameter of the registered models (wheelplan.steering.models)."""
+    flags: dict[str, tuple[str, type, str]] = {}
+    for m in MODELS.values():
+        for p in m.parameters:
+            flag = "--" + p.name.replace("_", "-")
+            _, _, text = flags.get(flag, (None, None, f"{p.unit}: {p.help} ("))
+            flags[flag] = (p.name, str if p.choices else float, text.rstrip(")") + ("" if text.endswith("(") else ", ")
+                           + m.name + ")")
+    return flags
 
 
 def add_robot_flags(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--robot", choices=ROBOTS, help="the robot model")
+    p.add_argument("--robot", choices=list(MODELS), help="the robot model")
     p.add_argument("--robot-file", help="YAML: model, its parameters, footprint (as the HTTP API's robot)")
-    for flag, (_, typ, helptext) in ROBOT_FLAGS.items():
-        p.add_argument(flag, type=typ, help=helptext)
+    for flag, (name, typ, helptext) in robot_flags().items():
+        p.add_argument(flag, dest=name, type=typ, help=helptext)
     p.add_argument("--footprint", help="circle:R | box:LxW[,rear] | polygon:x1,y1;x2,y2;... (m, robot frame)")
 
 
@@ -114,26 +109,21 @@ def parse_footprint(text: str):
 
 
 def footprint_from_dict(d, where: str):
-    from wheelplan.maps.footprint import Footprint
+    from wheelplan.planner import PlannerError
+    from wheelplan.planner.robot import footprint_from
 
     if not isinstance(d, dict) or "type" not in d:
         raise UsageError(f"{where}: footprint must be a mapping with a 'type' (circle, box, polygon)")
-    kind = d["type"]
     try:
-        if kind == "circle":
-            return Footprint.circle(d["radius"])
-        if kind == "box":
-            return Footprint.box(d["length"], d["width"], rear=d.get("rear"))
-        if kind == "polygon":
-            return Footprint.polygon(d["points"])
+        return footprint_from(d)
     except KeyError as e:
-        raise UsageError(f"{where}: footprint of type {kind} needs '{e.args[0]}'") from None
-    raise UsageError(f"{where}: footprint type must be circle, box or polygon, got {kind!r}")
+        raise UsageError(f"{where}: footprint of type {d['type']} needs '{e.args[0]}'") from None
+    except PlannerError as e:
+        raise UsageError(f"{where}: {e}") from None
 
 
 def robot_from_args(args):
     """The planner.Robot the flags (or --robot-file) describe; only the flags given are passed on."""
-    from wheelplan.maps.footprint import Footprint
     from wheelplan.planner import Robot
 
     params, footprint, model = {}, None, args.robot
@@ -155,14 +145,14 @@ def robot_from_args(args):
             footprint = footprint_from_dict(doc.pop("footprint"), args.robot_file)
         params.update(doc)
     if model is None:
-        raise UsageError("give --robot (dubins, reeds-shepp, diff-drive, omni) or --robot-file")
-    for name, _, _ in ROBOT_FLAGS.values():
-        v = getattr(args, name if name != "wheels" else "omni")
+        raise UsageError(f"give --robot ({', '.join(MODELS)}) or --robot-file")
+    for name, _, _ in robot_flags().values():
+        v = getattr(args, name)
         if v is not None:
             params[name] = v
     if args.footprint:
         footprint = parse_footprint(args.footprint)
-    return Robot(model, params, footprint or Footprint.box(0.6, 0.4))
+    return Robot(model, params, footprint)
 
 
 def path_document(sf: steering.SteeringFunction, p: Path, step: float) -> dict:
@@ -203,8 +193,11 @@ def cmd_demo(args) -> int:
     print(f"  LFR (spin to face the goal, drive, spin): {lfr:.3f} s")
     print("time-optimal, by the exact decision procedure:")
     print(_describe(best))
-    print("\nThe same two poses for the other models (turning radius 0.5 m):")
-    for sf in (Dubins(0.5), ReedsShepp(0.5), Omni.four_mecanum(0.05, 0.3, 0.2, 10.0)):
+    print("\nThe same two poses for the other models (turning radius 0.5 m, the rest at their defaults):")
+    for m in MODELS.values():
+        if m.name == dd.name:
+            continue
+        sf = m.steering({"turning_radius": 0.5} if "turning_radius" in m.defaults() else {})
         print(f"{sf!r}")
         print(_describe(sf.path((0, 0, 0), goal)))
     return 0

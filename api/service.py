@@ -30,8 +30,9 @@ from wheelplan import maps
 from wheelplan.api.documents import plan_document
 from wheelplan.api.store import Store
 from wheelplan.maps import Map
-from wheelplan.maps.footprint import Footprint
-from wheelplan.planner import MODELS, NAV2_CODE, PARAMETERS, PLANNERS, Outcome, Problem, Robot, solve
+from wheelplan.planner import NAV2_CODE, PLANNERS, Outcome, Problem, Robot, solve
+from wheelplan.planner.robot import footprint_from
+from wheelplan.steering import MODELS
 from wheelplan.planner.outcome import NAV2_INVALID_PLANNER
 from wheelplan.planner.pipeline import outside_map
 
@@ -129,10 +130,11 @@ class FootprintIn(BaseModel):
 
 
 class RobotIn(BaseModel):
-    """``model`` and its parameters (SI units) as in GET /v1/robots, and a footprint (default a 0.6 x 0.4 m box)."""
+    """``model`` and its parameters (SI units) as in GET /v1/robots, and a footprint (default: the model's,
+    a 0.6 x 0.4 m box for the built-in ones)."""
 
     model_config = ConfigDict(extra="allow")
-    model: Literal["dubins", "reeds-shepp", "diff-drive", "omni"]
+    model: Literal[tuple(MODELS)]  # the registered models (wheelplan.steering.models)
     footprint: FootprintIn | None = None
 
 
@@ -230,15 +232,14 @@ def map_summary(m: Map) -> dict:
 
 def robot_from_request(r: RobotIn) -> Robot:
     params = {k: v for k, v in (r.model_extra or {}).items()}
-    fp = Footprint.box(0.6, 0.4)
+    fp = None
     if r.footprint is not None:
         f = r.footprint
         need = {"circle": ("radius",), "box": ("length", "width"), "polygon": ("points",)}[f.type]
         for k in need:
             if getattr(f, k) is None:
                 raise Problem9457(422, "Invalid robot", f"a {f.type} footprint needs '{k}'", f"robot.footprint.{k}")
-        fp = (Footprint.circle(f.radius) if f.type == "circle" else
-              Footprint.box(f.length, f.width, rear=f.rear) if f.type == "box" else Footprint.polygon(f.points))
+        fp = footprint_from(f.model_dump())
     return Robot(r.model, params, fp)
 
 
@@ -366,8 +367,11 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     @app.get("/v1/robots", dependencies=[Depends(auth)])
     def robots():
-        return {"models": [{"model": m, "parameters": {k: {"default": d, "unit": u} for k, (d, u) in PARAMETERS[m].items()}}
-                           for m in MODELS],
+        return {"models": [{"model": m.name, "summary": m.summary, "footprint": m.footprint,
+                            "parameters": {p.name: {"default": p.default, "unit": p.unit, "help": p.help,
+                                                    **({"choices": list(p.choices)} if p.choices else {})}
+                                           for p in m.parameters}}
+                           for m in MODELS.values()],
                 "footprints": {"circle": ["radius"], "box": ["length", "width", "rear"], "polygon": ["points"]}}
 
     # -- maps ------------------------------------------------------------------------------------

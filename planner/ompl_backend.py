@@ -10,7 +10,7 @@ does call from Python decides everything that matters:
 - the OptimizationObjective's motionCost is our steering cost (time for the
   diff drive and omni, penalised length for Reeds-Shepp with penalties), so the
   optimising planners optimise the true cost; its heuristic is a lower bound
-  on any motion's cost (planner.bounds.lower_bound), so it is admissible.
+  on any motion's cost (the model's SteeringFunction.lower_bound), so it is admissible.
 planner.pipeline joins the solution's states by our steering paths, shortcuts them
 and certifies the whole path again before it is returned.
 
@@ -31,7 +31,6 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from wheelplan.planner.bounds import lower_bound
 from wheelplan.planner.context import Context, Found
 from wheelplan.planner.outcome import Outcome
 from wheelplan.planner.problem import Problem
@@ -60,11 +59,12 @@ def _pose(s) -> tuple[float, float, float]:
 
 
 def _state_space(problem: Problem):
-    robot = problem.robot
-    if robot.model == "dubins":
-        space = ob.DubinsStateSpace(robot.params["turning_radius"], False)
-    elif robot.model == "reeds-shepp":
-        space = ob.ReedsSheppStateSpace(robot.params["turning_radius"])
+    sf = problem.robot.steering
+    # a car's own state space gives OMPL's nearest-neighbour queries its own (unpenalised) distance
+    if sf.turning_radius > 0 and sf.reverses:
+        space = ob.ReedsSheppStateSpace(sf.turning_radius)
+    elif sf.turning_radius > 0:
+        space = ob.DubinsStateSpace(sf.turning_radius, False)
     else:
         space = ob.SE2StateSpace()
     xmin, ymin, xmax, ymax = problem.map.bounds
@@ -99,7 +99,7 @@ class _SteeringCost(ob.OptimizationObjective):
     def __init__(self, si, sf):
         super().__init__(si)
         self.sf = sf
-        self.bound = lower_bound(sf)
+        self.bound = sf.lower_bound()
 
     def motionCost(self, s1, s2):
         return ob.Cost(self.sf.distance(_pose(s1), _pose(s2)))

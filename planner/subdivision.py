@@ -138,7 +138,7 @@ def lead(q, ctx, robot, sense: int):
     """The first pose a straight drive along ``q``'s heading (forward or back, up to LEAD m) reaches freely,
     for a car whose reference would start (sense +1) or end (-1) at ``q``; None if no such drive is free."""
     sf, world = ctx.sf, ctx.world
-    gears = (1, -1) if robot.model == "reeds-shepp" else (sense,)  # a Dubins car drives forward only
+    gears = (1, -1) if sf.reverses else (sense,)  # a Dubins car drives forward only
     for d in LEAD:
         for gear in gears:
             p = (q[0] + gear * d * math.cos(q[2]), q[1] + gear * d * math.sin(q[2]), q[2])
@@ -182,7 +182,7 @@ def search(problem, ctx: Context) -> Found:
 
     ref = reference_path(problem.map, problem.start, problem.goal, fp.circumscribed_radius)
     sub = None if ref is None else follow(ref)
-    if ref is not None and not sub.ok and problem.robot.model in ("dubins", "reeds-shepp"):
+    if ref is not None and not sub.ok and ctx.sf.turning_radius > 0:
         # a car wedged in at an end must first drive along its heading: the reference gets a lead-in / lead-out
         a, b = lead(problem.start, ctx, problem.robot, +1), lead(problem.goal, ctx, problem.robot, -1)
         if a is not None or b is not None:

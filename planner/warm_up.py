@@ -19,12 +19,14 @@ from wheelplan.planner.pipeline import plan
 from wheelplan.planner.problem import Problem
 from wheelplan.planner.reference import reference_path
 from wheelplan.planner.robot import Robot
+from wheelplan.steering import MODELS
 
 
 def warm_up() -> None:
     """Load every compiled kernel: each model's steering and refusal, the collision checks, the lattice's."""
     m = Map.from_grid(np.zeros((20, 20), dtype=bool), 0.1)
-    for robot in (Robot("dubins"), Robot("reeds-shepp"), Robot("diff-drive"), Robot("omni")):
+    for name in MODELS:
+        robot = Robot(name)
         sf = robot.steering
         world = CollisionWorld(m, Footprint.box(0.2, 0.1))
         a, b = (0.5, 0.5, 0.0), (1.5, 1.2, 1.0)

@@ -17,6 +17,11 @@ if TYPE_CHECKING:
 
 TWO_PI = 2.0 * math.pi
 
+#: the model codes of the compiled kernels (wheelplan.steering.compiled switches on them, and nothing else does)
+KERNEL_DUBINS, KERNEL_REEDS_SHEPP, KERNEL_DIFF_DRIVE, KERNEL_OMNI = range(4)
+#: length of every model's kernel_params() array
+KERNEL_PARAMS = 4
+
 
 class SteeringError(ValueError):
     """Invalid input to a steering function or kinematic model (a ValueError)."""
@@ -93,13 +98,29 @@ class SteeringFunction(ABC):
     """The exact obstacle-free optimal motion between two poses, for one robot model.
 
     ``cost`` is what the model minimises: length (m) for the cars, time (s) for
-    the diff drive and omni robots.
+    the diff drive and omni robots.  Besides the motions, a model tells the
+    planners what they need of it through this interface alone (no planner
+    looks at which class it is): its geometry (turning radius, gears), the
+    least cost of a metre, a lower bound, and what its compiled kernels take.
     """
 
     #: whether cost(a, b) == cost(b, a) for every pair
     symmetric: bool = True
     #: short model name, as the CLI and the HTTP API spell it
     name: str = ""
+    #: the least turning radius of the reference point (m); 0 for a robot that turns in place
+    turning_radius: float = 0.0
+    #: whether the robot drives backwards (a Dubins car does not)
+    reverses: bool = True
+    #: whether the robot moves sideways (omnidirectional)
+    holonomic: bool = False
+    #: cost factor on driving in reverse, and cost added per change of gear (the cars' penalties; m)
+    reverse_penalty: float = 1.0
+    gear_change_penalty: float = 0.0
+    #: nav2's name of the motion model, for motion-primitive files: "ackermann", "diff" or "omni"
+    nav2_motion_model: str = ""
+    #: the code of this model's compiled kernels (wheelplan.steering.compiled)
+    kernel_code: int = -1
 
     @abstractmethod
     def path(self, q0, q1) -> "Path":
@@ -112,3 +133,28 @@ class SteeringFunction(ABC):
     @abstractmethod
     def distance_many(self, Q0, Q1) -> np.ndarray:
         """(N,) costs for (N, 3) arrays of start and goal poses (one side may be a single pose)."""
+
+    @abstractmethod
+    def kernel_params(self) -> np.ndarray:
+        """(KERNEL_PARAMS,) float64: what the compiled kernels take of this model beside its kernel_code (the
+        layout is the model's own; wheelplan.steering.compiled reads it)."""
+
+    def cost_per_metre(self) -> float:
+        """The least cost of driving one metre (cost units per m), for admissible heuristics."""
+        return 1.0
+
+    def lower_bound(self):
+        """A function (q0, q1) -> a cost that no motion between the poses beats, among obstacles or not: the
+        optimal cost itself where the model's path is a proven optimum."""
+        return self.distance
+
+    def step_scale(self, q0, q1) -> float:
+        """What a short step from q0 to q1 costs at most when the robot can follow it (the chord at the cost per
+        metre of the dearer gear, plus the turn at the turn rate); inf where the model sets no such scale.
+        Motion-primitive files are checked against it."""
+        return math.inf
+
+    def wheel_commands(self, path: "Path") -> dict | None:
+        """What the motors take, per segment of ``path``, as a JSON-ready dict; None when the model lacks the
+        geometry (wheel radius, wheelbase)."""
+        return None

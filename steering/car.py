@@ -14,6 +14,7 @@ import numba
 import numpy as np
 
 from wheelplan.steering.base import SteeringError, SteeringFunction, as_pose, positive
+from wheelplan.steering.models import Parameter
 from wheelplan.steering.path import Path, Segment
 from wheelplan.steering.twist import relative_pose, twist_pose
 
@@ -40,6 +41,12 @@ def to_local(x0: float, y0: float, t0: float, x1: float, y1: float, t1: float, r
     """The goal in the start's frame, scaled to units of the turning radius."""
     dx, dy, dth = relative_pose(x0, y0, t0, x1, y1, t1)
     return dx / r, dy / r, dth
+
+
+#: the parameters every car model takes (a model may add its own after the second)
+CAR_PARAMETERS = (Parameter("turning_radius", 1.0, "m", "least turning radius"),
+                  Parameter("speed", 1.0, "m/s", "speed in either gear"),
+                  Parameter("wheelbase", None, "m", "for steering angles"))
 
 
 class CarSteering(SteeringFunction):
@@ -86,6 +93,16 @@ class CarSteering(SteeringFunction):
     def _local(self, q0, q1):
         q0, q1 = as_pose(q0, "q0"), as_pose(q1, "q1")
         return q0, to_local(*q0, *q1, self.turning_radius)
+
+    nav2_motion_model = "ackermann"
+
+    def step_scale(self, q0, q1) -> float:
+        return math.hypot(q1[0] - q0[0], q1[1] - q0[1])
+
+    def wheel_commands(self, path: Path) -> dict | None:
+        """(speed m/s, steering angle rad) per segment, when the wheelbase is known."""
+        return None if self.wheelbase is None or not path.segments else {
+            "speed_steering_angle": self.steering_commands(path).tolist()}
 
     def steering_commands(self, path: Path) -> np.ndarray:
         """(K, 2) per segment: speed v (m/s, negative in reverse) and steering angle psi (rad), by (13.17)."""

@@ -19,8 +19,10 @@ import math
 import numba
 import numpy as np
 
-from wheelplan.steering.base import SteeringError, SteeringFunction, as_pose, pose_pairs, positive
+from wheelplan.steering.base import (KERNEL_DIFF_DRIVE, SteeringError, SteeringFunction, as_pose, pose_pairs,
+                                     positive)
 from wheelplan.steering.kinematics import diff_drive_wheel_speeds
+from wheelplan.steering.models import Model, Parameter, register
 from wheelplan.steering.path import Path, Segment
 from wheelplan.steering.twist import relative_pose, twist_pose
 
@@ -138,6 +140,8 @@ class DiffDrive(SteeringFunction):
     """
 
     name = "diff-drive"
+    nav2_motion_model = "diff"
+    kernel_code = KERNEL_DIFF_DRIVE
 
     def __init__(self, v_max: float, omega_max: float, wheel_radius: float | None = None):
         self.v_max = positive(v_max, "v_max")
@@ -200,6 +204,21 @@ class DiffDrive(SteeringFunction):
         q0, q1 = as_pose(q0, "q0"), as_pose(q1, "q1")
         return float(_distance_one(*q0, *q1, 2.0 * self.v_max / self.omega_max, self.omega_max))
 
+    def kernel_params(self) -> np.ndarray:
+        return np.array([2.0 * self.v_max / self.omega_max, self.omega_max, 0.0, 0.0])
+
+    def cost_per_metre(self) -> float:
+        return 1.0 / self.v_max
+
+    def step_scale(self, q0, q1) -> float:
+        turn = abs((q1[2] - q0[2] + math.pi) % (2 * math.pi) - math.pi)
+        return math.hypot(q1[0] - q0[0], q1[1] - q0[1]) / self.v_max + turn / self.omega_max
+
+    def wheel_commands(self, path: Path) -> dict | None:
+        """(u_L, u_R) rad/s per segment, when the wheel radius is known."""
+        return None if self.wheel_radius is None or not path.segments else {
+            "u_left_right": self.wheel_speeds(path).tolist()}
+
     def wheel_speeds(self, path: Path) -> np.ndarray:
         """(K, 2) per segment: left and right wheel speeds (u_L, u_R) in rad/s (13.15).
 
@@ -212,3 +231,9 @@ class DiffDrive(SteeringFunction):
 
     def __repr__(self) -> str:
         return f"DiffDrive(v_max={self.v_max}, omega_max={self.omega_max})"
+
+
+register(Model("diff-drive", lambda v_max, omega_max, wheel_radius: DiffDrive(v_max, omega_max, wheel_radius=wheel_radius),
+               (Parameter("v_max", 0.5, "m/s", "top speed"), Parameter("omega_max", 1.0, "rad/s", "top turn rate"),
+                Parameter("wheel_radius", None, "m", "for wheel speeds")),
+               "a differential drive: time-optimal motions (spins and straights), cost in s"))

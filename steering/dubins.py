@@ -11,8 +11,9 @@ import math
 import numba
 import numpy as np
 
-from wheelplan.steering.base import pose_pairs
-from wheelplan.steering.car import CarSteering, to_local
+from wheelplan.steering.base import KERNEL_DUBINS, pose_pairs
+from wheelplan.steering.car import CAR_PARAMETERS, CarSteering, to_local
+from wheelplan.steering.models import Model, register
 from wheelplan.steering.path import Path
 
 TWO_PI = 2.0 * math.pi
@@ -127,6 +128,11 @@ class Dubins(CarSteering):
 
     symmetric = False
     name = "dubins"
+    reverses = False
+    kernel_code = KERNEL_DUBINS
+
+    def kernel_params(self) -> np.ndarray:
+        return np.array([self.turning_radius, 1.0, 0.0, 1.0])
 
     def path(self, q0, q1) -> Path:
         q0, (x, y, phi) = self._local(q0, q1)
@@ -144,3 +150,7 @@ class Dubins(CarSteering):
 
     def __repr__(self) -> str:
         return f"Dubins(turning_radius={self.turning_radius})"
+
+
+register(Model("dubins", lambda turning_radius, speed, wheelbase: Dubins(turning_radius, speed=speed, wheelbase=wheelbase),
+               CAR_PARAMETERS, "a car that drives forward only (Dubins): shortest paths, cost in m"))

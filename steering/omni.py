@@ -14,8 +14,9 @@ import math
 import numba
 import numpy as np
 
-from wheelplan.steering.base import SteeringError, SteeringFunction, as_pose, pose_pairs
+from wheelplan.steering.base import KERNEL_OMNI, SteeringError, SteeringFunction, as_pose, pose_pairs
 from wheelplan.steering.kinematics import TwistPolyhedron, Wheel
+from wheelplan.steering.models import Model, Parameter, register
 from wheelplan.steering.path import Path, Segment
 from wheelplan.steering.twist import relative_pose, twist_between, twist_pose
 
@@ -37,6 +38,9 @@ class Omni(SteeringFunction):
     """
 
     name = "omni"
+    holonomic = True
+    nav2_motion_model = "omni"
+    kernel_code = KERNEL_OMNI
 
     def __init__(self, wheels):
         wheels = tuple(w if isinstance(w, Wheel) else Wheel(*w) for w in wheels)
@@ -76,9 +80,51 @@ class Omni(SteeringFunction):
         a, b = pose_pairs(Q0, Q1)
         return self.polyhedron.usage(_unit_twists(a, b))
 
+    def limits(self) -> tuple[float, float]:
+        """The fastest speed (m/s) and turn rate (rad/s) the wheels allow at all: the largest over the corners
+        of the feasible-twist polyhedron (a convex function's maximum over a polytope is at a corner)."""
+        corners = self.polyhedron.vertices()
+        return float(np.max(np.hypot(corners[:, 0], corners[:, 1]))), float(np.max(np.abs(corners[:, 2])))
+
+    def kernel_params(self) -> np.ndarray:
+        return np.array([*self.limits(), 0.0, 0.0])
+
+    def cost_per_metre(self) -> float:
+        return 1.0 / self.limits()[0]
+
+    def lower_bound(self):
+        """The constant twist is not a proven optimum: the bound is the time at the fastest speed and turn rate."""
+        speed, turn = self.limits()
+
+        def omni_bound(q0, q1):
+            dth = abs((q1[2] - q0[2] + math.pi) % (2 * math.pi) - math.pi)
+            return max(math.hypot(q1[0] - q0[0], q1[1] - q0[1]) / speed, dth / turn)
+
+        return omni_bound
+
+    def wheel_commands(self, path: Path) -> dict | None:
+        """u_i rad/s per wheel and segment."""
+        return {"wheel_speeds": self.wheel_speeds(path).tolist()} if path.segments else None
+
     def wheel_speeds(self, path: Path) -> np.ndarray:
         """(K, m) wheel driving speeds u = H(0) V_b (rad/s) per segment (13.8)."""
         return self.polyhedron.wheel_speeds(path.controls()[:, :3]).reshape(-1, len(self.wheels))
 
     def __repr__(self) -> str:
         return f"Omni({len(self.wheels)} wheels)"
+
+
+def _omni(wheels, wheel_radius, half_length, half_width, wheel_speed_max) -> Omni:
+    if wheels == "mecanum":
+        return Omni.four_mecanum(wheel_radius, half_length, half_width, wheel_speed_max)
+    return Omni.three_omniwheel(wheel_radius, half_length, wheel_speed_max)
+
+
+register(Model("omni", _omni,
+               (Parameter("wheels", "mecanum", "mecanum | three-omniwheel", "the wheel arrangement",
+                          ("mecanum", "three-omniwheel")),
+                Parameter("wheel_radius", 0.05, "m", "wheel radius"),
+                Parameter("half_length", 0.3, "m", "l of (13.10), d of (13.9)"),
+                Parameter("half_width", 0.2, "m", "w of (13.10)"),
+                Parameter("wheel_speed_max", 10.0, "rad/s", "wheel speed limit")),
+               "an omnidirectional robot (mecanum or omni wheels): constant-twist motions, cost in s"))

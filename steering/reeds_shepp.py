@@ -16,10 +16,11 @@ import math
 import numba
 import numpy as np
 
-from wheelplan.steering.base import SteeringError, pose_pairs, positive
-from wheelplan.steering.car import ZERO_LENGTH, CarSteering, to_local
+from wheelplan.steering.base import KERNEL_REEDS_SHEPP, SteeringError, pose_pairs, positive
+from wheelplan.steering.car import CAR_PARAMETERS, ZERO_LENGTH, CarSteering, to_local
 from wheelplan.steering.dubins import KAPPA as DUBINS_KAPPA
 from wheelplan.steering.dubins import dubins_words
+from wheelplan.steering.models import Model, Parameter, register
 from wheelplan.steering.path import Path
 
 PI = math.pi
@@ -306,6 +307,7 @@ class ReedsShepp(CarSteering):
     """
 
     name = "reeds-shepp"
+    kernel_code = KERNEL_REEDS_SHEPP
 
     def __init__(self, turning_radius: float, reverse_penalty: float = 1.0, gear_change_penalty: float = 0.0,
                  speed: float = 1.0, wheelbase: float | None = None):
@@ -334,6 +336,31 @@ class ReedsShepp(CarSteering):
         r = self.turning_radius
         return float(rs_best(x, y, phi, self.reverse_penalty, self.gear_change_penalty / r)[3] * r)
 
+    def kernel_params(self) -> np.ndarray:
+        return np.array([self.turning_radius, self.reverse_penalty, self.gear_change_penalty / self.turning_radius,
+                         min(1.0, self.reverse_penalty)])
+
+    def cost_per_metre(self) -> float:
+        return min(1.0, self.reverse_penalty)
+
+    def lower_bound(self):
+        """With penalties the cost is at least min(1, reverse_penalty) times the shortest length."""
+        if self.reverse_penalty == 1.0 and self.gear_change_penalty == 0.0:
+            return self.distance
+        plain, factor = ReedsShepp(self.turning_radius, speed=self.speed), min(1.0, self.reverse_penalty)
+        return lambda q0, q1: factor * plain.distance(q0, q1)
+
+    def step_scale(self, q0, q1) -> float:
+        return math.hypot(q1[0] - q0[0], q1[1] - q0[1]) * max(1.0, self.reverse_penalty)
+
     def __repr__(self) -> str:
         return (f"ReedsShepp(turning_radius={self.turning_radius}, reverse_penalty={self.reverse_penalty}, "
                 f"gear_change_penalty={self.gear_change_penalty})")
+
+
+register(Model("reeds-shepp", lambda turning_radius, speed, reverse_penalty, gear_change_penalty, wheelbase: ReedsShepp(
+    turning_radius, reverse_penalty=reverse_penalty, gear_change_penalty=gear_change_penalty, speed=speed,
+    wheelbase=wheelbase),
+    CAR_PARAMETERS[:2] + (Parameter("reverse_penalty", 1.0, "factor", "cost factor on length driven in reverse"),
+                          Parameter("gear_change_penalty", 0.0, "m", "cost added per cusp")) + CAR_PARAMETERS[2:],
+    "a car with forward and reverse gears (Reeds-Shepp): shortest paths, cost in m"))

@@ -45,7 +45,7 @@ def test_steer_json_with_negative_coordinates_and_degrees():
     (["steer", "--robot", "car", "--start", "0,0,0", "--goal", "1,1,0"], "--robot"),
     (["steer", "--robot", "diff-drive", "--start", "0,0", "--goal", "1,1,0"], "x,y,theta"),
     (["steer", "--robot", "omni", "--start", "0,0,nan", "--goal", "1,1,0"], "x,y,theta"),
-    (["steer", "--robot", "omni", "--omni", "mecanum", "--wheel-speed-max", "0", "--start", "0,0,0", "--goal", "1,1,0"], "u_max"),
+    (["steer", "--robot", "omni", "--wheels", "mecanum", "--wheel-speed-max", "0", "--start", "0,0,0", "--goal", "1,1,0"], "u_max"),
     (["frobnicate"], "frobnicate"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, needle):

@@ -58,7 +58,7 @@ def test_path_contract(name, q0, q1, step):
         mid = (s[1:, :2] - s[:-1, :2])
         heading = np.column_stack([np.cos(s[:-1, 2]), np.sin(s[:-1, 2])])
         normal = np.abs(heading[:, 0] * mid[:, 1] - heading[:, 1] * mid[:, 0])
-        assert normal.max(initial=0.0) <= 0.5 * step * step / (getattr(sf, "turning_radius", 1.0)) + 1e-9
+        assert normal.max(initial=0.0) <= 0.5 * step * step / (sf.turning_radius or 1.0) + 1e-9  # arcs only
 
 
 @pytest.mark.parametrize("name", ["dubins", "reeds-shepp", "diff-drive"])

@@ -308,18 +308,22 @@ def test_problem_validation():
 
 
 def test_cost_heuristics_are_lower_bounds(rng):
-    """No steering path, and no chain of them through a random via pose, costs less than the heuristic."""
-    from wheelplan.planner.bounds import lower_bound
-    from wheelplan.steering import DiffDrive, Omni, ReedsShepp
+    """No steering path, and no chain of them through a random via pose, costs less than the heuristic; the
+    lattice's compiled bound is the model's own lower_bound."""
+    from wheelplan.steering import DiffDrive, Dubins, Omni, ReedsShepp
+    from wheelplan.steering.compiled import steer_bound
 
+    scratch = (np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4))
     for sf in (Omni.four_mecanum(0.05, 0.3, 0.2, 10.0), Omni.three_omniwheel(0.05, 0.2, 8.0), DiffDrive(0.5, 1.0),
-               ReedsShepp(0.5, reverse_penalty=0.5, gear_change_penalty=1.0)):
-        bound = lower_bound(sf)
+               ReedsShepp(0.5, reverse_penalty=0.5, gear_change_penalty=1.0), ReedsShepp(0.7), Dubins(0.4)):
+        bound = sf.lower_bound()
         for _ in range(300):
             a, b, v = (tuple(rng.uniform(-3, 3, 2)) + (rng.uniform(-math.pi, math.pi),) for _ in range(3))
             h = bound(a, b)
             assert h <= sf.distance(a, b) + 1e-9
             assert h <= sf.distance(a, v) + sf.distance(v, b) + 1e-9
+            assert steer_bound(sf.kernel_code, sf.kernel_params(), *a, *b, *scratch) == pytest.approx(h, rel=1e-9,
+                                                                                                   abs=1e-12)
 
 
 WARM_CHECK = r"""

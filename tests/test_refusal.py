@@ -6,7 +6,8 @@ import pytest
 from wheelplan import maps
 from wheelplan.maps.collision import CollisionWorld
 from wheelplan.maps.footprint import Footprint
-from wheelplan.maps.refusal import SampledRefusal, model_of, steer_pieces, steer_samples_free
+from wheelplan.maps.refusal import SampledRefusal, steer_samples_free
+from wheelplan.steering.compiled import steer_pieces
 from wheelplan.planner import Robot
 from wheelplan.steering import DiffDrive, Dubins, ReedsShepp
 
@@ -44,7 +45,7 @@ def test_a_refusal_is_a_collision_of_the_steering_path(sf, rng):
 @pytest.mark.parametrize("sf", [Dubins(0.4), ReedsShepp(0.4, reverse_penalty=2.0, gear_change_penalty=0.5),
                                 DiffDrive(0.5, 1.0), Robot("omni").steering], ids=lambda sf: type(sf).__name__)
 def test_the_sampled_pieces_are_the_steering_paths_segments(sf, rng):
-    model, pp = model_of(sf)
+    model, pp = sf.kernel_code, sf.kernel_params()
     out = np.zeros((5, 7))
     for a, b in rng.uniform((-3, -3, -3.1), (3, 3, 3.1), (400, 2, 3)):
         segs = [s for s in sf.path(a, b).segments if s.duration > 1e-12]
@@ -72,7 +73,7 @@ def test_the_farthest_join_not_refused_is_the_one_a_scan_finds(rng):
             found += expect >= 0
         # the batch form (the lattice's start edges) says what the compiled one-pose check says
         assert np.array_equal(refusal.refused(a, q[:40]),
-                              [not steer_samples_free(refusal.model, refusal.pp, *map(float, a), b, *refusal.grid,
+                              [not steer_samples_free(refusal.code, refusal.kp, *map(float, a), b, *refusal.grid,
                                                       *refusal.scratch) for b in q[:40]])
     assert found > 10
 

@@ -27,23 +27,12 @@ import numpy as np
 from wheelplan.maps.files import read_text
 from wheelplan.planner.errors import PlannerError
 from wheelplan.planner.lattice.primitives import Primitive, PrimitiveSet, lattice_headings, steered
+from wheelplan.planner.robot import Robot
 from wheelplan.steering.base import wrap_angle, wrap_angles
 from wheelplan.steering.path import concatenate
 
 #: a step's steering cost over its lower bound beyond which the robot cannot follow the file
 STEP_SLACK = 1.5
-NAV2_MODELS = {"dubins": "ackermann", "reeds-shepp": "ackermann", "diff-drive": "diff", "omni": "omni"}
-
-
-def _step_bound(robot, a, b) -> float:
-    chord = math.hypot(b[0] - a[0], b[1] - a[1])
-    turn = abs(wrap_angle(b[2] - a[2]))
-    p = robot.params
-    if robot.model in ("dubins", "reeds-shepp"):
-        return chord * (p["reverse_penalty"] if robot.model == "reeds-shepp" and p["reverse_penalty"] > 1 else 1.0)
-    if robot.model == "diff-drive":
-        return chord / p["v_max"] + turn / p["omega_max"]
-    return math.inf
 
 
 def _through(robot, poses: np.ndarray):
@@ -53,7 +42,7 @@ def _through(robot, poses: np.ndarray):
     for i in range(len(poses) - 1):
         a, b = poses[i], poses[i + 1]
         leg = sf.path(a, b)
-        if leg.cost > STEP_SLACK * _step_bound(robot, a, b) + 1e-6:
+        if leg.cost > STEP_SLACK * robot.steering.step_scale(a, b) + 1e-6:
             return None, (f"a {robot.model} robot cannot drive the step from {np.round(a, 4).tolist()} "
                           f"to {np.round(b, 4).tolist()} (it would take a {leg.word} path costing {leg.cost:.3g})")
         legs.append(leg)
@@ -152,7 +141,8 @@ def read_nav2(path: str, robot) -> PrimitiveSet:
         end = poses[-1] if len(poses) else np.zeros(3)
         cells = (int(round(end[0] / res)), int(round(end[1] / res)))
         raw.append((s, e, cells, poses, 1.0, p.get("trajectory_id", i)))
-    add_reverse = meta.get("motion_model") == "ackermann" and robot.model == "reeds-shepp"
+    sf = robot.steering
+    add_reverse = meta.get("motion_model") == "ackermann" and sf.reverses and sf.turning_radius > 0
     return _finish(robot, res, headings, raw, path, add_reverse)
 
 
@@ -235,7 +225,7 @@ def write_nav2(ps: PrimitiveSet, path: str, step: float | None = None) -> None:
             "trajectory_length": float(p.path.length), "arc_length": float(sum(s.length for s in arcs)),
             "straight_length": float(sum(s.length for s in segs if s.kind == "S")),
             "cost_factor": p.cost_factor, "poses": poses.tolist()})
-    model = NAV2_MODELS[ps.model]
+    model = Robot(ps.model, ps.params).steering.nav2_motion_model
     doc = {"version": 1.0, "date_generated": datetime.date.today().isoformat(),
            "lattice_metadata": {"motion_model": model,
                                 "turning_radius": float(ps.params.get("turning_radius") or 0.0),

@@ -44,12 +44,8 @@ import math
 import numba
 import numpy as np
 
-from wheelplan.steering.car import to_local
-from wheelplan.steering.diff_drive import dd_unit, dd_unit_args
-from wheelplan.steering.dubins import dubins_best
-from wheelplan.steering.reeds_shepp import rs_best_into
-from wheelplan.maps.refusal import DIFF_DRIVE, DUBINS, OMNI, REEDS_SHEPP, steer_samples_free
-from wheelplan.steering.twist import relative_pose
+from wheelplan.maps.refusal import steer_samples_free
+from wheelplan.steering.compiled import steer_bound
 
 OCTILE = 1.0 / math.cos(math.pi / 8.0)
 #: cells the lazy grid search settles at most per query, and per call of the lattice search before it
@@ -74,26 +70,6 @@ EMPTY, DONE, YIELD, REQUEST, GROW_TABLE, GROW_HEAP, LIMIT, CAP = range(8)
  I_CUR2, I_SX2, I_SY2, I_FILLED) = range(15)
 # float values F[...]
 F_GOAL_COST, F_WEIGHT, F_RATIO, F_REQ_G = range(4)
-
-
-@numba.njit(cache=True)
-def steer_bound(model, bp, x0, y0, t0, x1, y1, t1, raw, bk, bl, spin, val):
-    """A lower bound on the cost of any motion from (x0, y0, t0) to (x1, y1, t1) (see the module text)."""
-    if model == DUBINS:
-        x, y, phi = to_local(x0, y0, t0, x1, y1, t1, bp[0])
-        return dubins_best(x, y, phi)[2] * bp[0]
-    if model == REEDS_SHEPP:
-        x, y, phi = to_local(x0, y0, t0, x1, y1, t1, bp[0])
-        return rs_best_into(x, y, phi, 1.0, 0.0, raw, bk, bl)[1] * bp[0] * bp[1]
-    if model == DIFF_DRIVE:
-        x, y, phi = dd_unit_args(x0, y0, t0, x1, y1, t1, bp[0])
-        n = dd_unit(x, y, phi, spin, val)
-        t = 0.0
-        for k in range(n):
-            t += abs(val[k])
-        return t * 2.0 / bp[1]
-    dx, dy, dth = relative_pose(x0, y0, t0, x1, y1, t1)
-    return max(math.hypot(dx, dy) / bp[0], abs(dth) / bp[1])
 
 
 @numba.njit(cache=True, inline="always")
@@ -338,7 +314,7 @@ def _lut_index(jx, jy, k, nx, H, win, gcx, gcy):
 
 @numba.njit(cache=True)
 def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, s2, d2, nxt2, prv2, head2, I,
-            slack, unit, model, bp, goal, win, lut, filled, gcx, gcy, raw, bk, bl, spin, val):
+            slack, unit, code, kp, goal, win, lut, filled, gcx, gcy, raw, bk, bl, spin, val):
     """The heuristic of lattice state (column jx, row jy, heading k): the largest of the lower bounds
     of the module text (the steering cost computed and kept in ``lut`` if it is not yet, its entry logged
     in ``filled``: :func:`_fill`), inf when the goal is out of reach.  The search's loop does the same in
@@ -350,7 +326,7 @@ def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, s2, d2, nxt2, p
     if h == INF or li < 0:
         return h
     if lut[li] == 0.0:
-        _fill(lut, li, steer_bound(model, bp, x, y, headings[k], goal[0], goal[1], goal[2], raw, bk, bl, spin, val),
+        _fill(lut, li, steer_bound(code, kp, x, y, headings[k], goal[0], goal[1], goal[2], raw, bk, bl, spin, val),
               filled, I)
     return max(h, lut[li])
 
@@ -382,8 +358,8 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         occ, clear, nx, ny, H, G, res, ox, oy, headings,
         hptr, pdx, pdy, pend, pcost, pdir, pbox, sptr, scells, dptr, dcells, drad, gear_penalty,
         free2, nx2, s2, d2, nxt2, prv2, head2, slack, unit,
-        model, bp, goal, tol_pos, tol_head, win, lut, filled, gcx, gcy,
-        chunk, analytic, pp, bounds, pieces, counts, radius, masks, mcounts, reach, prefilter):
+        code, kp, goal, tol_pos, tol_head, win, lut, filled, gcx, gcy,
+        chunk, analytic, bounds, pieces, counts, radius, masks, mcounts, reach, prefilter):
     """Expand states until the open list is empty or no open state can improve on the goal (DONE),
     or Python is needed (YIELD after ``chunk`` expansions, REQUEST, GROW_*, LIMIT, CAP)."""
     raw, bk, bl = np.zeros(5), np.zeros(5), np.zeros(5)
@@ -430,7 +406,7 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
         li = _lut_index(ix, iy, k, nx, H, win, gcx, gcy)
         if li >= 0 and hf_full < INF:
             if lut[li] == 0.0:
-                _fill(lut, li, steer_bound(model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val),
+                _fill(lut, li, steer_bound(code, kp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val),
                       filled, I)
             hf_full = max(hf_full, lut[li])
         if gp + w * hf_full > f + 1e-12:
@@ -501,9 +477,9 @@ def run(keys, g, par, prim, hf, hg, hk, I, F,
             I[I_SINCE] += 1
             cells_to_go = d2[c0] * s2 / H2_STRAIGHT if prv2[c0] != UNSEEN else 0.0
             if I[I_SINCE] >= max(1.0, cells_to_go / F[F_RATIO]) and gp + steer_bound(
-                    model, bp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val) < F[F_GOAL_COST]:
+                    code, kp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val) < F[F_GOAL_COST]:
                 I[I_SINCE] = 0
-                if prefilter and not steer_samples_free(model, pp, x, y, th, goal, occ, clear, res, ox, oy, bounds, pieces,
+                if prefilter and not steer_samples_free(code, kp, x, y, th, goal, occ, clear, res, ox, oy, bounds, pieces,
                                                         counts, radius, masks, mcounts, reach, raw, bk, bl, spin, val):
                     continue
                 I[I_REQ_KEY] = key

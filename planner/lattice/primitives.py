@@ -182,18 +182,20 @@ def _car_turn(sf: SteeringFunction, res: float, th0: float, th1: float, gear: in
     return None
 
 
-def _moves(model: str, sf: SteeringFunction, res: float, headings: np.ndarray, k: int) -> list[tuple[tuple[int, int], int]]:
-    """(cells, end heading) targets of the moves from heading k, before pruning."""
+def _moves(sf: SteeringFunction, res: float, headings: np.ndarray, k: int) -> list[tuple[tuple[int, int], int]]:
+    """(cells, end heading) targets of the moves from heading k, before pruning: straight ahead (and back, for
+    a robot that reverses); a car's turns into the neighbouring headings, in each of its gears; a robot that
+    turns in place, its spins; an omnidirectional one, its sideways and diagonal moves."""
     n = len(headings)
     th = float(headings[k])
     u = heading_vector(th)
     m = _straight_multiple(u)
     out = [((m * u[0], m * u[1]), k)]
-    if model in ("reeds-shepp", "diff-drive", "omni"):
+    if sf.reverses:
         out.append(((-m * u[0], -m * u[1]), k))
-    if model in ("dubins", "reeds-shepp"):
+    if sf.turning_radius > 0:
         reach = max(4, math.ceil(3.0 * sf.turning_radius / res) + 2)
-        gears = (1, -1) if model == "reeds-shepp" else (1,)
+        gears = (1, -1) if sf.reverses else (1,)
         for gear in gears:
             for dk in range(1, MAX_TURN + 1):
                 for sign in (1, -1):
@@ -201,9 +203,9 @@ def _moves(model: str, sf: SteeringFunction, res: float, headings: np.ndarray, k
                     d = _car_turn(sf, res, th, float(headings[k1]), gear, reach)
                     if d is not None:
                         out.append((d, k1))
-    if model in ("diff-drive", "omni"):
+    else:
         out += [((0, 0), (k + 1) % n), ((0, 0), (k - 1) % n)]
-    if model == "omni":
+    if sf.holonomic:
         v = (-u[1], u[0])
         for a, b in ((0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)):
             out.append(((m * (a * u[0] + b * v[0]), m * (a * u[1] + b * v[1])), k))
@@ -219,7 +221,7 @@ def generate(robot, resolution: float, n_headings: int = 16) -> PrimitiveSet:
     quarter = n_headings // 4
     prims = []
     for k in range(quarter):  # the other quadrants are exact quarter-turn rotations of these
-        for cells, k1 in _moves(robot.model, sf, resolution, headings, k):
+        for cells, k1 in _moves(sf, resolution, headings, k):
             for q in range(4):
                 prims.append(steered(sf, headings, resolution, k + q * quarter, (k1 + q * quarter) % n_headings,
                                      _rotate(cells, q)))

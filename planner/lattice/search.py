@@ -30,7 +30,6 @@ import numpy as np
 
 from wheelplan.maps import Map
 from wheelplan.maps.collision import clearance_field
-from wheelplan.planner.bounds import cost_per_metre, omni_limits
 from wheelplan.planner.context import Context, Found
 from wheelplan.planner.lattice import kernel as K
 from wheelplan.planner.lattice.primitive_cache import Lattice, lattice_for, lattice_grid
@@ -146,11 +145,10 @@ class _Search:
         self.H = lat.n_headings
         self.headings = (lat.headings + math.pi) % (2 * math.pi) - math.pi
         self.pcost = lat.costs(problem.non_straight_penalty)
-        rs = robot.model == "reeds-shepp"
-        self.G = 2 if rs and sf.gear_change_penalty > 0 else 1
-        self.gear_penalty = sf.gear_change_penalty if rs else 0.0
+        self.G = 2 if sf.gear_change_penalty > 0 else 1
+        self.gear_penalty = sf.gear_change_penalty
         self.slack = 2.0 * math.sqrt(2.0) * self.res * self.block
-        self.unit = cost_per_metre(sf)
+        self.unit = sf.cost_per_metre()
         if self.nx * self.ny * self.H <= LUT_CAP:
             self.win = -1  # one entry per lattice state
             nlut = self.nx * self.ny * self.H
@@ -172,16 +170,8 @@ class _Search:
                   self.s2, self.nx2)
         # the cheap refusal of colliding start edges and analytic expansions (grid maps only)
         self.refusal = SampledRefusal(sf, ctx.world)
-        # bp: the kernel's lower-bound parameters (the refusal's are the steering function's own)
-        self.model = self.refusal.model
-        if self.model == K.DUBINS:
-            self.bp = np.array([sf.turning_radius, 1.0])
-        elif self.model == K.REEDS_SHEPP:
-            self.bp = np.array([sf.turning_radius, min(1.0, sf.reverse_penalty)])
-        elif self.model == K.DIFF_DRIVE:
-            self.bp = np.array([2.0 * sf.v_max / sf.omega_max, sf.omega_max])
-        else:
-            self.bp = np.array(omni_limits(sf))
+        # the model's compiled kernels: its code and parameters (wheelplan.steering.compiled)
+        self.code, self.kp = sf.kernel_code, sf.kernel_params()
         self.cap = int(problem.max_states or MAX_STATES)
         self.limit = int(problem.max_iterations) if problem.max_iterations else 2 ** 62
         self.start_paths: list = []  # the start edges' paths, by edge index (None until asked)
@@ -219,7 +209,7 @@ class _Search:
         iy, ix = divmod(key // (self.G * self.H), self.nx)
         return float(K.state_h(ix, iy, k, self.nx, self.H, self.res, self.ox, self.oy, self.headings, self.free2,
                                self.nx2, self.block, self.d2, self.nxt2, self.prv2, self.head2, self.I, self.slack, self.unit,
-                               self.model, self.bp, self.goal, self.win, self.lut, self.filled, self.gcx, self.gcy, np.zeros(5),
+                               self.code, self.kp, self.goal, self.win, self.lut, self.filled, self.gcx, self.gcy, np.zeros(5),
                                np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4)))
 
     def start_edges(self) -> str:
@@ -247,7 +237,7 @@ class _Search:
         sf, world = self.ctx.sf, self.ctx.world
         cx, cy = self.scx, self.scy
         self.ringed = True
-        reach = 2 + (math.ceil(sf.turning_radius / self.res) if self.problem.robot.model in ("dubins", "reeds-shepp")
+        reach = 2 + (math.ceil(sf.turning_radius / self.res) if sf.turning_radius > 0
                      else 2)
         ring = np.array([self.key(ix, iy, k) for iy in range(max(cy - reach, 0), min(cy + reach + 1, self.ny))
                          for ix in range(max(cx - reach, 0), min(cx + reach + 1, self.nx)) for k in range(self.H)])
@@ -363,7 +353,7 @@ class _Search:
                      self.occ, self.clear, self.nx, self.ny, self.H, self.G, self.res, self.ox, self.oy, self.headings,
                      L.hptr, L.pdx, L.pdy, L.pend, self.pcost, L.pdir, L.pbox, L.sptr, L.scells, L.dptr, L.dcells, L.drad,
                      self.gear_penalty, self.free2, self.nx2, self.block, self.d2, self.nxt2, self.prv2, self.head2,
-                     self.slack, self.unit, self.model, self.bp, self.goal,
+                     self.slack, self.unit, self.code, self.kp, self.goal,
                      self.problem.goal_tolerance[0], self.problem.goal_tolerance[1],
                      self.win, self.lut, self.filled, self.gcx, self.gcy, CHUNK, analytic,
                      *self.refusal.kernel_args())
