@@ -168,10 +168,12 @@ def _worker(ctl: socket.socket) -> None:
                 problem = None
             if problem is not None:
                 _serve(conn, problem, fault, *_world(problem))
-        try:
-            ctl.sendall(DONE)
-        except OSError:
-            break
+            # DONE before the client's connection closes: a client that sends its next job on seeing the
+            # answer end finds this worker idle (the zygote reads its line before new connections)
+            try:
+                ctl.sendall(DONE)
+            except OSError:
+                break
 
 
 def _fork_worker(listener: socket.socket, conn: socket.socket, workers: dict) -> dict | None:
