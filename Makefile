@@ -22,11 +22,11 @@ $(NUMBA_STAMP): $(shell find steering maps planner -name '*.py' 2>/dev/null) | $
 run: $(STAMP) $(NUMBA_STAMP)
 	$(VENV)/bin/wheelplan serve --example examples/parking_lot.yaml
 
-# the command-line job on the same lot: a car reverse-parks (writes plan.json and plan.png)
+# the command line on the same lot: the same plan as make run's curl line (writes plan.json and plan.png)
 solve-example: $(STAMP) $(NUMBA_STAMP)
 	$(VENV)/bin/wheelplan solve examples/parking_lot.yaml --robot reeds-shepp --turning-radius 2.5 \
 		--footprint box:3.6x1.6,0.7 --start 1.8,8.0,0 --goal 15.85,1.5,90 --degrees \
-		--planner rrtconnect --time-limit 2 --seed 2 --out plan.json --picture plan.png
+		--planner rrtconnect --time-limit 2 --seed 1 --out plan.json --picture plan.png
 
 test: $(STAMP) $(NUMBA_STAMP)
 	$(PY) -m pytest -q

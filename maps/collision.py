@@ -39,8 +39,8 @@ import shapely
 from wheelplan.maps.convert import rectangles
 from wheelplan.maps.errors import MapFormatError
 from wheelplan.maps.footprint import Footprint
-from wheelplan.maps.gridcheck import (CLEAR_MARGIN, build_masks, first_hit, pack_pieces, poses_free, rect_buckets, segments_verdict,
-                            spans_verdict)
+from wheelplan.maps.gridcheck import (CLEAR_MARGIN, GridArgs, build_masks, first_hit, pack_pieces, poses_free, rect_buckets,
+                            segments_verdict, spans_verdict)
 from wheelplan.maps.gridcheck import clearances as grid_clearances
 from wheelplan.maps.map import Map
 from wheelplan.steering import Path
@@ -125,24 +125,20 @@ class CollisionWorld:
         self._bounds = np.array(map.bounds, dtype=np.float64)
         self._shapes = None
         self._field = None
-        self._derived: dict = {}
+        self._grid: GridArgs | None = None
+        self._buckets = None
         self._proven: set = set()  # the motions of segments path_free has passed: certification skips them
         if map.is_grid and not map.polygons:
-            self._masks, self._mcounts = build_masks(footprint, map.resolution)
+            masks, mcounts = build_masks(footprint, map.resolution)
             self._margin = CLEAR_MARGIN * map.resolution
             self._cmasks, self._cmcounts = build_masks(footprint, map.resolution, margin=self._margin)
-            self._pieces, self._counts = pack_pieces(footprint)
+            pieces, counts = pack_pieces(footprint)
+            self._grid = GridArgs(map.occupied, map.resolution, map.origin[0], map.origin[1], self._bounds, pieces,
+                                  counts, -1.0 if footprint.radius is None else footprint.radius, masks, mcounts)
             self._field = clearance_field(map)
             self._rect_buckets()  # made now, so that a zygote's forks inherit it
 
     # -- the world in FCL ------------------------------------------------------------------------
-
-    def derived(self, key, make):
-        """``make()``, made once for this world and kept with it: what a planner derives from the map and
-        footprint alone (``key``: hashable, naming it and what else it depends on)."""
-        if key not in self._derived:
-            self._derived[key] = make()
-        return self._derived[key]
 
     @property
     def distance_field(self) -> np.ndarray | None:
@@ -238,21 +234,20 @@ class CollisionWorld:
     def are_free(self, poses) -> np.ndarray:
         """(N,) bool for (N, 3) poses.  Grid maps use the exact numba check of maps.gridcheck, polygon maps FCL."""
         q = as_poses(poses)
-        if self._field is not None:
-            return poses_free(q, *self.grid_args())
+        if self._grid is not None:
+            return poses_free(q, *self._grid)
         return np.array([self._fcl_free(p) for p in q], dtype=bool)
 
-    def grid_args(self):
-        """Grid maps: the arguments of maps.gridcheck's pose checks (occupancy, resolution, origin, bounds,
-        footprint pieces and radius, per-heading cell masks)."""
-        m = self.map
-        return (m.occupied, m.resolution, m.origin[0], m.origin[1], self._bounds, self._pieces, self._counts,
-                -1.0 if self.footprint.radius is None else self.footprint.radius, self._masks, self._mcounts)
+    @property
+    def grid(self) -> GridArgs | None:
+        """Grid maps: the map and footprint as maps.gridcheck's compiled checks take them; None on polygon maps
+        (whose checks are FCL's)."""
+        return self._grid
 
     def _start_free(self, pose) -> bool:
         p = as_pose(pose)
-        if self._field is not None:
-            return first_hit(np.array([p]), *self.grid_args()) < 0
+        if self._grid is not None:
+            return first_hit(np.array([p]), *self._grid) < 0
         return self._fcl_free(p)
 
     def is_free_fcl(self, pose) -> bool:
@@ -278,9 +273,10 @@ class CollisionWorld:
         if not len(free):
             return out
         m = self.map
-        if self._field is not None:  # a grid map without polygons
-            _, _, _, _, bounds, pieces, counts, radius, _, _ = self.grid_args()
-            out[free] = grid_clearances(q[free], *self._rect_buckets(), bounds, pieces, counts, radius, self._reach)
+        g = self._grid
+        if g is not None:  # a grid map without polygons
+            out[free] = grid_clearances(q[free], *self._rect_buckets(), g.bounds, g.pieces, g.counts, g.radius,
+                                        self._reach)
             return out
         if self._shapes is None:
             geoms = list(shapely.box(*self._rects.T)) if len(self._rects) else []
@@ -298,15 +294,14 @@ class CollisionWorld:
     def _rect_buckets(self) -> tuple:
         """The obstacle rectangles and their bucket index over the bounds (maps.gridcheck.rect_buckets), as
         maps.gridcheck.clearances takes them, made once."""
-        def make():
+        if self._buckets is None:
             x0, y0, x1, y1 = self._bounds
             size = max(CLEARANCE_BUCKET, self.map.resolution)
             nbx, nby = max(1, math.ceil((x1 - x0) / size)), max(1, math.ceil((y1 - y0) / size))
             rects = np.ascontiguousarray(self._rects, dtype=np.float64).reshape(-1, 4)
             ptr, idx = rect_buckets(rects, float(x0), float(y0), size, nbx, nby)
-            return rects, ptr, idx, float(x0), float(y0), size, nbx, nby
-
-        return self.derived("clearance buckets", make)
+            self._buckets = (rects, ptr, idx, float(x0), float(y0), size, nbx, nby)
+        return self._buckets
 
     # -- paths -----------------------------------------------------------------------------------
 
@@ -318,11 +313,12 @@ class CollisionWorld:
     def _span_verdicts(self, seg, t0, t1, n: int) -> np.ndarray | None:
         """Grid maps: maps.gridcheck.span_verdict of each of the n equal spans of [t0, t1] of the segment
         (0 free, 1 colliding, 2 unknown); None on polygon maps (no cheap verdict)."""
-        if self._field is None:
+        g = self._grid
+        if g is None:
             return None
-        occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts = self.grid_args()
-        return spans_verdict(*seg.start, *seg.twist, t0, t1, n, self._reach, self._field, res, ox, oy, bounds, occ,
-                             pieces, counts, radius, masks, mcounts, self._margin, self._cmasks, self._cmcounts)
+        return spans_verdict(*seg.start, *seg.twist, t0, t1, n, self._reach, self._field, g.res, g.ox, g.oy, g.bounds,
+                             g.occ, g.pieces, g.counts, g.radius, g.masks, g.mcounts, self._margin, self._cmasks,
+                             self._cmcounts)
 
     def _candidates(self, seg, t0, t1) -> np.ndarray:
         return boxes_near(*seg.start, *seg.twist, t0, t1, self._reach, self._boxes)
@@ -381,13 +377,13 @@ class CollisionWorld:
         sample in collision proves the segment collides and bounds the first
         contact from above; free samples prove nothing, so the spans stay to check.
         """
-        if self._field is None:
+        if self._grid is None:
             return None
         vx, vy, w = seg.twist
         speed = math.hypot(vx, vy) + abs(w) * self._reach
         n = max(2, math.ceil(speed * seg.duration / (0.5 * self.map.resolution)) + 1)
         ts = np.linspace(0.0, seg.duration, n)
-        i = first_hit(twist_poses(*seg.start, vx, vy, w, ts), *self.grid_args())
+        i = first_hit(twist_poses(*seg.start, vx, vy, w, ts), *self._grid)
         return float(ts[i]) if i >= 0 else None
 
     def _segment_contact(self, seg, stop_at_first_sample: bool) -> float | None:
@@ -416,7 +412,7 @@ class CollisionWorld:
         todo = [k for k, seg in enumerate(path.segments) if _motion(seg) not in self._proven]
         segs = [path.segments[k] for k in todo]
         verdict = self._verdicts(np.array([s.start for s in segs]), np.array([s.twist for s in segs]),
-                                 np.array([s.duration for s in segs])) if segs and self._field is not None else None
+                                 np.array([s.duration for s in segs])) if segs and self._grid is not None else None
         for i, (k, seg) in enumerate(zip(todo, segs)):
             if verdict is not None and verdict[i] == 0:
                 continue  # certified free
@@ -445,7 +441,7 @@ class CollisionWorld:
             return True
         if not self._start_free(starts[0]):
             return False
-        if self._field is None:
+        if self._grid is None:
             return all(self._segment_contact(_segment(s, w, d), stop_at_first_sample=True) is None
                        for s, w, d in zip(starts, twists, durations))
         verdict = self._verdicts(starts, twists, durations)
@@ -460,9 +456,9 @@ class CollisionWorld:
 
     def _verdicts(self, starts: np.ndarray, twists: np.ndarray, durations: np.ndarray) -> np.ndarray:
         """Grid maps: maps.gridcheck.segments_verdict of the segments (0 free, 1 colliding, 2 unknown)."""
-        occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts = self.grid_args()
-        return segments_verdict(starts, twists, durations, self._reach, self._field, res, ox, oy, bounds,
-                                occ, pieces, counts, radius, masks, mcounts, self._margin, self._cmasks,
+        g = self._grid
+        return segments_verdict(starts, twists, durations, self._reach, self._field, g.res, g.ox, g.oy, g.bounds,
+                                g.occ, g.pieces, g.counts, g.radius, g.masks, g.mcounts, self._margin, self._cmasks,
                                 self._cmcounts)
 
 

@@ -13,11 +13,30 @@ TOUCH (m) count as collisions, so this check errs towards 'collision'.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
 from wheelplan.steering.twist import twist_pose
+
+
+class GridArgs(NamedTuple):
+    """One grid map and footprint as the pose checks here take them, in their order (``*args``): the occupancy
+    (H, W) bool, row 0 the lowest y; the resolution (m); the origin (m); the bounds (xmin, ymin, xmax, ymax;
+    m); the footprint's convex pieces and their vertex counts (:func:`pack_pieces`); its radius (m) when it
+    is a circle, else -1; the per-heading masks of cells it can reach and their counts (:func:`build_masks`)."""
+
+    occ: np.ndarray
+    res: float
+    ox: float
+    oy: float
+    bounds: np.ndarray
+    pieces: np.ndarray
+    counts: np.ndarray
+    radius: float
+    masks: np.ndarray
+    mcounts: np.ndarray
 
 TOUCH = 1e-9
 HEADING_BINS = 64
@@ -201,7 +220,7 @@ def pose_clear(x, y, th, margin, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, c
 @numba.njit(cache=True)
 def pose_free(x, y, th, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, radius, masks, mcounts, bins):
     """Whether the footprint at the world pose (x, y, th) is inside the bounds and meets no occupied cell:
-    the exact check behind :func:`poses_free`, for one pose (arguments as CollisionWorld.grid_args gives them)."""
+    the exact check behind :func:`poses_free`, for one pose (arguments as :class:`GridArgs` holds them)."""
     return pose_clear(x, y, th, 0.0, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, counts, radius, masks, mcounts,
                       bins)
 

@@ -103,12 +103,12 @@ class SampledRefusal:
 
     def __init__(self, sf, world):
         self.code, self.kp = sf.kernel_code, sf.kernel_params()
-        field = world.distance_field
-        self.on = field is not None
+        g = world.grid
+        self.on = g is not None
         if self.on:
-            occ, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts = world.grid_args()
-            self.grid = (occ, field, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts,
-                         max(world.footprint.circumscribed_radius, 1e-9))
+            # steer_samples_free's arguments after the start and goal
+            self.grid = (g.occ, world.distance_field, g.res, g.ox, g.oy, g.bounds, g.pieces, g.counts, g.radius,
+                         g.masks, g.mcounts, max(world.footprint.circumscribed_radius, 1e-9))
         self.scratch = (np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4))
 
     def kernel_args(self) -> tuple:

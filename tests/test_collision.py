@@ -327,9 +327,10 @@ def test_circle_and_concave_footprints_agree_with_references(rng):
 def _verdict(world, x, y, th, vx, vy, w, t0, t1):
     m = world.map
     radius = -1.0 if world.footprint.radius is None else world.footprint.radius
+    g = world.grid
     return span_verdict(x, y, th, vx, vy, w, t0, t1, world._reach, world._field, m.resolution, m.origin[0],
-                        m.origin[1], world._bounds, m.occupied, world._pieces, world._counts, radius, world._masks,
-                        world._mcounts, world._margin, world._cmasks, world._cmcounts)
+                        m.origin[1], world._bounds, m.occupied, g.pieces, g.counts, radius, g.masks, g.mcounts,
+                        world._margin, world._cmasks, world._cmcounts)
 
 
 class DiscReference(Reference):

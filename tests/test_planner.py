@@ -278,10 +278,10 @@ def test_the_zygote_keeps_a_map_and_footprint_s_collision_world():
     own = plan(lat)
     pool_server._worlds.clear()
     world, built = pool_server._world(lat)
-    from wheelplan.planner.lattice.search import h2_scale
+    from wheelplan.planner.lattice.search import _GRIDS, h2_scale
 
-    key = ("lattice grids", m.resolution, h2_scale(m.resolution, robot.footprint.inscribed_radius))
-    assert world.derived(key, lambda: None) is not None  # made by the zygote
+    key = (m.resolution, h2_scale(m.resolution, robot.footprint.inscribed_radius))
+    assert key in _GRIDS[world]  # made by the zygote
     kept = plan(lat, world, built)
     assert own.stats.expansions > 0 and own.status == kept.status == "exact" and np.array_equal(own.path.sample(0.05), kept.path.sample(0.05))
     for i in range(pool_server.WORLDS + 1):

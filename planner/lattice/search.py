@@ -24,6 +24,7 @@ import dataclasses
 import math
 import mmap
 import time
+import weakref
 from collections.abc import Sequence
 
 import numpy as np
@@ -102,6 +103,11 @@ def weighted_throughout(problem) -> bool:
     return problem.planner == "lattice" and problem.heuristic_weight > 1.0
 
 
+#: the lattice grids made for each collision world, by (resolution, block size): they live as long as the world
+#: (the worker pool keeps its last few worlds, and forks inherit them with their grids)
+_GRIDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def grids(problem, world, res: float,
           weighted: bool | None = None) -> tuple[Map, np.ndarray, np.ndarray, np.ndarray, int, int]:
     """The lattice's grid (the map, or the polygon map rasterised at ``res``), its occupancy, its clearance
@@ -129,7 +135,11 @@ def grids(problem, world, res: float,
         return (grid, np.ascontiguousarray(grid.occupied), np.ascontiguousarray(field, dtype=np.float64),
                 free2.ravel(), nx2, s2)
 
-    return world.derived(("lattice grids", res, s2), make)
+    kept = _GRIDS.setdefault(world, {})
+    key = (res, s2)
+    if key not in kept:
+        kept[key] = make()
+    return kept[key]
 
 
 class _Search:

@@ -1,0 +1,19 @@
+"""The README's Python quick starts run as written, on the files the project ships, and give what they say."""
+
+import os
+import re
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_the_readme_python_blocks_run_and_plan_as_they_say(monkeypatch):
+    text = open(os.path.join(ROOT, "README.md")).read()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) >= 2
+    monkeypatch.chdir(ROOT)
+    scope: dict = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), scope)
+    result = scope["result"]
+    assert result.status == "exact", result.reason
+    assert round(result.path.cost, 2) == 21.33 and result.path.cusps == 1  # as the README's comment says
