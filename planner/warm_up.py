@@ -13,7 +13,7 @@ from wheelplan.maps.collision import warm_up as collision_warm_up
 from wheelplan.maps.footprint import Footprint
 from wheelplan.maps.gridcheck import pack_pieces
 from wheelplan.maps.refusal import SampledRefusal
-from wheelplan.planner.lattice import kernel as K
+from wheelplan.planner.lattice import open_list as Q
 from wheelplan.planner.lattice.swept import _sweep
 from wheelplan.planner.pipeline import plan
 from wheelplan.planner.problem import Problem
@@ -54,5 +54,5 @@ def _lattice_warm_up() -> None:
     _sweep(np.zeros((2, 3)), 0.01, pieces, counts, -1.0, 0.1, 4)
     keys = np.full(4, -1, np.int64)
     keys[1] = 7
-    K.rehash(keys, np.zeros(4), np.zeros(4, np.int64), np.zeros(4, np.int64), np.full(8, -1, np.int64),
+    Q.rehash(keys, np.zeros(4), np.zeros(4, np.int64), np.zeros(4, np.int64), np.full(8, -1, np.int64),
              np.zeros(8), np.zeros(8, np.int64), np.zeros(8, np.int64))

@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 from wheelplan.steering.base import KERNEL_DIFF_DRIVE, KERNEL_DUBINS, KERNEL_REEDS_SHEPP
 from wheelplan.steering.car import to_local

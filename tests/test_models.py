@@ -7,7 +7,6 @@ import pytest
 from test_planner import box_corners, check_plan
 
 from wheelplan import maps
-from wheelplan.maps.footprint import Footprint
 from wheelplan.planner import PlannerError, Problem, Robot, solve
 from wheelplan.steering import MODELS, Model, Parameter, ReedsShepp, SteeringError, model, register
 

@@ -32,7 +32,10 @@ import numpy as np
 from wheelplan.maps import Map
 from wheelplan.maps.collision import clearance_field
 from wheelplan.planner.context import Context, Found
+from wheelplan.planner.lattice import heuristic as H
 from wheelplan.planner.lattice import kernel as K
+from wheelplan.planner.lattice import open_list as Q
+from wheelplan.planner.lattice import state as S
 from wheelplan.planner.lattice.primitive_cache import Lattice, lattice_for, lattice_grid
 from wheelplan.planner.lattice.primitives import placed
 from wheelplan.maps.refusal import SampledRefusal
@@ -72,7 +75,7 @@ FILL_LOG = 1 << 16
 _SPARE: dict = {}
 
 
-_h2_cell = K.h2_cell.py_func  # from Python, plain arithmetic: no compiled call's start-up in a fresh fork
+_h2_cell = H.h2_cell.py_func  # from Python, plain arithmetic: no compiled call's start-up in a fresh fork
 
 
 def zero_pages(n: int, dtype) -> np.ndarray:
@@ -147,7 +150,7 @@ class _Search:
 
     def __init__(self, problem, ctx, lat: Lattice):
         self.problem, self.ctx, self.lat = problem, ctx, lat
-        robot, sf = problem.robot, ctx.sf
+        sf = ctx.sf
         self.res = lat.resolution
         grid, self.occ, self.clear, self.free2, self.nx2, self.block = grids(problem, ctx.world, lat.resolution)
         self.ny, self.nx = grid.occupied.shape
@@ -166,9 +169,9 @@ class _Search:
             self.win = int((math.sqrt(LUT_CAP / self.H) - 1) // 2)
             nlut = (2 * self.win + 1) ** 2 * self.H
         self.d2, self.nxt2, self.prv2, self.lut, self.filled = _arrays(len(self.free2), nlut)
-        self.head2 = np.empty(K.H2_RING + 1, np.int32)
-        self.I = np.zeros(15, np.int64)
-        self.F = np.zeros(4)
+        self.head2 = np.empty(H.H2_RING + 1, np.int32)
+        self.I = np.zeros(S.I_SIZE, np.int64)  # the layout: planner.lattice.state
+        self.F = np.zeros(S.F_SIZE)
         goal = problem.goal
         self.goal = np.array(goal, dtype=np.float64)
         self.gcx = int(math.floor((goal[0] - self.ox) / self.res))
@@ -176,7 +179,7 @@ class _Search:
         q = problem.start
         self.scx, self.scy = int(math.floor((q[0] - self.ox) / self.res)), int(math.floor((q[1] - self.oy) / self.res))
         self.s2 = self._h2(self.scx, self.scy)
-        K.h2_init(self.free2, self.d2, self.nxt2, self.prv2, self.head2, self.I, self._h2(self.gcx, self.gcy),
+        H.h2_init(self.free2, self.d2, self.nxt2, self.prv2, self.head2, self.I, self._h2(self.gcx, self.gcy),
                   self.s2, self.nx2)
         # the cheap refusal of colliding start edges and analytic expansions (grid maps only)
         self.refusal = SampledRefusal(sf, ctx.world)
@@ -207,17 +210,17 @@ class _Search:
 
     def h_of(self, ix: int, iy: int) -> float:
         d = self._dist2(_h2_cell(ix, iy, self.nx2, self.block))
-        return math.inf if d == math.inf else max(0.0, d / K.OCTILE - self.slack) * self.unit
+        return math.inf if d == math.inf else max(0.0, d / H.OCTILE - self.slack) * self.unit
 
     def _dist2(self, c: int) -> float:
-        return K.h2_query(self.free2, self.nx2, self.res * self.block, self.d2, self.nxt2, self.prv2, self.head2,
+        return H.h2_query(self.free2, self.nx2, self.res * self.block, self.d2, self.nxt2, self.prv2, self.head2,
                           self.I, c)
 
     def heuristic(self, key: int) -> float:
         """The search's heuristic of lattice state ``key`` (a lower bound on its cost to the goal)."""
         k = (key // self.G) % self.H
         iy, ix = divmod(key // (self.G * self.H), self.nx)
-        return float(K.state_h(ix, iy, k, self.nx, self.H, self.res, self.ox, self.oy, self.headings, self.free2,
+        return float(H.state_h(ix, iy, k, self.nx, self.H, self.res, self.ox, self.oy, self.headings, self.free2,
                                self.nx2, self.block, self.d2, self.nxt2, self.prv2, self.head2, self.I, self.slack, self.unit,
                                self.code, self.kp, self.goal, self.win, self.lut, self.filled, self.gcx, self.gcy, np.zeros(5),
                                np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4)))
@@ -269,7 +272,7 @@ class _Search:
     def first_leg_free(self) -> bool:
         """Whether the best plan's start edge passes the exact check (checked once an edge); an edge that
         fails it is taken out of the lattice (and, if it was the last, the farther start states put in)."""
-        e = -int(K.chain(self.keys, self.par, self.prim, int(self.I[K.I_GOAL_KEY]))[1][-1]) - 1
+        e = -int(Q.chain(self.keys, self.par, self.prim, int(self.I[S.I_GOAL_KEY]))[1][-1]) - 1
         if self.verified[e] is None:
             self.ctx.stats.motion_checks += 1
             self.verified[e] = self.ctx.world.path_free(self.start_path(e))
@@ -281,7 +284,7 @@ class _Search:
 
     def unreachable(self) -> str:
         """Why the goal cannot be reached, if the grid heuristic has proved it (its search ended short of the start)."""
-        while self.I[K.I_HEAP2] > 0 and self.prv2[self.s2] != K.SETTLED:
+        while self.I[S.I_HEAP2] > 0 and self.prv2[self.s2] != H.SETTLED:
             self._dist2(self.s2)
         if self._dist2(self.s2) == math.inf:
             return (f"the goal cannot be reached: no corridor wide enough for the footprint's inscribed radius "
@@ -335,19 +338,19 @@ class _Search:
         self.par = np.empty(n, np.int64)
         self.prim = np.empty(n, np.int64)
         self.hf, self.hg, self.hk = np.empty(n), np.empty(n), np.empty(n, np.int64)
-        self.I[[K.I_HEAP, K.I_STATES, K.I_SINCE]] = 0
-        self.I[K.I_EXPANDED] = self.expanded
-        self.I[K.I_LIMIT], self.I[K.I_CAP] = self.limit, self.cap
-        self.F[K.F_GOAL_COST], self.F[K.F_WEIGHT], self.F[K.F_RATIO] = goal_cost, weight, ANALYTIC_RATIO
+        self.I[[S.I_HEAP, S.I_STATES, S.I_SINCE]] = 0
+        self.I[S.I_EXPANDED] = self.expanded
+        self.I[S.I_LIMIT], self.I[S.I_CAP] = self.limit, self.cap
+        self.F[S.F_GOAL_COST], self.F[S.F_WEIGHT], self.F[S.F_RATIO] = goal_cost, weight, ANALYTIC_RATIO
         live = [(e, *edge) for e, edge in enumerate(self.seed_edges) if edge is not None]
-        K.seed(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.I, self.F,
+        Q.seed(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.I, self.F,
                np.array([x[1] for x in live], np.int64), np.array([x[2] for x in live], np.float64),
                np.array([x[3] for x in live], np.float64), np.array([x[0] for x in live], np.int64))
 
     def grow_table(self) -> None:
         n = 2 * len(self.keys)
         keys, g, par, prim = np.full(n, -1, np.int64), np.empty(n), np.empty(n, np.int64), np.empty(n, np.int64)
-        K.rehash(self.keys, self.g, self.par, self.prim, keys, g, par, prim)
+        Q.rehash(self.keys, self.g, self.par, self.prim, keys, g, par, prim)
         self.keys, self.g, self.par, self.prim = keys, g, par, prim
 
     def grow_heap(self) -> None:
@@ -369,16 +372,16 @@ class _Search:
                      *self.refusal.kernel_args())
 
     def try_analytic(self) -> None:
-        key = int(self.I[K.I_REQ_KEY])
-        g = self.F[K.F_REQ_G]
+        key = int(self.I[S.I_REQ_KEY])
+        g = self.F[S.F_REQ_G]
         sf, world = self.ctx.sf, self.ctx.world
         path = sf.path(self.pose(key), self.problem.goal)
-        if g + path.cost < self.F[K.F_GOAL_COST] - 1e-12:
+        if g + path.cost < self.F[S.F_GOAL_COST] - 1e-12:
             self.ctx.stats.motion_checks += 1
             if world.path_free(path):
-                self.F[K.F_GOAL_COST] = g + path.cost
-                self.I[K.I_GOAL_KEY] = key
-                self.I[K.I_GOAL_KIND] = 1
+                self.F[S.F_GOAL_COST] = g + path.cost
+                self.I[S.I_GOAL_KEY] = key
+                self.I[S.I_GOAL_KIND] = 1
                 self.analytic[key] = path
 
     def run(self, weight: float, goal_cost: float, term: Termination,
@@ -388,21 +391,21 @@ class _Search:
         self.fresh(weight, goal_cost)
         while True:
             code = self.step(analytic)
-            self.expanded = int(self.I[K.I_EXPANDED])
-            if code == K.REQUEST:
+            self.expanded = int(self.I[S.I_EXPANDED])
+            if code == S.REQUEST:
                 self.try_analytic()
-            elif code == K.GROW_TABLE:
+            elif code == S.GROW_TABLE:
                 self.grow_table()
-            elif code == K.GROW_HEAP:
+            elif code == S.GROW_HEAP:
                 if len(self.hf) >= HEAP_PER_STATE * self.cap:
                     return Outcome.TIMEOUT, (f"stopped at the open list's cap of {len(self.hf)} entries "
                                              f"({HEAP_PER_STATE} x max_states)")
                 self.grow_heap()
-            elif code == K.LIMIT:
+            elif code == S.LIMIT:
                 return Outcome.TIMEOUT, f"stopped at the limit of {self.limit} expansions"
-            elif code == K.CAP:
+            elif code == S.CAP:
                 return Outcome.TIMEOUT, f"stopped at the cap of {self.cap} lattice states (max_states)"
-            elif code in (K.DONE, K.EMPTY):
+            elif code in (S.DONE, S.EMPTY):
                 return None
             stop = term.stop()
             if stop is not None:
@@ -411,21 +414,21 @@ class _Search:
     def release(self) -> None:
         """Hand this search's arrays on to the next search of the same sizes, made zero again (the grid
         search's states, and the steering-cost table's entries it logged), unless the log overflowed."""
-        n = int(self.I[K.I_FILLED])
+        n = int(self.I[S.I_FILLED])
         if n > len(self.filled):
             return
         self.lut[self.filled[:n]] = 0.0
-        self.prv2[:] = K.UNSEEN  # d2 and nxt2 are read only where prv2 says a cell was seen
+        self.prv2[:] = H.UNSEEN  # d2 and nxt2 are read only where prv2 says a cell was seen
         _SPARE.clear()
         _SPARE[(len(self.prv2), len(self.lut))] = (self.d2, self.nxt2, self.prv2, self.lut, self.filled)
 
     def plan(self) -> tuple:
-        """The best plan found, as the lattice's keys and primitives (K.chain's, goal first) and the analytic
+        """The best plan found, as the lattice's keys and primitives (Q.chain's, goal first) and the analytic
         expansion's path at its end (None if it ends at a lattice state): what :meth:`legs` makes it of, kept
         small since a later search may find a better one (and starts on a fresh table)."""
-        key = int(self.I[K.I_GOAL_KEY])
-        keys, prims = K.chain(self.keys, self.par, self.prim, key)
-        return keys, prims, self.analytic.get(key) if self.I[K.I_GOAL_KIND] == 1 else None
+        key = int(self.I[S.I_GOAL_KEY])
+        keys, prims = Q.chain(self.keys, self.par, self.prim, key)
+        return keys, prims, self.analytic.get(key) if self.I[S.I_GOAL_KIND] == 1 else None
 
     def legs(self, plan: tuple) -> tuple[list, "PlacedLegs"]:
         """A plan of :meth:`plan`'s: its states (start first) and the exact path of each leg."""
@@ -500,14 +503,14 @@ def _searched(s: _Search, problem, ctx: Context, readied: float) -> Found:
     best, stopped = None, None
     for w in weights:
         stop = s.run(w, best[0] if best else math.inf, term)
-        while s.F[K.F_GOAL_COST] < (best[0] if best else math.inf) and not s.first_leg_free():
+        while s.F[S.F_GOAL_COST] < (best[0] if best else math.inf) and not s.first_leg_free():
             stop = s.run(w, best[0] if best else math.inf, term)  # again, without that start edge
-        if s.F[K.F_GOAL_COST] < (best[0] if best else math.inf):
-            best = (float(s.F[K.F_GOAL_COST]), s.plan())
+        if s.F[S.F_GOAL_COST] < (best[0] if best else math.inf):
+            best = (float(s.F[S.F_GOAL_COST]), s.plan())
         if stop:
             stopped = stop
             break
-    ctx.stats.states = int(s.I[K.I_STATES])
+    ctx.stats.states = int(s.I[S.I_STATES])
     ctx.stats.expansions = s.expanded
     if best is None:
         if stopped:
