@@ -123,27 +123,22 @@ class CollisionWorld:
         self._robot = [fcl.CollisionObject(g, fcl.Transform()) for g in geoms]
         self._reach = footprint.circumscribed_radius
         self._bounds = np.array(map.bounds, dtype=np.float64)
-        self._shapes = None
-        self._field = None
-        self._grid: GridArgs | None = None
-        self._buckets = None
         self._proven: set = set()  # the motions of segments path_free has passed: certification skips them
-        if map.is_grid and not map.polygons:
-            masks, mcounts = build_masks(footprint, map.resolution)
-            self._margin = CLEAR_MARGIN * map.resolution
-            self._cmasks, self._cmcounts = build_masks(footprint, map.resolution, margin=self._margin)
-            pieces, counts = pack_pieces(footprint)
-            self._grid = GridArgs(map.occupied, map.resolution, map.origin[0], map.origin[1], self._bounds, pieces,
-                                  counts, -1.0 if footprint.radius is None else footprint.radius, masks, mcounts)
-            self._field = clearance_field(map)
-            self._rect_buckets()  # made now, so that a zygote's forks inherit it
+        # the back end: the compiled exact checks of a grid map, or FCL and shapely on a polygon map
+        self._checks = _GridChecks(self) if map.is_grid and not map.polygons else _PolygonChecks(self)
 
     # -- the world in FCL ------------------------------------------------------------------------
 
     @property
     def distance_field(self) -> np.ndarray | None:
         """Grid maps: :func:`clearance_field` of the map (m per cell, a lower bound); None for polygon maps."""
-        return self._field
+        return self._checks.field
+
+    @property
+    def grid(self) -> GridArgs | None:
+        """Grid maps: the map and footprint as maps.gridcheck's compiled checks take them; None on polygon maps
+        (whose checks are FCL's)."""
+        return self._checks.grid
 
     def _build_obstacles(self):
         """The obstacles as tiles: bounding boxes now, FCL objects when a query first needs each one."""
@@ -233,22 +228,10 @@ class CollisionWorld:
 
     def are_free(self, poses) -> np.ndarray:
         """(N,) bool for (N, 3) poses.  Grid maps use the exact numba check of maps.gridcheck, polygon maps FCL."""
-        q = as_poses(poses)
-        if self._grid is not None:
-            return poses_free(q, *self._grid)
-        return np.array([self._fcl_free(p) for p in q], dtype=bool)
-
-    @property
-    def grid(self) -> GridArgs | None:
-        """Grid maps: the map and footprint as maps.gridcheck's compiled checks take them; None on polygon maps
-        (whose checks are FCL's)."""
-        return self._grid
+        return self._checks.poses_free(as_poses(poses))
 
     def _start_free(self, pose) -> bool:
-        p = as_pose(pose)
-        if self._grid is not None:
-            return first_hit(np.array([p]), *self._grid) < 0
-        return self._fcl_free(p)
+        return bool(self._checks.poses_free(np.array([as_pose(pose)]))[0])
 
     def is_free_fcl(self, pose) -> bool:
         """:meth:`is_free` by FCL alone, whatever the map (the reference the fast checks are tested against)."""
@@ -270,38 +253,9 @@ class CollisionWorld:
         q = as_poses(poses)
         out = np.zeros(len(q))
         free = np.flatnonzero(self.are_free(q)) if len(q) else np.zeros(0, np.int64)
-        if not len(free):
-            return out
-        m = self.map
-        g = self._grid
-        if g is not None:  # a grid map without polygons
-            out[free] = grid_clearances(q[free], *self._rect_buckets(), g.bounds, g.pieces, g.counts, g.radius,
-                                        self._reach)
-            return out
-        if self._shapes is None:
-            geoms = list(shapely.box(*self._rects.T)) if len(self._rects) else []
-            geoms += list(m.polygons)
-            self._shapes = shapely.STRtree(np.array(geoms, dtype=object)) if geoms else False
-            self._edge = shapely.box(*m.bounds).exterior
-        fps = self.footprint.at_many(q[free])
-        d = shapely.distance(fps, self._edge)
-        if self._shapes is not False:
-            (i, _), near = self._shapes.query_nearest(fps, return_distance=True, all_matches=False)
-            d[i] = np.minimum(d[i], near)
-        out[free] = d
+        if len(free):
+            out[free] = self._checks.clearances(q[free])
         return out
-
-    def _rect_buckets(self) -> tuple:
-        """The obstacle rectangles and their bucket index over the bounds (maps.gridcheck.rect_buckets), as
-        maps.gridcheck.clearances takes them, made once."""
-        if self._buckets is None:
-            x0, y0, x1, y1 = self._bounds
-            size = max(CLEARANCE_BUCKET, self.map.resolution)
-            nbx, nby = max(1, math.ceil((x1 - x0) / size)), max(1, math.ceil((y1 - y0) / size))
-            rects = np.ascontiguousarray(self._rects, dtype=np.float64).reshape(-1, 4)
-            ptr, idx = rect_buckets(rects, float(x0), float(y0), size, nbx, nby)
-            self._buckets = (rects, ptr, idx, float(x0), float(y0), size, nbx, nby)
-        return self._buckets
 
     # -- paths -----------------------------------------------------------------------------------
 
@@ -311,14 +265,9 @@ class CollisionWorld:
         return [(seg.duration * i / n, seg.duration * (i + 1) / n) for i in range(n)]
 
     def _span_verdicts(self, seg, t0, t1, n: int) -> np.ndarray | None:
-        """Grid maps: maps.gridcheck.span_verdict of each of the n equal spans of [t0, t1] of the segment
-        (0 free, 1 colliding, 2 unknown); None on polygon maps (no cheap verdict)."""
-        g = self._grid
-        if g is None:
-            return None
-        return spans_verdict(*seg.start, *seg.twist, t0, t1, n, self._reach, self._field, g.res, g.ox, g.oy, g.bounds,
-                             g.occ, g.pieces, g.counts, g.radius, g.masks, g.mcounts, self._margin, self._cmasks,
-                             self._cmcounts)
+        """The cheap verdict of each of the n equal spans of [t0, t1] of the segment (0 free, 1 colliding,
+        2 unknown); None where the back end has none."""
+        return self._checks.span_verdicts(seg, t0, t1, n)
 
     def _candidates(self, seg, t0, t1) -> np.ndarray:
         return boxes_near(*seg.start, *seg.twist, t0, t1, self._reach, self._boxes)
@@ -370,26 +319,10 @@ class CollisionWorld:
                         break
         return None if best == math.inf else t0 + best * (t1 - t0)
 
-    def _first_sampled_hit(self, seg) -> float | None:
-        """Grid maps: the time of the first sampled pose in collision by the exact pose check, or None.
-
-        Samples are half a cell of the fastest footprint point's travel apart.  A
-        sample in collision proves the segment collides and bounds the first
-        contact from above; free samples prove nothing, so the spans stay to check.
-        """
-        if self._grid is None:
-            return None
-        vx, vy, w = seg.twist
-        speed = math.hypot(vx, vy) + abs(w) * self._reach
-        n = max(2, math.ceil(speed * seg.duration / (0.5 * self.map.resolution)) + 1)
-        ts = np.linspace(0.0, seg.duration, n)
-        i = first_hit(twist_poses(*seg.start, vx, vy, w, ts), *self._grid)
-        return float(ts[i]) if i >= 0 else None
-
     def _segment_contact(self, seg, stop_at_first_sample: bool) -> float | None:
         """Time of the segment's first contact, or None.  Its callers have taken out the segments the cheap
-        verdict proves free (grid maps: :meth:`_verdicts`; polygon maps have none)."""
-        t_hit = self._first_sampled_hit(seg)
+        verdict proves free (the back end's ``verdicts``)."""
+        t_hit = self._checks.first_sampled_hit(seg)
         if t_hit is not None and stop_at_first_sample:
             return t_hit
         horizon = seg.duration if t_hit is None else t_hit
@@ -411,10 +344,10 @@ class CollisionWorld:
             return Contact(0 if path.segments else -1, 0.0, tuple(path.start))
         todo = [k for k, seg in enumerate(path.segments) if _motion(seg) not in self._proven]
         segs = [path.segments[k] for k in todo]
-        verdict = self._verdicts(np.array([s.start for s in segs]), np.array([s.twist for s in segs]),
-                                 np.array([s.duration for s in segs])) if segs and self._grid is not None else None
+        verdict = self._checks.verdicts(np.array([s.start for s in segs]), np.array([s.twist for s in segs]),
+                                        np.array([s.duration for s in segs])) if segs else ()
         for i, (k, seg) in enumerate(zip(todo, segs)):
-            if verdict is not None and verdict[i] == 0:
+            if verdict[i] == 0:
                 continue  # certified free
             t = self._segment_contact(seg, stop_at_first_sample=False)
             if t is not None:
@@ -441,10 +374,7 @@ class CollisionWorld:
             return True
         if not self._start_free(starts[0]):
             return False
-        if self._grid is None:
-            return all(self._segment_contact(_segment(s, w, d), stop_at_first_sample=True) is None
-                       for s, w, d in zip(starts, twists, durations))
-        verdict = self._verdicts(starts, twists, durations)
+        verdict = self._checks.verdicts(starts, twists, durations)
         if (verdict == 1).any():
             return False
         # the rest only the continuous check can tell
@@ -454,12 +384,101 @@ class CollisionWorld:
                 return False
         return True
 
-    def _verdicts(self, starts: np.ndarray, twists: np.ndarray, durations: np.ndarray) -> np.ndarray:
-        """Grid maps: maps.gridcheck.segments_verdict of the segments (0 free, 1 colliding, 2 unknown)."""
-        g = self._grid
-        return segments_verdict(starts, twists, durations, self._reach, self._field, g.res, g.ox, g.oy, g.bounds,
-                                g.occ, g.pieces, g.counts, g.radius, g.masks, g.mcounts, self._margin, self._cmasks,
-                                self._cmcounts)
+
+class _GridChecks:
+    """The back end of a grid map: maps.gridcheck's compiled exact checks, on the distance field, the
+    footprint's pieces and its per-heading cell masks (made here once; a zygote's forks inherit them)."""
+
+    def __init__(self, world: CollisionWorld):
+        m, fp = world.map, world.footprint
+        masks, mcounts = build_masks(fp, m.resolution)
+        self.margin = CLEAR_MARGIN * m.resolution
+        self.cmasks, self.cmcounts = build_masks(fp, m.resolution, margin=self.margin)
+        pieces, counts = pack_pieces(fp)
+        self.grid = GridArgs(m.occupied, m.resolution, m.origin[0], m.origin[1], world._bounds, pieces, counts,
+                             -1.0 if fp.radius is None else fp.radius, masks, mcounts)
+        self.field = clearance_field(m)
+        self.reach = world._reach
+        x0, y0, x1, y1 = world._bounds
+        size = max(CLEARANCE_BUCKET, m.resolution)
+        nbx, nby = max(1, math.ceil((x1 - x0) / size)), max(1, math.ceil((y1 - y0) / size))
+        rects = np.ascontiguousarray(world._rects, dtype=np.float64).reshape(-1, 4)
+        ptr, idx = rect_buckets(rects, float(x0), float(y0), size, nbx, nby)
+        self.buckets = (rects, ptr, idx, float(x0), float(y0), size, nbx, nby)
+
+    def poses_free(self, q: np.ndarray) -> np.ndarray:
+        return poses_free(q, *self.grid)
+
+    def clearances(self, q: np.ndarray) -> np.ndarray:
+        """Of free poses: exact, against the obstacle rectangles looked up in buckets, nearest first."""
+        g = self.grid
+        return grid_clearances(q, *self.buckets, g.bounds, g.pieces, g.counts, g.radius, self.reach)
+
+    def verdicts(self, starts: np.ndarray, twists: np.ndarray, durations: np.ndarray) -> np.ndarray:
+        """maps.gridcheck.segments_verdict of the segments (0 free, 1 colliding, 2 unknown)."""
+        g = self.grid
+        return segments_verdict(starts, twists, durations, self.reach, self.field, g.res, g.ox, g.oy, g.bounds,
+                                g.occ, g.pieces, g.counts, g.radius, g.masks, g.mcounts, self.margin, self.cmasks,
+                                self.cmcounts)
+
+    def span_verdicts(self, seg, t0: float, t1: float, n: int) -> np.ndarray:
+        g = self.grid
+        return spans_verdict(*seg.start, *seg.twist, t0, t1, n, self.reach, self.field, g.res, g.ox, g.oy, g.bounds,
+                             g.occ, g.pieces, g.counts, g.radius, g.masks, g.mcounts, self.margin, self.cmasks,
+                             self.cmcounts)
+
+    def first_sampled_hit(self, seg) -> float | None:
+        """The time of the first sampled pose in collision by the exact pose check, or None.
+
+        Samples are half a cell of the fastest footprint point's travel apart.  A
+        sample in collision proves the segment collides and bounds the first
+        contact from above; free samples prove nothing, so the spans stay to check.
+        """
+        vx, vy, w = seg.twist
+        speed = math.hypot(vx, vy) + abs(w) * self.reach
+        n = max(2, math.ceil(speed * seg.duration / (0.5 * self.grid.res)) + 1)
+        ts = np.linspace(0.0, seg.duration, n)
+        i = first_hit(twist_poses(*seg.start, vx, vy, w, ts), *self.grid)
+        return float(ts[i]) if i >= 0 else None
+
+
+class _PolygonChecks:
+    """The back end of a polygon map: FCL for poses, shapely (GEOS) for clearances, no cheap verdicts (every
+    motion goes to FCL's continuous check)."""
+
+    grid = None
+    field = None
+
+    def __init__(self, world: CollisionWorld):
+        self.world = world
+        self.shapes = None  # made when a clearance is first asked for
+
+    def poses_free(self, q: np.ndarray) -> np.ndarray:
+        return np.array([self.world._fcl_free(p) for p in q], dtype=bool)
+
+    def clearances(self, q: np.ndarray) -> np.ndarray:
+        """Of free poses: shapely's distance to the nearest obstacle and to the map's edge."""
+        w = self.world
+        if self.shapes is None:
+            geoms = list(shapely.box(*w._rects.T)) if len(w._rects) else []
+            geoms += list(w.map.polygons)
+            self.shapes = shapely.STRtree(np.array(geoms, dtype=object)) if geoms else False
+            self.edge = shapely.box(*w.map.bounds).exterior
+        fps = w.footprint.at_many(q)
+        d = shapely.distance(fps, self.edge)
+        if self.shapes is not False:
+            (i, _), near = self.shapes.query_nearest(fps, return_distance=True, all_matches=False)
+            d[i] = np.minimum(d[i], near)
+        return d
+
+    def verdicts(self, starts: np.ndarray, twists: np.ndarray, durations: np.ndarray) -> np.ndarray:
+        return np.full(len(durations), 2, dtype=np.int64)  # unknown: only the continuous check can tell
+
+    def span_verdicts(self, seg, t0: float, t1: float, n: int) -> None:
+        return None
+
+    def first_sampled_hit(self, seg) -> None:
+        return None
 
 
 @numba.njit(cache=True)

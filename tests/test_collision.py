@@ -327,10 +327,10 @@ def test_circle_and_concave_footprints_agree_with_references(rng):
 def _verdict(world, x, y, th, vx, vy, w, t0, t1):
     m = world.map
     radius = -1.0 if world.footprint.radius is None else world.footprint.radius
-    g = world.grid
-    return span_verdict(x, y, th, vx, vy, w, t0, t1, world._reach, world._field, m.resolution, m.origin[0],
+    g, c = world.grid, world._checks
+    return span_verdict(x, y, th, vx, vy, w, t0, t1, world._reach, world.distance_field, m.resolution, m.origin[0],
                         m.origin[1], world._bounds, m.occupied, g.pieces, g.counts, radius, g.masks, g.mcounts,
-                        world._margin, world._cmasks, world._cmcounts)
+                        c.margin, c.cmasks, c.cmcounts)
 
 
 class DiscReference(Reference):
@@ -425,7 +425,7 @@ def test_the_cheap_verdict_by_hand():
     occ = np.zeros((40, 60), dtype=bool)
     occ[20:, :] = True
     world = CollisionWorld(maps.Map.from_grid(occ, 0.05), BOX)
-    assert world._margin == pytest.approx(0.0125)
+    assert world._checks.margin == pytest.approx(0.0125)
     # 3 cm off: strides; 5 mm off for 0.5 m: conservative advancement proves it; for 2 m, it takes more than
     # PROOF_STEPS steps in a row, and 0.05 mm off is below PROOF_CLEARANCE: both left to FCL
     for gap, t1, verdict in ((0.03, 4.0, 0), (0.005, 1.0, 0), (0.005, 4.0, 2), (0.00005, 1.0, 2)):
