@@ -31,7 +31,7 @@ import math
 
 import numba
 
-from wheelplan.planner.lattice.state import I_CUR2, I_FILLED, I_HEAP2, I_POPS2, I_SX2, I_SY2, INF
+from wheelplan.planner.lattice.state import INF
 from wheelplan.steering.compiled import steer_bound
 
 OCTILE = 1.0 / math.cos(math.pi / 8.0)
@@ -90,19 +90,19 @@ def _to_start(c, w, sx, sy):
 
 
 @numba.njit(cache=True)
-def h2_init(free2, d2, nxt2, prv2, head2, I, goal_cell, start_cell, nx):
+def h2_init(free2, d2, nxt2, prv2, head2, state, goal_cell, start_cell, nx):
     """Start the grid search at the goal's cell, directed at the start's (h2_cell indices); prv2 must be
     all UNSEEN (zeros)."""
     head2[:] = -1
     w = nx + 2
-    I[I_HEAP2] = 0
-    I[I_SX2], I[I_SY2] = start_cell % w, start_cell // w
+    state[0].heap2 = 0
+    state[0].sx2, state[0].sy2 = start_cell % w, start_cell // w
     if free2[goal_cell]:
         d2[goal_cell] = 0
-        f = _to_start(goal_cell, w, I[I_SX2], I[I_SY2])
+        f = _to_start(goal_cell, w, state[0].sx2, state[0].sy2)
         _link(head2, nxt2, prv2, goal_cell, f & H2_RING)
-        I[I_HEAP2] = 1
-        I[I_CUR2] = f
+        state[0].heap2 = 1
+        state[0].cur2 = f
 
 
 @numba.njit(cache=True, inline="always")
@@ -113,14 +113,14 @@ def h2_cell(jx, jy, nx2, s2):
 
 
 @numba.njit(cache=True)
-def h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c):
+def h2_query(free2, nx, res, d2, nxt2, prv2, head2, state, c):
     """The grid distance (m) from the goal to cell ``c`` (an h2_cell index), settling up to H2_BUDGET cells
     to learn it; when that is not enough, a lower bound from the search's frontier (every path from the
     goal to ``c`` crosses it), so the bound stays admissible while the search, which yields to the clock,
     completes it; inf when the search has ended without reaching ``c``."""
-    n, cur = I[I_HEAP2], I[I_CUR2]
+    n, cur = state[0].heap2, state[0].cur2
     w = nx + 2
-    sx, sy = I[I_SX2], I[I_SY2]
+    sx, sy = state[0].sx2, state[0].sy2
     unit = res / H2_STRAIGHT
     pops = 0
     while prv2[c] != SETTLED and n > 0 and pops < H2_BUDGET:
@@ -147,11 +147,11 @@ def h2_query(free2, nx, res, d2, nxt2, prv2, head2, I, c):
                 _unlink(head2, nxt2, prv2, v, (d2[v] + hv) & H2_RING)
             d2[v] = nd
             _link(head2, nxt2, prv2, v, (nd + hv) & H2_RING)
-    I[I_POPS2] += pops
+    state[0].pops2 += pops
     if n > 0:
         while head2[cur & H2_RING] < 0:
             cur += 1
-    I[I_HEAP2], I[I_CUR2] = n, cur
+    state[0].heap2, state[0].cur2 = n, cur
     if prv2[c] == SETTLED:
         return d2[c] * unit
     if n == 0:
@@ -183,34 +183,34 @@ def lut_index(jx, jy, k, nx, H, win, gcx, gcy):
 
 
 @numba.njit(cache=True)
-def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, s2, d2, nxt2, prv2, head2, I,
+def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, s2, d2, nxt2, prv2, head2, state,
             slack, unit, code, kp, goal, win, lut, filled, gcx, gcy, raw, bk, bl, spin, val):
     """The heuristic of lattice state (column jx, row jy, heading k): the largest of the lower bounds
     of the module text (the steering cost computed and kept in ``lut`` if it is not yet, its entry logged
     in ``filled``: :func:`lut_fill`), inf when the goal is out of reach.  The search's loop does the same in
     line."""
     x, y = ox + (jx + 0.5) * res, oy + (jy + 0.5) * res
-    h = cheap_h(h2_query(free2, nx2, res * s2, d2, nxt2, prv2, head2, I, h2_cell(jx, jy, nx2, s2)), x, y,
+    h = cheap_h(h2_query(free2, nx2, res * s2, d2, nxt2, prv2, head2, state, h2_cell(jx, jy, nx2, s2)), x, y,
                  goal[0], goal[1], slack, unit)
     li = lut_index(jx, jy, k, nx, H, win, gcx, gcy)
     if h == INF or li < 0:
         return h
     if lut[li] == 0.0:
         lut_fill(lut, li, steer_bound(code, kp, x, y, headings[k], goal[0], goal[1], goal[2], raw, bk, bl, spin, val),
-              filled, I)
+              filled, state)
     return max(h, lut[li])
 
 
 @numba.njit(cache=True, inline="always")
-def lut_fill(lut, li, bound, filled, I):
+def lut_fill(lut, li, bound, filled, state):
     """Keep the steering-cost bound of ``lut`` entry li (:func:`_kept`) and log li in ``filled`` (its first
-    I[I_FILLED] entries, while they fit: I[I_FILLED] counts on), so the table can be made zero again by
+    state[0].filled entries, while they fit: state[0].filled counts on), so the table can be made zero again by
     clearing those entries only (planner.lattice.search reuses it)."""
     lut[li] = _kept(bound)
-    n = I[I_FILLED]
+    n = state[0].filled
     if n < filled.shape[0]:
         filled[n] = li
-    I[I_FILLED] = n + 1
+    state[0].filled = n + 1
 
 
 @numba.njit(cache=True, inline="always")

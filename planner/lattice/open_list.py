@@ -11,8 +11,6 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from wheelplan.planner.lattice.state import F_WEIGHT, I_HEAP, I_STATES
-
 
 @numba.njit(cache=True, inline="always")
 def _hash(key, mask):
@@ -108,15 +106,15 @@ def heap_pop(hf, hg, hk, n):
 
 
 @numba.njit(cache=True)
-def seed(keys, g, par, prim, hf, hg, hk, I, F, skeys, costs, hs, edges):
+def seed(keys, g, par, prim, hf, hg, hk, state, skeys, costs, hs, edges):
     """Put the start states (skeys[i] reached by start edge edges[i] at costs[i], heuristic hs[i]) in the
     table and the open list (which hold at least as many entries)."""
     for i in range(skeys.shape[0]):
         key, cost = skeys[i], costs[i]
         s, new = insert(keys, key)
         if new:
-            I[I_STATES] += 1
+            state[0].states += 1
         elif cost >= g[s]:
             continue
         g[s], par[s], prim[s] = cost, -1, -(edges[i] + 1)
-        I[I_HEAP] = heap_push(hf, hg, hk, I[I_HEAP], cost + F[F_WEIGHT] * hs[i], cost, key)
+        state[0].heap = heap_push(hf, hg, hk, state[0].heap, cost + state[0].weight * hs[i], cost, key)

@@ -170,8 +170,7 @@ class _Search:
             nlut = (2 * self.win + 1) ** 2 * self.H
         self.d2, self.nxt2, self.prv2, self.lut, self.filled = _arrays(len(self.free2), nlut)
         self.head2 = np.empty(H.H2_RING + 1, np.int32)
-        self.I = np.zeros(S.I_SIZE, np.int64)  # the layout: planner.lattice.state
-        self.F = np.zeros(S.F_SIZE)
+        self.state = S.new_state()  # the search's counters (planner.lattice.state)
         goal = problem.goal
         self.goal = np.array(goal, dtype=np.float64)
         self.gcx = int(math.floor((goal[0] - self.ox) / self.res))
@@ -179,7 +178,7 @@ class _Search:
         q = problem.start
         self.scx, self.scy = int(math.floor((q[0] - self.ox) / self.res)), int(math.floor((q[1] - self.oy) / self.res))
         self.s2 = self._h2(self.scx, self.scy)
-        H.h2_init(self.free2, self.d2, self.nxt2, self.prv2, self.head2, self.I, self._h2(self.gcx, self.gcy),
+        H.h2_init(self.free2, self.d2, self.nxt2, self.prv2, self.head2, self.state, self._h2(self.gcx, self.gcy),
                   self.s2, self.nx2)
         # the cheap refusal of colliding start edges and analytic expansions (grid maps only)
         self.refusal = SampledRefusal(sf, ctx.world)
@@ -214,14 +213,14 @@ class _Search:
 
     def _dist2(self, c: int) -> float:
         return H.h2_query(self.free2, self.nx2, self.res * self.block, self.d2, self.nxt2, self.prv2, self.head2,
-                          self.I, c)
+                          self.state, c)
 
     def heuristic(self, key: int) -> float:
         """The search's heuristic of lattice state ``key`` (a lower bound on its cost to the goal)."""
         k = (key // self.G) % self.H
         iy, ix = divmod(key // (self.G * self.H), self.nx)
         return float(H.state_h(ix, iy, k, self.nx, self.H, self.res, self.ox, self.oy, self.headings, self.free2,
-                               self.nx2, self.block, self.d2, self.nxt2, self.prv2, self.head2, self.I, self.slack, self.unit,
+                               self.nx2, self.block, self.d2, self.nxt2, self.prv2, self.head2, self.state, self.slack, self.unit,
                                self.code, self.kp, self.goal, self.win, self.lut, self.filled, self.gcx, self.gcy, np.zeros(5),
                                np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4)))
 
@@ -272,7 +271,7 @@ class _Search:
     def first_leg_free(self) -> bool:
         """Whether the best plan's start edge passes the exact check (checked once an edge); an edge that
         fails it is taken out of the lattice (and, if it was the last, the farther start states put in)."""
-        e = -int(Q.chain(self.keys, self.par, self.prim, int(self.I[S.I_GOAL_KEY]))[1][-1]) - 1
+        e = -int(Q.chain(self.keys, self.par, self.prim, int(self.state["goal_key"][0]))[1][-1]) - 1
         if self.verified[e] is None:
             self.ctx.stats.motion_checks += 1
             self.verified[e] = self.ctx.world.path_free(self.start_path(e))
@@ -284,7 +283,7 @@ class _Search:
 
     def unreachable(self) -> str:
         """Why the goal cannot be reached, if the grid heuristic has proved it (its search ended short of the start)."""
-        while self.I[S.I_HEAP2] > 0 and self.prv2[self.s2] != H.SETTLED:
+        while self.state["heap2"][0] > 0 and self.prv2[self.s2] != H.SETTLED:
             self._dist2(self.s2)
         if self._dist2(self.s2) == math.inf:
             return (f"the goal cannot be reached: no corridor wide enough for the footprint's inscribed radius "
@@ -338,12 +337,12 @@ class _Search:
         self.par = np.empty(n, np.int64)
         self.prim = np.empty(n, np.int64)
         self.hf, self.hg, self.hk = np.empty(n), np.empty(n), np.empty(n, np.int64)
-        self.I[[S.I_HEAP, S.I_STATES, S.I_SINCE]] = 0
-        self.I[S.I_EXPANDED] = self.expanded
-        self.I[S.I_LIMIT], self.I[S.I_CAP] = self.limit, self.cap
-        self.F[S.F_GOAL_COST], self.F[S.F_WEIGHT], self.F[S.F_RATIO] = goal_cost, weight, ANALYTIC_RATIO
+        st = self.state
+        st["heap"], st["states"], st["since"] = 0, 0, 0
+        st["expanded"], st["limit"], st["cap"] = self.expanded, self.limit, self.cap
+        st["goal_cost"], st["weight"], st["ratio"] = goal_cost, weight, ANALYTIC_RATIO
         live = [(e, *edge) for e, edge in enumerate(self.seed_edges) if edge is not None]
-        Q.seed(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.I, self.F,
+        Q.seed(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.state,
                np.array([x[1] for x in live], np.int64), np.array([x[2] for x in live], np.float64),
                np.array([x[3] for x in live], np.float64), np.array([x[0] for x in live], np.int64))
 
@@ -362,7 +361,7 @@ class _Search:
 
     def step(self, analytic: bool) -> int:
         L = self.lat
-        return K.run(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.I, self.F,
+        return K.run(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.state,
                      self.occ, self.clear, self.nx, self.ny, self.H, self.G, self.res, self.ox, self.oy, self.headings,
                      L.hptr, L.pdx, L.pdy, L.pend, self.pcost, L.pdir, L.pbox, L.sptr, L.scells, L.dptr, L.dcells, L.drad,
                      self.gear_penalty, self.free2, self.nx2, self.block, self.d2, self.nxt2, self.prv2, self.head2,
@@ -372,16 +371,16 @@ class _Search:
                      *self.refusal.kernel_args())
 
     def try_analytic(self) -> None:
-        key = int(self.I[S.I_REQ_KEY])
-        g = self.F[S.F_REQ_G]
+        key = int(self.state["req_key"][0])
+        g = self.state["req_g"][0]
         sf, world = self.ctx.sf, self.ctx.world
         path = sf.path(self.pose(key), self.problem.goal)
-        if g + path.cost < self.F[S.F_GOAL_COST] - 1e-12:
+        if g + path.cost < self.state["goal_cost"][0] - 1e-12:
             self.ctx.stats.motion_checks += 1
             if world.path_free(path):
-                self.F[S.F_GOAL_COST] = g + path.cost
-                self.I[S.I_GOAL_KEY] = key
-                self.I[S.I_GOAL_KIND] = 1
+                self.state["goal_cost"][0] = g + path.cost
+                self.state["goal_key"][0] = key
+                self.state["goal_kind"][0] = 1
                 self.analytic[key] = path
 
     def run(self, weight: float, goal_cost: float, term: Termination,
@@ -391,7 +390,7 @@ class _Search:
         self.fresh(weight, goal_cost)
         while True:
             code = self.step(analytic)
-            self.expanded = int(self.I[S.I_EXPANDED])
+            self.expanded = int(self.state["expanded"][0])
             if code == S.REQUEST:
                 self.try_analytic()
             elif code == S.GROW_TABLE:
@@ -414,7 +413,7 @@ class _Search:
     def release(self) -> None:
         """Hand this search's arrays on to the next search of the same sizes, made zero again (the grid
         search's states, and the steering-cost table's entries it logged), unless the log overflowed."""
-        n = int(self.I[S.I_FILLED])
+        n = int(self.state["filled"][0])
         if n > len(self.filled):
             return
         self.lut[self.filled[:n]] = 0.0
@@ -426,9 +425,9 @@ class _Search:
         """The best plan found, as the lattice's keys and primitives (Q.chain's, goal first) and the analytic
         expansion's path at its end (None if it ends at a lattice state): what :meth:`legs` makes it of, kept
         small since a later search may find a better one (and starts on a fresh table)."""
-        key = int(self.I[S.I_GOAL_KEY])
+        key = int(self.state["goal_key"][0])
         keys, prims = Q.chain(self.keys, self.par, self.prim, key)
-        return keys, prims, self.analytic.get(key) if self.I[S.I_GOAL_KIND] == 1 else None
+        return keys, prims, self.analytic.get(key) if self.state["goal_kind"][0] == 1 else None
 
     def legs(self, plan: tuple) -> tuple[list, "PlacedLegs"]:
         """A plan of :meth:`plan`'s: its states (start first) and the exact path of each leg."""
@@ -503,14 +502,14 @@ def _searched(s: _Search, problem, ctx: Context, readied: float) -> Found:
     best, stopped = None, None
     for w in weights:
         stop = s.run(w, best[0] if best else math.inf, term)
-        while s.F[S.F_GOAL_COST] < (best[0] if best else math.inf) and not s.first_leg_free():
+        while s.state["goal_cost"][0] < (best[0] if best else math.inf) and not s.first_leg_free():
             stop = s.run(w, best[0] if best else math.inf, term)  # again, without that start edge
-        if s.F[S.F_GOAL_COST] < (best[0] if best else math.inf):
-            best = (float(s.F[S.F_GOAL_COST]), s.plan())
+        if s.state["goal_cost"][0] < (best[0] if best else math.inf):
+            best = (float(s.state["goal_cost"][0]), s.plan())
         if stop:
             stopped = stop
             break
-    ctx.stats.states = int(s.I[S.I_STATES])
+    ctx.stats.states = int(s.state["states"][0])
     ctx.stats.expansions = s.expanded
     if best is None:
         if stopped:

@@ -1,14 +1,17 @@
-"""The lattice search's state: the layout of the arrays the compiled search keeps it in, and its return codes.
+"""The lattice search's state: one record the compiled search keeps its counters in, and its return codes.
 
 A search's whole state lives in arrays (wheelplan.planner.lattice.search
 makes them), so that each call of the compiled search carries on where the
-last one stopped: the integer counters ``I`` and the floats ``F`` are indexed
-by the names here.
+last one stopped; its scalars are the fields of one record (:data:`STATE`,
+an array of one: the compiled code reads and writes ``state[0].heap`` and
+so on, Python ``state["heap"][0]``).
 """
 
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 INF = math.inf
 
@@ -16,14 +19,30 @@ INF = math.inf
 #: yields to the clock; it asks for an analytic expansion to be tried; its state table or open list must grow;
 #: the iteration limit; the state cap
 EMPTY, DONE, YIELD, REQUEST, GROW_TABLE, GROW_HEAP, LIMIT, CAP = range(8)
-#: I[...]: the open list's size, the states stored, the states expanded, expansions since the last analytic
-#: expansion, the goal's key, the key whose analytic expansion is asked for, the grid search's open cells,
-#: the iteration limit, the state cap, whether the goal was reached by analytic expansion (1) or a lattice
-#: state (0), the grid search's pops, its current bucket, the start's block (x, y), the steering-cost table's
-#: entries logged
-(I_HEAP, I_STATES, I_EXPANDED, I_SINCE, I_GOAL_KEY, I_REQ_KEY, I_HEAP2, I_LIMIT, I_CAP, I_GOAL_KIND, I_POPS2,
- I_CUR2, I_SX2, I_SY2, I_FILLED) = range(15)
-I_SIZE = 15
-#: F[...]: the goal's cost, the heuristic weight, the analytic expansions' ratio, the asked state's cost
-F_GOAL_COST, F_WEIGHT, F_RATIO, F_REQ_G = range(4)
-F_SIZE = 4
+
+STATE = np.dtype([
+    ("heap", np.int64),  # entries in the open list
+    ("states", np.int64),  # states stored
+    ("expanded", np.int64),  # states expanded
+    ("since", np.int64),  # expansions since the last analytic expansion
+    ("goal_key", np.int64),  # the best plan's last state
+    ("req_key", np.int64),  # the state whose analytic expansion is asked for
+    ("heap2", np.int64),  # the grid search's open cells
+    ("limit", np.int64),  # the iteration limit
+    ("cap", np.int64),  # the state cap
+    ("goal_kind", np.int64),  # 1: the best plan ends by analytic expansion; 0: at a lattice state
+    ("pops2", np.int64),  # the grid search's pops since it last yielded
+    ("cur2", np.int64),  # the grid search's current bucket
+    ("sx2", np.int64),  # the start's block, x
+    ("sy2", np.int64),  # and y
+    ("filled", np.int64),  # the steering-cost table's entries logged
+    ("goal_cost", np.float64),  # the best plan's cost (inf: none yet)
+    ("weight", np.float64),  # the heuristic weight
+    ("ratio", np.float64),  # the analytic expansions' spacing (cells to go per expansion)
+    ("req_g", np.float64),  # the cost of the state whose analytic expansion is asked for
+])
+
+
+def new_state() -> np.ndarray:
+    """A zeroed search state: an array of one :data:`STATE` record."""
+    return np.zeros(1, STATE)
