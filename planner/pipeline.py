@@ -75,11 +75,7 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
     t0 = time.perf_counter()
     robot = problem.robot
     sf = robot.steering
-    if world is None:
-        world = CollisionWorld(problem.map, robot.footprint)
     stats = Stats()
-    term = Termination(t0 + problem.time_limit, problem.max_iterations, cancel)
-    ctx = Context(sf, world, stats, term)
 
     def done(status: Outcome, reason="", path=None):
         stats.planning_time = time.perf_counter() - t0 + setup_time
@@ -88,6 +84,13 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
             r.metrics = path_metrics(path, world)
         return r
 
+    outside = outside_map(problem)  # before the world is built: an end off the map needs none
+    if outside is not None:
+        return done(*outside)
+    if world is None:
+        world = CollisionWorld(problem.map, robot.footprint)
+    term = Termination(t0 + problem.time_limit, problem.max_iterations, cancel)
+    ctx = Context(sf, world, stats, term)
     bad = endpoint_outcome(problem, world)
     if bad is not None:
         return done(*bad)

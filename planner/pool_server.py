@@ -93,9 +93,11 @@ def _world(problem):
     (wheelplan.planner.pipeline.preload); seconds spent making them now); (None, 0) when the world cannot be built here
     (the child then builds it, and reports what is wrong)."""
     from wheelplan.maps.collision import CollisionWorld, world_key
-    from wheelplan.planner.pipeline import preload
+    from wheelplan.planner.pipeline import outside_map, preload
 
     t0 = time.perf_counter()
+    if outside_map(problem) is not None:
+        return None, 0.0  # the plan ends at its first check, with no world
     try:
         key = world_key(problem.map, problem.robot.footprint)
         if key in _worlds:
