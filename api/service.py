@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import math
 import os
 import tempfile
@@ -20,6 +21,7 @@ from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
 import numpy as np
+import shapely
 from fastapi import Depends, FastAPI, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, PlainTextResponse, Response
@@ -33,8 +35,11 @@ from wheelplan.maps import Map
 from wheelplan.planner import NAV2_CODE, PLANNERS, Outcome, Problem, Robot, solve
 from wheelplan.planner.robot import footprint_from
 from wheelplan.steering import MODELS
+from wheelplan.planner.lattice.primitive_cache import POLYGON_RESOLUTION  # the planners rasterise polygon maps at it
 from wheelplan.planner.outcome import NAV2_INVALID_PLANNER
 from wheelplan.planner.pipeline import outside_map
+
+log = logging.getLogger("wheelplan.service")
 
 #: a finished plan's state in the store and in GET /v1/plans, from its outcome (every other outcome: "done")
 PLAN_STATE = {Outcome.CANCELLED: "cancelled", Outcome.CRASHED: "failed", Outcome.FAILED: "failed"}
@@ -330,6 +335,19 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     async def _e(request, e: ValueError):
         return problem_response(422, "Invalid input", str(e))
 
+    @app.exception_handler(shapely.errors.GEOSException)
+    async def _g(request, e: Exception):
+        return problem_response(422, "Invalid geometry", f"the geometry cannot be read: {e}")
+
+    @app.exception_handler(RecursionError)
+    async def _r(request, e: RecursionError):
+        return problem_response(400, "Invalid request", "the request nests too deeply to read")
+
+    @app.exception_handler(Exception)
+    async def _last(request, e: Exception):  # a bug of ours: logged, and answered as a problem document
+        log.exception("unexpected error on %s %s", request.method, request.url.path)
+        return problem_response(500, "Internal error", f"an unexpected {type(e).__name__}; the server has logged it")
+
     @app.exception_handler(StarletteHTTPException)
     async def _h(request, e: StarletteHTTPException):
         return problem_response(e.status_code, "Not found" if e.status_code == 404 else "HTTP error", str(e.detail))
@@ -377,7 +395,20 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     # -- maps ------------------------------------------------------------------------------------
 
     def _store_map(m: Map, name: str):
+        b = np.asarray(m.bounds, dtype=np.float64)
+        if not np.isfinite(b).all() or b[2] <= b[0] or b[3] <= b[1]:
+            raise Problem9457(422, "Invalid map", f"the map's bounds must be finite and not empty, got {m.bounds}",
+                              "file")
+        if not m.is_grid:  # a polygon map is rasterised for the planners: its extent in cells is bounded too
+            w, h = float(b[2] - b[0]), float(b[3] - b[1])  # finite differences of finite bounds may still be inf
+            cells = (w / POLYGON_RESOLUTION) * (h / POLYGON_RESOLUTION) if math.isfinite(w * h) else math.inf
+            if not cells <= limits.map_cells:
+                raise Problem9457(413, "Map too large", f"{w:.6g} x {h:.6g} m is {cells:.3g} cells at "
+                                  f"{POLYGON_RESOLUTION} m, over the limit of {limits.map_cells}", "file")
         info = map_summary(m)
+        if not math.isfinite(info["occupancy"]):
+            raise Problem9457(422, "Invalid map", "the map's obstacles have no finite area (coordinates out of range)",
+                              "file")
         mid = store.add_map(m, name, info)
         return JSONResponse({"id": mid, "name": name, **info}, status_code=201, headers={"Location": f"/v1/maps/{mid}"})
 
@@ -435,7 +466,13 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             main = next((n for n in names if n.lower().endswith((".yaml", ".yml"))), names[0])
             if "max_cells" in maps.load_options(main):
                 options.setdefault("max_cells", limits.map_cells)
-            m = await asyncio.to_thread(maps.load, os.path.join(d, main), **options)
+            if "confined" in maps.load_options(main):
+                options["confined"] = True  # an upload reads nothing but the files that came with it
+            try:
+                m = await asyncio.to_thread(maps.load, os.path.join(d, main), **options)
+            except ValueError as e:  # MapFormatError and the readers' others: named by the upload, not our path
+                raise Problem9457(422, "Invalid map", str(e).replace(os.path.join(d, ""), "").replace(d, ""),
+                                  "file") from None
         return _store_map(m, main)
 
     @app.get("/v1/maps", dependencies=[Depends(auth)])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import sqlite3
 import threading
 import time
@@ -55,6 +56,16 @@ def decode_map(meta: dict, blob: bytes) -> Map:
     return Map(tuple(meta["bounds"]), polygons=tuple(polys), source=meta.get("source", ""))
 
 
+def _finite(doc):
+    """``doc`` with every non-finite float replaced by None (JSON has none; a row stored before maps were checked
+    must not break a listing)."""
+    if isinstance(doc, dict):
+        return {k: _finite(v) for k, v in doc.items()}
+    if isinstance(doc, list):
+        return [_finite(v) for v in doc]
+    return None if isinstance(doc, float) and not math.isfinite(doc) else doc
+
+
 class Store:
     """Thread-safe access to the SQLite file at ``path`` (':memory:' for a throwaway one)."""
 
@@ -86,7 +97,7 @@ class Store:
         if not rows:
             return None
         name, created, meta = rows[0]
-        return {"id": mid, "name": name, "created": created, **json.loads(meta)["info"]}
+        return {"id": mid, "name": name, "created": created, **_finite(json.loads(meta)["info"])}
 
     def get_map(self, mid: str) -> Map | None:
         if mid not in self._maps:

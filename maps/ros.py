@@ -41,13 +41,19 @@ def read_image(path: str, max_cells: int = MAX_CELLS) -> np.ndarray:
             else:
                 rgb = np.asarray(im.convert("RGB"), dtype=np.float64)
                 a = np.round(rgb.mean(axis=2)).astype(np.uint8)
+    except Image.DecompressionBombError:
+        raise MapFormatError(f"{path}: the image claims more pixels than the limit of {max_cells} cells") from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as e:
         raise MapFormatError(f"{path}: not a readable image ({e})") from None
     return a
 
 
-def load_ros(path: str, unknown: str = "blocked", max_cells: int = MAX_CELLS) -> Map:
-    """A map_server YAML map.  ``unknown``: 'blocked' (default) or 'free' for cells between the thresholds."""
+def load_ros(path: str, unknown: str = "blocked", max_cells: int = MAX_CELLS, confined: bool = False) -> Map:
+    """A map_server YAML map.  ``unknown``: 'blocked' (default) or 'free' for cells between the thresholds.
+
+    ``confined`` (for files that came with an upload): the image must be named by a bare file name and be a
+    regular file beside the YAML, not a link; no other path is read, whatever the YAML says.  Otherwise the
+    image is read relative to the YAML's folder, as map_server does."""
     text = read_text(path)
     try:
         doc = yaml.safe_load(text)
@@ -80,7 +86,15 @@ def load_ros(path: str, unknown: str = "blocked", max_cells: int = MAX_CELLS) ->
     if unknown not in ("blocked", "free"):
         raise MapFormatError(f"unknown= must be 'blocked' or 'free', got {unknown!r}")
     negate = bool(int(_number(doc, "negate", path, 0)))
-    image = os.path.join(os.path.dirname(os.path.abspath(path)), str(doc["image"]))
+    name = str(doc["image"])
+    image = os.path.join(os.path.dirname(os.path.abspath(path)), name)
+    if confined:
+        if name != os.path.basename(name) or name in ("", ".", "..") or os.path.isabs(name) or "\\" in name:
+            raise MapFormatError(f"{os.path.basename(path)}: 'image' must name a file uploaded with the YAML, "
+                                 "by its name alone (no directories)")
+        if os.path.islink(image) or not os.path.isfile(image):
+            raise MapFormatError(f"{os.path.basename(path)}: image {name!r} was not uploaded with it: send both "
+                                 "files as form field 'file'")
     grey = read_image(image, max_cells).astype(np.float64)
     if mode == "raw":
         occ, unk = grey >= 100 * occ_t, grey > 100
