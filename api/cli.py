@@ -327,16 +327,16 @@ def cmd_solve(args) -> int:
 
 def cmd_primitives(args) -> int:
     from wheelplan.planner.lattice.formats import load_primitives, write_nav2
-    from wheelplan.planner.lattice.primitive_cache import readied
-    from wheelplan.planner.lattice.primitives import cached
+    from wheelplan.planner.lattice.primitive_cache import robot_lattice
+    from wheelplan.planner.lattice.primitives import cached_primitives
 
     robot = robot_from_args(args)
     if args.action == "generate":
         if not (args.resolution and args.resolution > 0):
             raise UsageError(f"--resolution must be > 0 m, got {args.resolution}")
-        ps = cached(robot, args.resolution, args.headings)
+        ps = cached_primitives(robot, args.resolution, args.headings)
         write_nav2(ps, args.out)
-        readied(robot, args.resolution, args.headings)  # and its swept cells for the footprint, kept for planning
+        robot_lattice(robot, args.resolution, args.headings)  # and its swept cells for the footprint, kept for planning
         print(f"{len(ps.primitives)} primitives for a {robot.model} robot, {ps.n_headings} headings, "
               f"{ps.resolution:g} m cells; wrote {args.out} (kept, with the footprint's swept cells, for planning)")
         return 0
@@ -353,9 +353,9 @@ def _ready_example_lattice(m) -> None:
     request with "planner": "lattice" does not spend its 2 s limit generating them (about 2 s)."""
     from wheelplan.maps.footprint import Footprint
     from wheelplan.planner import Robot
-    from wheelplan.planner.lattice.primitive_cache import readied
+    from wheelplan.planner.lattice.primitive_cache import robot_lattice
 
-    readied(Robot("reeds-shepp", {"turning_radius": 2.5}, Footprint.box(3.6, 1.6, 0.7)), m.resolution)
+    robot_lattice(Robot("reeds-shepp", {"turning_radius": 2.5}, Footprint.box(3.6, 1.6, 0.7)), m.resolution)
 
 
 def cmd_serve(args) -> int:

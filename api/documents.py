@@ -9,9 +9,15 @@ from wheelplan.planner import NAV2_CODE, Outcome, Problem, Result
 SCHEMA_VERSION = 1
 
 
-def plan_document(problem: Problem, result: Result, step: float = 0.05) -> dict:
-    """JSON-ready description of a planning result; units SI, poses [x, y, theta] in the map frame."""
+def plan_document(problem: Problem, result: Result, step: float = 0.05, max_poses: int | None = None) -> dict:
+    """JSON-ready description of a planning result; units SI, poses [x, y, theta] in the map frame, every
+    ``step`` m (and rad), the step made coarser where that would give more than ``max_poses`` poses (the
+    document's ``step`` says which was used)."""
     path = result.path
+    if path is not None and max_poses is not None:
+        floor = len(path.segments) + 1  # every segment's ends are poses, whatever the step
+        while (n := path.sample_count(step)) > max(max_poses, floor):
+            step *= n / max(1, max_poses - floor + 1)  # n falls to about the limit in a round or two
     doc = {
         "version": SCHEMA_VERSION,
         "status": result.status.value,
@@ -27,6 +33,7 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05) -> dict:
         "smooth": problem.smooth,
         "shortcut": problem.shortcut,
         "seed": int(problem.seed),
+        "step": step,
         "cost": None, "length": None, "duration": None, "cusps": None,
         "segments": [], "poses": [], "wheel_commands": None, "metrics": None,
         "stats": {

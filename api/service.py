@@ -37,7 +37,6 @@ from wheelplan.planner.robot import footprint_from
 from wheelplan.steering import MODELS
 from wheelplan.planner.lattice.primitive_cache import POLYGON_RESOLUTION  # the planners rasterise polygon maps at it
 from wheelplan.planner.outcome import NAV2_INVALID_PLANNER
-from wheelplan.planner.pipeline import outside_map
 
 log = logging.getLogger("wheelplan.service")
 
@@ -153,7 +152,8 @@ class PlanRequest(BaseModel):
     planner: str = "rrtconnect"
     time_limit: float = Field(1.0, gt=0, description="s")
     seed: int = Field(1, ge=0)
-    step: float = Field(0.05, gt=0, description="m (and rad) between returned poses")
+    step: float = Field(0.05, gt=0, description="m (and rad) between returned poses; made coarser where it would "
+                        "return more poses than the server's limit (the answer's `step` is the one used)")
     goal_tolerance: list[float] = Field([0.01, 0.01], min_length=2, max_length=2, description="[m, rad]")
     smooth: Literal["subdivision"] | None = None
     shortcut: Literal["deterministic", "random"] = "deterministic"
@@ -539,7 +539,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         try:
             store.set_plan(pid, "running")
             r = solve(problem, cancel=cancels[pid], _fault=fault)
-            doc = plan_document(problem, r, step)
+            doc = plan_document(problem, r, step, max_poses=limits.poses)
             doc["id"] = pid
             with metrics.lock:
                 metrics.plans[(problem.planner, r.status.value)] += 1
@@ -563,9 +563,6 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     async def create_plan(req: PlanRequest, request: Request, format: Literal["plan", "nav_msgs"] = "plan"):
         """Plan; with 'Prefer: respond-async' answers 202 at once with Location: /v1/plans/{id}."""
         problem, map_id = _problem(req)
-        n = (math.hypot(problem.goal[0] - problem.start[0], problem.goal[1] - problem.start[1]) * 20 + 1) / req.step
-        if n > limits.poses and outside_map(problem) is None:  # an end off the map is its own answer (203, 204)
-            raise Problem9457(422, "Invalid request", f"step {req.step:g} m would return too many poses (limit {limits.poses})", "step")
         fault = request.headers.get("x-wheelplan-fault") if fault_hook else None
         with lock:
             if state["pending"] >= limits.queue:

@@ -170,7 +170,7 @@ def search(problem, ctx: Context) -> Found:
     from the end of a straight drive along the start's heading to the start of one into the goal's; where
     that fails too (grid maps), the lattice planner's path as the reference; then a reference from
     RRTConnect in plain SE(2) with the real footprint, then subdivision again."""
-    from wheelplan.planner.reference import reference_path
+    from wheelplan.planner.grid_route import reference_path
 
     fp = problem.robot.footprint
 

@@ -12,7 +12,8 @@ from wheelplan.planner.outcome import Outcome
 @dataclass
 class Termination:
     """Stop at ``deadline`` (time.perf_counter() seconds), when ``cancel`` is set, or after ``max_iterations``
-    of a search's own iterations (expansions for the lattice, samples for OMPL's planners; None: no budget)."""
+    of a search's own iterations (the lattice's expansions; OMPL's planners and subdivision have none;
+    None: no budget)."""
 
     deadline: float
     max_iterations: int | None = None

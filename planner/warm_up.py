@@ -17,7 +17,7 @@ from wheelplan.planner.lattice import open_list as Q
 from wheelplan.planner.lattice.swept import _sweep
 from wheelplan.planner.pipeline import plan
 from wheelplan.planner.problem import Problem
-from wheelplan.planner.reference import reference_path
+from wheelplan.planner.grid_route import reference_path
 from wheelplan.planner.robot import Robot
 from wheelplan.steering import MODELS
 

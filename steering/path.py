@@ -90,6 +90,15 @@ class Path:
             parts.append(twist_poses(x, y, th, seg.twist[0], seg.twist[1], seg.twist[2], ts))
         return np.concatenate(parts)
 
+    def sample_count(self, step: float) -> int:
+        """How many poses :meth:`sample` returns for ``step``, without making them."""
+        step = positive(step, "step")
+        n = 1
+        for seg in self.segments:
+            extent = max(seg.length, abs(seg.angle)) if seg.kind in ("spin", "twist") else seg.length
+            n += max(1, math.ceil(extent / step - 1e-12))
+        return n
+
     def controls(self) -> np.ndarray:
         """(K, 4) per segment: body twist (v_x, v_y, omega) and duration, in m/s, rad/s, s.
 

@@ -17,7 +17,7 @@ from wheelplan.planner import PlannerError, Problem, Robot, solve
 from wheelplan.planner.lattice import primitive_cache
 from wheelplan.planner.lattice import search as LS
 from wheelplan.planner.lattice.formats import load_primitives, read_nav2, read_sbpl, write_nav2
-from wheelplan.planner.lattice.primitives import PRUNE_CELLS, PRUNE_COST, cached, generate, lattice_headings, placed
+from wheelplan.planner.lattice.primitives import PRUNE_CELLS, PRUNE_COST, cached_primitives, generate, lattice_headings, placed
 from wheelplan.planner.lattice.swept import swept_cells
 from wheelplan.planner.context import Context
 from wheelplan.planner.outcome import NAV2_CODE, Outcome
@@ -123,14 +123,14 @@ def test_pruned_sets_hold_nothing_another_primitive_or_a_pair_nearly_reproduces(
 
 def test_generated_sets_are_cached_on_disk_by_their_parameters(tmp_path):
     robot = ROBOTS["reeds-shepp"]
-    a = cached(robot, 0.05)
+    a = cached_primitives(robot, 0.05)
     files = list((tmp_path / "cache" / "primitives").iterdir())
     assert len(files) == 1
-    b = cached(robot, 0.05)
+    b = cached_primitives(robot, 0.05)
     assert b.source == "cache" and [(p.start, p.end, p.cells) for p in a.primitives] == \
         [(p.start, p.end, p.cells) for p in b.primitives]
     assert all(abs(p.cost - q.cost) < 1e-12 for p, q in zip(a.primitives, b.primitives))
-    cached(Robot("reeds-shepp", {"turning_radius": 0.6}), 0.05)
+    cached_primitives(Robot("reeds-shepp", {"turning_radius": 0.6}), 0.05)
     assert len(list((tmp_path / "cache" / "primitives").iterdir())) == 2
 
 
@@ -138,12 +138,12 @@ def test_a_readied_lattice_is_kept_and_loads_to_the_same_arrays_and_paths(tmp_pa
     m = small_world()
     problem = Problem(m, SMALL, SMALL_START, SMALL_GOAL, planner="lattice", headings=8)
     monkeypatch.setattr(primitive_cache, "_MEMO", type(primitive_cache._MEMO)())
-    fresh = primitive_cache.prepare(primitive_cache.primitive_set(problem), SMALL.footprint)
-    first = primitive_cache.lattice_for(problem)
-    assert primitive_cache.lattice_for(problem) is first  # kept in the process
+    fresh = primitive_cache.build_lattice(primitive_cache.problem_primitives(problem), SMALL.footprint)
+    first = primitive_cache.problem_lattice(problem)
+    assert primitive_cache.problem_lattice(problem) is first  # kept in the process
     assert len(list((tmp_path / "cache" / "lattice").iterdir())) == 1
     monkeypatch.setattr(primitive_cache, "_MEMO", type(primitive_cache._MEMO)())
-    loaded = primitive_cache.lattice_for(problem)  # from the disk, without its Primitive objects
+    loaded = primitive_cache.problem_lattice(problem)  # from the disk, without its Primitive objects
     assert loaded.primitives is None
     for name in ("hptr", "pstart", "pdx", "pdy", "pend", "pcost", "pturn", "pdir", "pbox", "sptr", "scells", "dptr",
                  "dcells", "drad"):
@@ -155,7 +155,7 @@ def test_a_readied_lattice_is_kept_and_loads_to_the_same_arrays_and_paths(tmp_pa
     # another footprint is another lattice
     other = Problem(m, Robot("reeds-shepp", {"turning_radius": 0.3}, Footprint.box(0.3, 0.3)), SMALL_START,
                     SMALL_GOAL, planner="lattice", headings=8)
-    assert primitive_cache.lattice_for(other) is not loaded
+    assert primitive_cache.problem_lattice(other) is not loaded
     assert len(list((tmp_path / "cache" / "lattice").iterdir())) == 2
 
 
@@ -315,7 +315,7 @@ SMALL_START, SMALL_GOAL = (0.45, 0.45, 0.0), (2.55, 0.45, 0.0)
 def ready(problem):
     world = CollisionWorld(problem.map, problem.robot.footprint)
     ctx = Context(problem.robot.steering, world, Stats(), Termination(1e18))
-    lat = primitive_cache.prepare(primitive_cache.primitive_set(problem), problem.robot.footprint)
+    lat = primitive_cache.build_lattice(primitive_cache.problem_primitives(problem), problem.robot.footprint)
     s = LS._Search(problem, ctx, lat)
     assert s.start_edges() == ""
     return s, lat, world

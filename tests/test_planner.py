@@ -85,7 +85,7 @@ def test_every_model_in_the_shipped_parking_lot():
 
 def test_the_shortcut_is_never_costlier_joins_only_free_paths_and_is_a_fixed_point():
     from wheelplan.maps.collision import CollisionWorld
-    from wheelplan.planner.reference import reference_path
+    from wheelplan.planner.grid_route import reference_path
     from wheelplan.planner.shortcut import shortcut
     from wheelplan.steering import ReedsShepp
 

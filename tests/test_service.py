@@ -305,3 +305,23 @@ def test_ends_off_the_map_or_occupied_get_their_nav2_codes(server, lot_id, start
     assert r.status_code == 200, r.text
     doc = r.json()
     assert doc["status"] == status and doc["error_code"] == code and doc["error_msg"] == doc["reason"] != ""
+
+
+def test_a_step_too_fine_for_the_pose_limit_is_coarsened_after_the_outcome_is_known(tmp_path):
+    srv = Server(db=str(tmp_path / "w.db"), workers=1, limits=Limits(poses=500))
+    try:
+        with srv.client() as c:
+            mid = c.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb"))),
+                                            ("file", ("parking_lot.pgm", open(LOT_PGM, "rb")))]).json()["id"]
+            # an occupied goal is said as such, whatever the step (nav2 checks the ends first)
+            r = c.post("/v1/plans", json=plan_request(mid, "reeds-shepp", {"turning_radius": 1.0}, goal=(12.0, 8.0, 0.0),
+                                                      step=1e-6))
+            assert r.status_code == 200 and r.json()["status"] == "invalid_goal" and r.json()["error_code"] == 206
+            doc = c.post("/v1/plans", json=plan_request(mid, "reeds-shepp", {"turning_radius": 1.0}, step=1e-4)).json()
+    finally:
+        srv.stop()
+    assert doc["status"] == "exact" and len(doc["poses"]) <= 500 and doc["step"] > 1e-4
+    poses = np.array(doc["poses"])
+    gaps = np.hypot(*np.diff(poses[:, :2], axis=0).T)
+    assert gaps.max() <= doc["step"] + 1e-9  # the step the answer states is the one its poses keep
+    assert np.allclose(poses[-1][:2], doc["goal"][:2], atol=0.011)

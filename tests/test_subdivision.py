@@ -11,7 +11,7 @@ from wheelplan.maps.collision import CollisionWorld
 from wheelplan.maps.footprint import Footprint
 from wheelplan.planner import Problem, Robot, solve
 from wheelplan.planner.metrics import curvature_figures, path_metrics, smoothness
-from wheelplan.planner.reference import inflated
+from wheelplan.planner.grid_route import inflated
 from wheelplan.planner.subdivision import subdivide
 from wheelplan.steering import DiffDrive, Dubins, Omni, ReedsShepp
 from wheelplan.steering.path import concatenate

@@ -25,7 +25,7 @@ from wheelplan.maps import Map
 from wheelplan.maps.convert import rasterize
 from wheelplan.planner.errors import PlannerError
 from wheelplan.planner.lattice.formats import load_primitives
-from wheelplan.planner.lattice.primitives import (Primitive, PrimitiveSet, cache_dir, cache_key, cache_write, cached,
+from wheelplan.planner.lattice.primitives import (Primitive, PrimitiveSet, cache_dir, cache_key, cache_write, cached_primitives,
                                         lattice_headings, steered)
 from wheelplan.planner.lattice.swept import SWEEP_VERSION, swept_cells
 
@@ -97,7 +97,7 @@ class Lattice:
         return np.where(self.pturn, self.pcost * non_straight_penalty, self.pcost)
 
 
-def prepare(ps: PrimitiveSet, footprint) -> Lattice:
+def build_lattice(ps: PrimitiveSet, footprint) -> Lattice:
     """The kernel's arrays for ``ps`` and ``footprint``."""
     order = sorted(ps.primitives, key=lambda p: p.start)
     ptr, cells, dptr, dcells, drad = swept_cells(PrimitiveSet(ps.model, ps.resolution, ps.headings, order), footprint)
@@ -129,22 +129,22 @@ def lattice_grid(problem, res: float) -> Map:
     return rasterize(m, res)
 
 
-def primitive_set(problem) -> PrimitiveSet:
+def problem_primitives(problem) -> PrimitiveSet:
     """The problem's primitives: its file, or a generated set for its robot at the map's resolution."""
     if problem.primitives:
         return load_primitives(problem.primitives, problem.robot)
-    return cached(problem.robot, grid_resolution(problem), problem.headings)
+    return cached_primitives(problem.robot, grid_resolution(problem), problem.headings)
 
 
-def lattice_for(problem, make: bool = True) -> Lattice | None:
+def problem_lattice(problem, make: bool = True) -> Lattice | None:
     """The problem's primitives readied for its footprint (see the module text); with ``make`` False, only
     a generated set readied before (in this process or on disk), else None."""
     if problem.primitives:
-        return prepare(primitive_set(problem), problem.robot.footprint) if make else None
-    return readied(problem.robot, grid_resolution(problem), problem.headings, make)
+        return build_lattice(problem_primitives(problem), problem.robot.footprint) if make else None
+    return robot_lattice(problem.robot, grid_resolution(problem), problem.headings, make)
 
 
-def readied(robot, res: float, headings: int = 16, make: bool = True) -> Lattice | None:
+def robot_lattice(robot, res: float, headings: int = 16, make: bool = True) -> Lattice | None:
     """The set generated for ``robot`` on ``res`` m cells with ``headings`` headings, readied for the robot's
     footprint: kept in this process and on disk, made (with the set, if need be) when ``make``, else None
     when it is not kept."""
@@ -168,7 +168,7 @@ def readied(robot, res: float, headings: int = 16, make: bool = True) -> Lattice
         except (OSError, ValueError, KeyError):
             if not make:
                 return None
-            lat = prepare(cached(robot, res, headings), robot.footprint)
+            lat = build_lattice(cached_primitives(robot, res, headings), robot.footprint)
             cache_write(path, lambda tmp: np.savez(tmp, **{n: getattr(lat, n) for n in _ARRAYS}))
         _MEMO[key] = lat
         while len(_MEMO) > MEMO_SIZE:

@@ -278,7 +278,7 @@ def cache_key(robot, resolution: float, n_headings: int) -> str:
     return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:20]
 
 
-def cached(robot, resolution: float, n_headings: int = 16) -> PrimitiveSet:
+def cached_primitives(robot, resolution: float, n_headings: int = 16) -> PrimitiveSet:
     """:func:`generate`, kept on disk (WHEELPLAN_CACHE, default ~/.cache/wheelplan) by its parameters.
 
     The file keeps the moves only; their exact paths are made anew from the

@@ -36,7 +36,7 @@ from wheelplan.planner.lattice import heuristic as H
 from wheelplan.planner.lattice import kernel as K
 from wheelplan.planner.lattice import open_list as Q
 from wheelplan.planner.lattice import state as S
-from wheelplan.planner.lattice.primitive_cache import Lattice, lattice_for, lattice_grid
+from wheelplan.planner.lattice.primitive_cache import Lattice, lattice_grid, problem_lattice
 from wheelplan.planner.lattice.primitives import placed
 from wheelplan.maps.refusal import SampledRefusal
 from wheelplan.planner.outcome import Outcome
@@ -185,7 +185,7 @@ class _Search:
         # the model's compiled kernels: its code and parameters (wheelplan.steering.compiled)
         self.code, self.kp = sf.kernel_code, sf.kernel_params()
         self.cap = int(problem.max_states or MAX_STATES)
-        self.limit = int(problem.max_iterations) if problem.max_iterations else 2 ** 62
+        self.limit = int(ctx.term.max_iterations) if ctx.term.max_iterations else 2 ** 62  # the expansions budget
         self.start_paths: list = []  # the start edges' paths, by edge index (None until asked)
         self.seed_edges: list = []  # (key, cost, heuristic) of each start edge, None once it failed the exact check
         self.verified: list = []  # each start edge's exact check: None until a plan takes it
@@ -478,7 +478,7 @@ class PlacedLegs(Sequence):
 def search(problem, ctx: Context) -> Found:
     """The lattice planners' search (wheelplan.planner.context)."""
     t0 = time.perf_counter()
-    lat = lattice_for(problem)
+    lat = problem_lattice(problem)
     readied = time.perf_counter() - t0  # seconds: a robot's first plan generates its primitives and sweeps
     s = _Search(problem, ctx, lat)
     try:
@@ -529,7 +529,7 @@ def preload(problem, world) -> None:
     readied primitives if they are on disk or in memory already (generating them takes seconds, and is the
     plan's own work), all their exact paths, and the lattice's grids with either search's blocks
     (planner.pool_server calls this before it forks, so its children inherit them)."""
-    lat = lattice_for(problem, make=False)
+    lat = problem_lattice(problem, make=False)
     if lat is None:
         return
     lat.make_all()
