@@ -22,6 +22,12 @@ LOT_PGM = LOT.replace(".yaml", ".pgm")
 CAR = {"type": "box", "length": 1.0, "width": 0.6, "rear": 0.3}
 
 
+def upload_lot(client):
+    """POST the example lot (its YAML and its PGM) to the service ``client`` talks to; the response."""
+    return client.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb"))),
+                                          ("file", ("parking_lot.pgm", open(LOT_PGM, "rb")))])
+
+
 class Server:
     def __init__(self, **kwargs):
         s = socket.socket()
@@ -54,8 +60,7 @@ def server(tmp_path_factory):
 @pytest.fixture(scope="module")
 def lot_id(server):
     with server.client() as c:
-        r = c.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb"))),
-                                      ("file", ("parking_lot.pgm", open(LOT_PGM, "rb")))])
+        r = upload_lot(c)
         assert r.status_code == 201, r.text
         assert r.headers["location"] == f"/v1/maps/{r.json()['id']}"
         return r.json()["id"]
@@ -231,8 +236,7 @@ def test_full_queue_answers_429(tmp_path):
     srv = Server(db=str(tmp_path / "q.db"), workers=1, limits=Limits(queue=1))
     try:
         with srv.client() as c:
-            mid = c.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb"))),
-                                            ("file", ("parking_lot.pgm", open(LOT_PGM, "rb")))]).json()["id"]
+            mid = upload_lot(c).json()["id"]
             req = plan_request(mid, "reeds-shepp", {"turning_radius": 1.0}, planner="RRTstar", time_limit=3)
             assert c.post("/v1/plans", json=req, headers={"Prefer": "respond-async"}).status_code == 202
             r = c.post("/v1/plans", json=req, headers={"Prefer": "respond-async"})
@@ -260,8 +264,7 @@ def test_restart_keeps_maps_and_plans(tmp_path):
     srv = Server(db=db)
     try:
         with srv.client() as c:
-            mid = c.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb"))),
-                                            ("file", ("parking_lot.pgm", open(LOT_PGM, "rb")))]).json()["id"]
+            mid = upload_lot(c).json()["id"]
             pid = c.post("/v1/plans", json=plan_request(mid, "omni", {})).json()["id"]
             # a plan left running when the service stops
             srv.app.state.store.set_plan(srv.app.state.store.add_plan(mid, {}), "running")
@@ -311,8 +314,7 @@ def test_a_step_too_fine_for_the_pose_limit_is_coarsened_after_the_outcome_is_kn
     srv = Server(db=str(tmp_path / "w.db"), workers=1, limits=Limits(poses=500))
     try:
         with srv.client() as c:
-            mid = c.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb"))),
-                                            ("file", ("parking_lot.pgm", open(LOT_PGM, "rb")))]).json()["id"]
+            mid = upload_lot(c).json()["id"]
             # an occupied goal is said as such, whatever the step (nav2 checks the ends first)
             r = c.post("/v1/plans", json=plan_request(mid, "reeds-shepp", {"turning_radius": 1.0}, goal=(12.0, 8.0, 0.0),
                                                       step=1e-6))

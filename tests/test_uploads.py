@@ -9,7 +9,7 @@ import tempfile
 import numpy as np
 import pytest
 from PIL import Image
-from test_service import LOT, LOT_PGM, Server  # noqa: F401  (the real service on 127.0.0.1)
+from test_service import LOT, Server, upload_lot  # the real service on 127.0.0.1
 
 YAML = b"resolution: 0.1\norigin: [0, 0, 0]\nimage: %s\n"
 
@@ -66,8 +66,7 @@ def test_a_symlinked_image_is_not_followed(tmp_path, secret):
 
 def test_an_upload_with_its_image_still_works_and_names_the_missing_upload(server):
     with server.client() as c:
-        r = c.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb"))),
-                                      ("file", ("parking_lot.pgm", open(LOT_PGM, "rb")))])
+        r = upload_lot(c)
         assert r.status_code == 201, r.text
         r = c.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb")))])
         _assert_refused(r, "parking_lot.pgm", "not uploaded")
@@ -108,8 +107,7 @@ def test_a_stored_row_with_non_finite_numbers_does_not_break_the_listing(tmp_pat
     srv = Server(db=str(tmp_path / "w.db"), workers=1)
     try:
         with srv.client() as c:
-            r = c.post("/v1/maps", files=[("file", ("parking_lot.yaml", open(LOT, "rb"))),
-                                          ("file", ("parking_lot.pgm", open(LOT_PGM, "rb")))])
+            r = upload_lot(c)
             mid = r.json()["id"]
             db = sqlite3.connect(str(tmp_path / "w.db"))
             meta = json.loads(db.execute("SELECT meta FROM maps WHERE id = ?", (mid,)).fetchone()[0])
