@@ -26,11 +26,6 @@ class Outcome(StrEnum):
     CRASHED = "crashed"  # the planning process died (a signal or an exit); the service goes on
     FAILED = "failed"  # anything else: an error inside the planner, or a path that failed certification
 
-    @property
-    def solved(self) -> bool:
-        """Whether the plan has a path."""
-        return self in (Outcome.EXACT, Outcome.APPROXIMATE)
-
 
 #: nav2's nav2_msgs/action/ComputePathToPose error codes
 NAV2_CODE: dict[Outcome, int] = {

@@ -19,12 +19,6 @@ class Termination:
     max_iterations: int | None = None
     cancel: threading.Event | None = None
 
-    @classmethod
-    def after(cls, seconds: float, max_iterations: int | None = None,
-              cancel: threading.Event | None = None) -> "Termination":
-        """A termination ``seconds`` from now."""
-        return cls(time.perf_counter() + seconds, max_iterations, cancel)
-
     def left(self) -> float:
         """Seconds until the deadline (negative once it has passed)."""
         return self.deadline - time.perf_counter()

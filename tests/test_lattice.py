@@ -607,3 +607,15 @@ def test_a_lattice_that_holds_no_path_is_no_valid_path_not_a_timeout():
     r = plan(Problem(m, robot, (0.5, 0.6, 0.0), (3.5, 0.6, math.pi), planner="lattice", time_limit=60.0, headings=8,
                      max_iterations=3))
     assert r.status == Outcome.TIMEOUT and NAV2_CODE[r.status] == 207  # a budget that ends the search proves nothing
+
+
+def test_a_cancel_event_stops_an_in_process_search_as_cancelled(monkeypatch):
+    import threading
+
+    monkeypatch.setattr(LS, "CHUNK", 1)  # the search looks at its termination after every expansion
+    problem = Problem(small_world(), SMALL, SMALL_START, SMALL_GOAL, planner="lattice", time_limit=60.0, headings=8)
+    assert plan(problem).status == Outcome.EXACT  # the wall is in the way: it needs a search
+    cancel = threading.Event()
+    cancel.set()
+    r = plan(problem, cancel=cancel)
+    assert r.status == Outcome.CANCELLED and r.path is None and r.stats.expansions <= 1
