@@ -44,11 +44,27 @@ class _Parser(argparse.ArgumentParser):
 
 
 def parse_pose(text: str, degrees: bool = False) -> tuple[float, float, float]:
-    """'x,y,theta' (m, m, rad; degrees with ``degrees``) as a tuple."""
+    """'x,y,theta' (m, m, rad; degrees with ``degrees``) as a tuple; a heading in radians outside
+    [-2 pi, 2 pi] is taken for degrees given without ``--degrees`` and refused."""
     if not _POSE.match(text.strip()):
         raise UsageError(f"a pose is x,y,theta (three numbers separated by commas), got {text!r}")
     x, y, th = (float(v) for v in text.split(","))
+    if not degrees and abs(th) > 2 * math.pi:
+        raise UsageError(f"the heading {th:g} of {text!r} is outside [-2 pi, 2 pi] rad: add --degrees for degrees")
     return x, y, math.radians(th) if degrees else th
+
+
+def writable(path: str, flag: str) -> str:
+    """``path`` if a file can be written there (its folder exists, it is not a folder), else UsageError: checked
+    before the work whose result it will hold."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise UsageError(f"{flag} {path!r} is a folder: give a file name")
+    if not os.path.isdir(folder):
+        raise UsageError(f"{flag} {path!r}: the folder {os.path.dirname(path) or '.'!r} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise UsageError(f"{flag} {path!r}: the folder is not writable")
+    return path
 
 
 def join_negative_values(argv: Sequence[str]) -> list[str]:
@@ -259,7 +275,7 @@ def cmd_map(args) -> int:
 
     if os.path.splitext(args.out)[1].lower() not in FORMATS:
         raise UsageError(f"-o must end in .png or .svg, got {args.out!r}")
-    save_map_picture(m, args.out, title=args.file)
+    save_map_picture(m, writable(args.out, "-o"), title=args.file)
     print(f"wrote {args.out}")
     return 0
 
@@ -295,6 +311,9 @@ def cmd_solve(args) -> int:
         raise UsageError(f"--goal-tolerance is 'metres,radians', got {args.goal_tolerance!r}")
     if args.picture and os.path.splitext(args.picture)[1].lower() not in (".png", ".svg"):
         raise UsageError(f"--picture must end in .png or .svg, got {args.picture!r}")
+    for flag, path in (("--out", args.out), ("--picture", args.picture)):
+        if path:
+            writable(path, flag)
     if not (args.step > 0):
         raise UsageError(f"--step must be > 0, got {args.step}")
     problem = Problem(m, robot, start, goal, planner=args.planner, time_limit=args.time_limit, seed=args.seed,
@@ -334,6 +353,7 @@ def cmd_primitives(args) -> int:
     if args.action == "generate":
         if not (args.resolution and args.resolution > 0):
             raise UsageError(f"--resolution must be > 0 m, got {args.resolution}")
+        writable(args.out, "-o")
         ps = cached_primitives(robot, args.resolution, args.headings)
         write_nav2(ps, args.out)
         robot_lattice(robot, args.resolution, args.headings)  # and its swept cells for the footprint, kept for planning

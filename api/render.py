@@ -111,9 +111,11 @@ def save_plan_picture(problem, result, out: str, step: float = 0.02) -> None:
         ax.plot([], [], color="tab:red", label="reverse")
         ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
         if path is not None:
+            st = result.stats
+            wall = f", {st.wall_time * 1000:.0f} ms in all" if st.wall_time > st.planning_time else ""
             caption = (f"{result.status} | {problem.robot.model}, {result.planner or problem.planner} | cost {path.cost:.2f}, "
-                       f"length {path.length:.2f} m, {path.duration:.2f} s, {path.cusps} cusps | "
-                       f"planned in {result.stats.planning_time:.2f} s")
+                       f"length {path.length:.2f} m, {path.duration:.2f} s, {path.cusps} cusp"
+                       f"{'' if path.cusps == 1 else 's'} | planned in {st.planning_time * 1000:.0f} ms{wall}")
         else:
             caption = f"{result.status}: {result.reason}"
         ax.set_title(caption, fontsize=8)

@@ -328,6 +328,14 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     @app.exception_handler(RequestValidationError)
     async def _v(request, e: RequestValidationError):
         err = e.errors()[0] if e.errors() else {}
+        if err.get("type") == "json_invalid":  # not JSON at all: the client's syntax, not a field's value
+            at = next((x for x in err.get("loc", ()) if isinstance(x, int)), None)
+            where = f" at character {at}" if at is not None else ""
+            return problem_response(400, "Invalid JSON", f"the body is not valid JSON{where}: "
+                                    f"{(err.get('ctx') or {}).get('error', err.get('msg', ''))}")
+        if tuple(err.get("loc", ())) == ("body",):  # no body, or one that is not a JSON object
+            return problem_response(422, "Invalid request", "expected a JSON object body "
+                                    "(Content-Type: application/json)")
         loc = ".".join(str(x) for x in err.get("loc", ()) if x != "body")
         return problem_response(422, "Invalid request", f"{loc or 'request'}: {err.get('msg', 'invalid')}", loc or None)
 

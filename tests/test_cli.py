@@ -105,6 +105,7 @@ def test_map_show_png_and_svg(tmp_path):
     (["map", "info", "nothere.yaml"], "no such file"),
     (["map", "show", "ROOM", "-o", "x.gif"], ".png or .svg"),
     (["map", "info", "ROOM", "--cell-size", "2"], "do not apply"),
+    (["map", "show", "ROOM", "-o", "/nonexistent/m.png"], "does not exist"),
 ])
 def test_map_errors(tmp_path, args, needle):
     args = [small_ros_map(tmp_path) if a == "ROOM" else a for a in args]
@@ -177,6 +178,11 @@ def test_solve_robot_file_and_negative_poses(tmp_path):
     (["--robot", "omni", "--goal-tolerance", "x"], "goal-tolerance"),
     (["--robot", "omni", "--picture", "p.gif"], ".png or .svg"),
     (["--turning-radius", "1"], "--robot"),
+    # the outputs are checked before planning, with no traceback (planning would take the 60 s limit)
+    (["--robot", "omni", "--time-limit", "60", "--out", "/nonexistent/p.json"], "does not exist"),
+    (["--robot", "omni", "--time-limit", "60", "--picture", "/nonexistent/p.png"], "does not exist"),
+    (["--robot", "omni", "--time-limit", "60", "--out", "/tmp"], "is a folder"),
+    (["--robot", "omni", "--goal", "8.5,1,-90"], "add --degrees"),
 ])
 def test_solve_bad_flags_exit_2(args, needle):
     base = ["solve", LOT, "--start", "1.8,8,0", "--goal", "5,8,0"]

@@ -171,7 +171,9 @@ def test_occupancy_grid_upload_and_inline_map(server):
               "start": [0, 0, 0], "goal": [1, 1, 0]}, 422, "data has 8 values"),
     ("json", {"robot": {"model": "hovercraft"}, "start": [0, 0, 0], "goal": [1, 1, 0]}, 422, "robot.model"),
     ("json", {"robot": {"model": "omni"}, "start": [0, 0, 0], "goal": [1, 1, 0], "time_lmit": 3}, 422, "time_lmit"),
-    ("raw", b"{not json", 422, ""),
+    ("raw", b"{not json", 400, "not valid JSON at character 1"),
+    ("raw", b"", 422, "expected a JSON object body"),
+    ("raw", b"[1, 2]", 422, "expected a JSON object body"),
 ])
 def test_bad_plan_requests_are_problem_json(server, kind, body, status, needle):
     with server.client() as c:
