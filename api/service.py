@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import hmac
 import logging
 import math
 import os
@@ -317,7 +318,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                   description="Motion planning for wheeled robots. Units are SI; poses are [x m, y m, theta rad] in the map frame.")
 
     def auth(request: Request):
-        if token and request.headers.get("authorization") != f"Bearer {token}":
+        scheme, _, given = request.headers.get("authorization", "").partition(" ")
+        # the scheme is case-insensitive (RFC 9110 11.1); the token is compared in constant time
+        if token and not (scheme.lower() == "bearer" and hmac.compare_digest(given.strip().encode(), token.encode())):
             raise Problem9457(401, "Unauthorized", "this service needs 'Authorization: Bearer <token>'",
                               headers={"WWW-Authenticate": "Bearer"})
 

@@ -256,6 +256,9 @@ def test_token(tmp_path):
             r = c.get("/v1/maps")
             assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
             assert c.get("/v1/maps", headers={"Authorization": "Bearer s3cret"}).status_code == 200
+            assert c.get("/v1/maps", headers={"Authorization": "bearer s3cret"}).status_code == 200  # RFC 9110
+            for wrong in ("Bearer s3cre", "Bearer s3cret2", "Basic s3cret", "s3cret", "Bearer"):
+                assert c.get("/v1/maps", headers={"Authorization": wrong}).status_code == 401, wrong
             assert c.get("/metrics").status_code == 401
     finally:
         srv.stop()
