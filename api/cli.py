@@ -85,14 +85,12 @@ def join_negative_values(argv: Sequence[str]) -> list[str]:
 
 def robot_flags() -> dict[str, tuple[str, type, str]]:
     """--flag -> (parameter, type, help) for every parameter of the registered models (wheelplan.steering.models)."""
-    flags: dict[str, tuple[str, type, str]] = {}
+    seen: dict[str, tuple] = {}  # flag -> (its first Parameter, the models that take it)
     for m in MODELS.values():
         for p in m.parameters:
-            flag = "--" + p.name.replace("_", "-")
-            _, _, text = flags.get(flag, (None, None, f"{p.unit}: {p.help} ("))
-            flags[flag] = (p.name, str if p.choices else float, text.rstrip(")") + ("" if text.endswith("(") else ", ")
-                           + m.name + ")")
-    return flags
+            seen.setdefault("--" + p.name.replace("_", "-"), (p, []))[1].append(m.name)
+    return {flag: (p.name, str if p.choices else float, f"{p.unit}: {p.help} ({', '.join(models)})")
+            for flag, (p, models) in seen.items()}
 
 
 def add_robot_flags(p: argparse.ArgumentParser) -> None:

@@ -54,6 +54,12 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05, max_pose
     return doc
 
 
+def failed_document(reason: str, error_msg: str | None = None) -> dict:
+    """The document of a plan that has no result of its planner's (it was lost to a stop or to a bug)."""
+    return {"status": Outcome.FAILED.value, "reason": reason, "error_code": NAV2_CODE[Outcome.FAILED],
+            "error_msg": reason if error_msg is None else error_msg}
+
+
 def segments_document(path) -> list[dict]:
     """A path's segments as JSON: kind, direction, length (m), angle (rad), duration (s), start and end poses,
     and the body twist as controls (m/s, rad/s)."""

@@ -30,10 +30,10 @@ from pydantic import BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from wheelplan import maps
-from wheelplan.api.documents import plan_document
+from wheelplan.api.documents import failed_document, plan_document
 from wheelplan.api.store import Store
 from wheelplan.maps import Map
-from wheelplan.planner import NAV2_CODE, PLANNERS, Outcome, Problem, Robot, solve
+from wheelplan.planner import PLANNERS, Outcome, Problem, Robot, solve
 from wheelplan.planner.robot import footprint_from
 from wheelplan.steering import MODELS
 from wheelplan.planner.lattice.primitive_cache import POLYGON_RESOLUTION  # the planners rasterise polygon maps at it
@@ -559,8 +559,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             store.set_plan(pid, PLAN_STATE.get(r.status, "done"), doc)
             return doc
         except Exception as e:  # never lose a plan to a bug
-            doc = {"id": pid, "status": Outcome.FAILED, "reason": f"{type(e).__name__}: {e}",
-                   "error_code": NAV2_CODE[Outcome.FAILED], "error_msg": str(e)}
+            doc = {"id": pid, **failed_document(f"{type(e).__name__}: {e}", str(e))}
             store.set_plan(pid, "failed", doc)
             return doc
         finally:

@@ -14,7 +14,7 @@ import numpy as np
 import shapely
 
 from wheelplan.maps import Map
-from wheelplan.planner.outcome import NAV2_CODE, Outcome
+from wheelplan.api.documents import failed_document
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS maps (id TEXT PRIMARY KEY, name TEXT, created REAL, meta TEXT, data BLOB);
@@ -142,6 +142,5 @@ class Store:
         """Mark plans left queued or running by a stopped service as failed, with ``reason``."""
         rows = self._q("SELECT id FROM plans WHERE state IN ('queued', 'running')")
         for (pid,) in rows:
-            self.set_plan(pid, "failed", {"status": Outcome.FAILED.value, "reason": reason,
-                                          "error_code": NAV2_CODE[Outcome.FAILED], "error_msg": reason})
+            self.set_plan(pid, "failed", failed_document(reason))
         return len(rows)

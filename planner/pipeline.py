@@ -51,12 +51,9 @@ def outside_map(problem: Problem) -> tuple[Outcome, str] | None:
     return None
 
 
-def endpoint_outcome(problem: Problem, world: CollisionWorld) -> tuple[Outcome, str] | None:
-    """(outcome, reason) when the start or goal is outside the map or its footprint collides there, else None:
-    outside the map is looked at first, for both ends, as nav2 does."""
-    outside = outside_map(problem)
-    if outside is not None:
-        return outside
+def occupied_end(problem: Problem, world: CollisionWorld) -> tuple[Outcome, str] | None:
+    """(INVALID_START or INVALID_GOAL, reason) when the footprint collides at the start or the goal, else None
+    (after :func:`outside_map`, as nav2 orders them)."""
     for name, q, outcome in (("start", problem.start, Outcome.INVALID_START),
                              ("goal", problem.goal, Outcome.INVALID_GOAL)):
         if not world.is_free(q):
@@ -91,7 +88,7 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
         world = CollisionWorld(problem.map, robot.footprint)
     term = Termination(t0 + problem.time_limit, problem.max_iterations, cancel)
     ctx = Context(sf, world, stats, term)
-    bad = endpoint_outcome(problem, world)
+    bad = occupied_end(problem, world)
     if bad is not None:
         return done(*bad)
     direct = sf.path(problem.start, problem.goal)
