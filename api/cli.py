@@ -323,6 +323,8 @@ def cmd_solve(args) -> int:
 
         load_primitives(args.primitives, robot)
     result = solve(problem, keep_warm=False)
+    from wheelplan.api.documents import anytime_summary
+
     if args.out:
         from wheelplan.api.documents import plan_document
 
@@ -334,8 +336,9 @@ def cmd_solve(args) -> int:
         save_plan_picture(problem, result, args.picture)
     if result.status == Outcome.EXACT:
         p = result.path
-        print(f"exact: cost {p.cost:.3f}, length {p.length:.3f} m, duration {p.duration:.3f} s, {p.cusps} cusps, "
+        print(f"exact: cost {p.cost:.3f}, length {p.length:.3f} m, duration {p.duration:.3f} s, {p.cusps} cusp{'' if p.cusps == 1 else 's'}, "
               f"{len(p.segments)} segments, planned in {result.stats.planning_time:.2f} s"
+              + anytime_summary(result.stats, " (") + (")" if result.stats.improvements else "")
               + (f"; wrote {args.out}" if args.out else "") + (f", {args.picture}" if args.picture else ""))
         return 0
     print(f"wheelplan: {result.status}: {result.reason}", file=sys.stderr)

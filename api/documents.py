@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import math
 
-from wheelplan.planner import NAV2_CODE, Outcome, Problem, Result
+import dataclasses
+
+from wheelplan.planner import NAV2_CODE, Outcome, Problem, Result, Stats
 
 SCHEMA_VERSION = 1
 
@@ -43,6 +45,10 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05, max_pose
             "collision_checks": result.stats.collision_checks,
             "motion_checks": result.stats.motion_checks,
             "expansions": result.stats.expansions,
+            # the lattice planner: its plan's proven factor over the lattice optimum, and each better plan it
+            # found (OMPL's benchmark calls these progress properties)
+            "suboptimality_bound": result.stats.suboptimality_bound,
+            "improvements": [dict(p) for p in result.stats.improvements],
         },
     }
     if path is not None:
@@ -52,6 +58,12 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05, max_pose
                    metrics={k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in result.metrics.items()})
         doc["segments"] = segments_document(path)
     return doc
+
+
+def stats_of(doc: dict) -> Stats:
+    """A plan document's stats read back (what it does not have left at the defaults)."""
+    given = doc.get("stats") or {}
+    return Stats(**{f.name: given[f.name] for f in dataclasses.fields(Stats) if given.get(f.name) is not None})
 
 
 def failed_document(reason: str, error_msg: str | None = None) -> dict:
@@ -67,3 +79,17 @@ def segments_document(path) -> list[dict]:
              "start": list(s.start), "end": list(s.end),
              "controls": {"v_x": s.twist[0], "v_y": s.twist[1], "omega": s.twist[2]}}
             for s in path.segments]
+
+
+def anytime_summary(stats: Stats, lead: str = "; ") -> str:
+    """The anytime profile in words, after ``lead``: when the first plan came and when the best, and the best's
+    proven bound ("" for a planner without one)."""
+    if not stats.improvements:
+        return ""
+    first, best = stats.improvements[0], stats.improvements[-1]
+    bound = stats.suboptimality_bound
+    proven = "" if bound is None else (", proven optimal" if bound <= 1.0 else f", within {bound:.3g}x of optimal")
+    if len(stats.improvements) == 1:
+        return f"{lead}one plan after {first['time'] * 1000:.0f} ms{proven}"
+    return (f"{lead}first plan after {first['time'] * 1000:.0f} ms, best of {len(stats.improvements)} after "
+            f"{best['time'] * 1000:.0f} ms{proven}")

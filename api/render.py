@@ -13,6 +13,7 @@ from matplotlib.patches import PathPatch  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
 
 from wheelplan.maps import Map  # noqa: E402
+from wheelplan.api.documents import anytime_summary  # noqa: E402
 
 FORMATS = (".png", ".svg")
 
@@ -115,7 +116,8 @@ def save_plan_picture(problem, result, out: str, step: float = 0.02) -> None:
             wall = f", {st.wall_time * 1000:.0f} ms in all" if st.wall_time > st.planning_time else ""
             caption = (f"{result.status} | {problem.robot.model}, {result.planner or problem.planner} | cost {path.cost:.2f}, "
                        f"length {path.length:.2f} m, {path.duration:.2f} s, {path.cusps} cusp"
-                       f"{'' if path.cusps == 1 else 's'} | planned in {st.planning_time * 1000:.0f} ms{wall}")
+                       f"{'' if path.cusps == 1 else 's'} | planned in {st.planning_time * 1000:.0f} ms{wall}"
+                       f"{anytime_summary(st, ' | ')}")
         else:
             caption = f"{result.status}: {result.reason}"
         ax.set_title(caption, fontsize=8)
@@ -123,3 +125,4 @@ def save_plan_picture(problem, result, out: str, step: float = 0.02) -> None:
         fig.savefig(out, dpi=150)
     finally:
         plt.close(fig)
+

@@ -30,7 +30,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from wheelplan import maps
-from wheelplan.api.documents import failed_document, plan_document
+from wheelplan.api.documents import failed_document, plan_document, stats_of
 from wheelplan.api.store import Store
 from wheelplan.maps import Map
 from wheelplan.planner import PLANNERS, Outcome, Problem, Robot, solve
@@ -628,8 +628,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         path = _path_from_doc(doc)
         with tempfile.TemporaryDirectory() as d:
             out = os.path.join(d, f"plan.{ext}")
-            r = Result(doc.get("status", "failed"), doc.get("reason", ""), path, doc.get("planner", ""))
-            r.stats.planning_time = (doc.get("stats") or {}).get("planning_time", 0.0)
+            r = Result(doc.get("status", "failed"), doc.get("reason", ""), path, doc.get("planner", ""), stats_of(doc))
             await asyncio.to_thread(save_plan_picture, problem, r, out)
             data = open(out, "rb").read()
         return Response(data, media_type="image/png" if ext == "png" else "image/svg+xml")

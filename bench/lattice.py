@@ -1,17 +1,21 @@
-"""The state-lattice planner next to OMPL on real maps, in one process and one run.
+"""The anytime lattice planner next to OMPL on real maps and a generated 4-million-cell warehouse, in one run.
 
-    .venv/bin/python bench/lattice.py [--pairs 20] [--maps tb3_sandbox,depot,Denver_1_256] [--bit-limit 10]
+    .venv/bin/python bench/lattice.py [--pairs 20] [--maps tb3_sandbox,depot,Denver_1_256,maze512,warehouse]
+                                      [--limit 5] [--bit-limit 10] [--robots reeds-shepp,diff-drive]
 
-For each map, `--pairs` start/goal pairs of free poses (bench/ompl_plan.py's,
-seed 42) for a 0.6 x 0.4 m box, a Reeds-Shepp car (0.5 m radius) and a diff
-drive (0.5 m/s, 1 rad/s).  Every planner runs through planner.solve (a worker
-process each, planning time measured inside it): the lattice planner (A*,
-optimal over the lattice; and weighted A*, w = 1.05 and 1.1), OMPL RRTConnect with our
-shortcutting, and OMPL BITstar with a `--bit-limit` s budget.  Printed per
-map and robot: success rate, median and 95th-percentile planning time, median
-cost, and the lattice's cost over BITstar's on the problems both solved
-(median, worst, and how many within 5%).  Every returned path is checked by
-the exact continuous collision check ('colliding').
+For each map (each in a process of its own, so that its peak memory is its
+own), `--pairs` start/goal pairs of free poses (bench/ompl_plan.py's, seed 42)
+for a 0.6 x 0.4 m box, a Reeds-Shepp car (0.5 m radius) and a diff drive
+(0.5 m/s, 1 rad/s).  The planners: the lattice planner (anytime, the default;
+and with a fixed weight of 1.5) run in this process by planner.pipeline.plan,
+as a warm worker runs them, the map's collision world built inside the first
+plan's time (as a worker does for a new map); OMPL's RRTConnect with our
+shortcutting and BITstar with `--bit-limit` s through planner.solve.  Printed per map and robot:
+problems solved, median planning time of the first plan (the lattice's first
+improvement) and of the whole plan, the largest overrun of the time limit,
+the lattice's cost over BITstar's on the problems both solved (median, and how
+many at or below 1), and the map process's peak resident memory.  Every
+returned path is checked by the exact continuous check ('colliding').
 """
 
 from __future__ import annotations
@@ -19,70 +23,143 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import resource
 import statistics
+import subprocess
 import sys
+import time
 
 import numpy as np
 
+from wheelplan import maps  # noqa: E402
+from wheelplan.maps.collision import CollisionWorld  # noqa: E402
 from wheelplan.maps.footprint import Footprint  # noqa: E402
 from wheelplan.planner import Problem, Robot, solve  # noqa: E402
+from wheelplan.planner.pipeline import plan  # noqa: E402
 
 sys.path.insert(1, os.path.dirname(__file__))
-from ompl_plan import DATA, problems  # noqa: E402
+from ompl_plan import DATA, pairs  # noqa: E402
 
 FOOTPRINT = Footprint.box(0.6, 0.4)
 ROBOTS = {
     "reeds-shepp": Robot("reeds-shepp", {"turning_radius": 0.5}, FOOTPRINT),
     "diff-drive": Robot("diff-drive", {"v_max": 0.5, "omega_max": 1.0}, FOOTPRINT),
 }
+MAPS = {
+    "tb3_sandbox": ("ros/tb3_sandbox.yaml", {}),
+    "depot": ("ros/depot.yaml", {}),
+    "Denver_1_256": ("movingai/Denver_1_256.map", {"cell_size": 0.1}),
+    "maze512": ("movingai/maze512-32-9.map", {"cell_size": 0.25}),
+    "warehouse": (None, {}),  # generated: warehouse()
+}
 
 
-def run(m, world, robot, pairs, planner, limit, **options):
-    out = []
-    for k, (a, b) in enumerate(pairs):
-        r = solve(Problem(m, robot, a, b, planner=planner, time_limit=limit, seed=k + 1, **options))
-        ok = r.status == "exact"
-        out.append((ok, r.stats.planning_time, r.cost if ok else math.nan, ok and not world.path_free(r.path)))
+def warehouse(n: int = 2000, res: float = 0.05) -> maps.Map:
+    """A generated n x n-cell warehouse (4 million cells at 0.05 m: 100 x 100 m): outer walls, rows of racks
+    1.2 m deep and 18 m long with 2.4 m aisles, cross aisles 4 m wide between blocks, and a few pallets."""
+    occ = np.zeros((n, n), dtype=bool)
+    occ[:2, :] = occ[-2:, :] = occ[:, :2] = occ[:, -2:] = True
+    c = lambda m: int(round(m / res))  # noqa: E731
+    y = 4.0
+    while y + 1.2 < n * res - 4.0:
+        x = 4.0
+        while x + 18.0 < n * res - 4.0:
+            occ[c(y):c(y + 1.2), c(x):c(x + 18.0)] = True
+            x += 22.0
+        y += 3.6
+    rng = np.random.default_rng(7)
+    for _ in range(60):  # pallets left in the cross aisles
+        px, py = rng.uniform(4, n * res - 4), rng.uniform(4, n * res - 4)
+        occ[c(py):c(py + 0.8), c(px):c(px + 1.2)] = True
+    return maps.Map.from_grid(occ, res)
+
+
+def load(name: str) -> maps.Map:
+    rel, opts = MAPS[name]
+    return warehouse() if rel is None else maps.load(os.path.join(DATA, rel), **opts)
+
+
+def lattice_runs(m, robot, problems, limit, **options):
+    """The lattice in this process, as a warm worker plans: the first plan builds the map's collision world."""
+    out, world = [], None
+    for k, (a, b) in enumerate(problems):
+        t0 = time.perf_counter()
+        setup = 0.0
+        if world is None:
+            world = CollisionWorld(m, robot.footprint)
+            setup = time.perf_counter() - t0
+        r = plan(Problem(m, robot, a, b, planner="lattice", time_limit=limit, seed=k + 1, **options), world,
+                 setup_time=setup)
+        out.append(row(r, world, limit))
     return out
+
+
+def solve_runs(m, world, robot, problems, planner, limit):
+    return [row(solve(Problem(m, robot, a, b, planner=planner, time_limit=limit, seed=k + 1)), world, limit)
+            for k, (a, b) in enumerate(problems)]
+
+
+def row(r, world, limit) -> dict:
+    ok = r.status == "exact"
+    first = r.stats.improvements[0]["time"] if r.stats.improvements else r.stats.planning_time
+    return {"ok": ok, "time": r.stats.planning_time, "first": first, "over": r.stats.planning_time - limit,
+            "cost": r.cost if ok else math.nan, "colliding": ok and not world.path_free(r.path),
+            "bound": r.stats.suboptimality_bound}
+
+
+def one_map(name: str, args) -> None:
+    t0 = time.perf_counter()
+    m = load(name)
+    world = CollisionWorld(m, FOOTPRINT)
+    problems = pairs(m, world, args.pairs, np.random.default_rng(42))
+    made = time.perf_counter() - t0
+    for rname in args.robots.split(","):
+        robot = ROBOTS[rname]
+        rows = {"lattice": lattice_runs(m, robot, problems, args.limit),
+                "lattice w=1.5": lattice_runs(m, robot, problems, args.limit, heuristic_weight=1.5),
+                "RRTConnect+sc": solve_runs(m, world, robot, problems, "RRTConnect", args.limit)}
+        if args.bit_limit > 0:
+            rows["BITstar"] = solve_runs(m, world, robot, problems, "BITstar", args.bit_limit)
+        bit = [r["cost"] for r in rows.get("BITstar", [{"cost": math.nan}] * len(problems))]
+        for planner, res in rows.items():
+            ok = [r for r in res if r["ok"]]
+            ratios = [r["cost"] / b for r, b in zip(res, bit) if r["ok"] and b == b]
+            mine = planner != "BITstar" and ratios
+            bounds = [r["bound"] for r in ok if r["bound"] is not None]
+            print(f"{name:13s} {rname:12s} {planner:14s} {len(ok):3d}/{len(res):<3d} "
+                  f"{1e3 * statistics.median(r['first'] for r in res):9.1f} "
+                  f"{1e3 * statistics.median(r['time'] for r in res):9.1f} "
+                  f"{1e3 * max(r['over'] for r in res):+9.1f} "
+                  + (f"{statistics.median(ratios):8.3f} {sum(x <= 1.0 + 1e-9 for x in ratios):3d}/{len(ratios):<3d}"
+                     if mine else f"{'':8s} {'':7s}")
+                  + (f" {statistics.median(bounds):7.3f}" if bounds else f" {'':7s}")
+                  + f" {sum(r['colliding'] for r in res):5d}", flush=True)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"{name:13s} {m.occupied.shape[1]} x {m.occupied.shape[0]} cells at {m.resolution:g} m; map, world and "
+          f"problems made in {made:.1f} s; peak RSS of the lattice's process {peak:.0f} MiB", flush=True)
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--pairs", type=int, default=20)
-    ap.add_argument("--maps", default="tb3_sandbox,depot,Denver_1_256")
-    ap.add_argument("--bit-limit", type=float, default=10.0)
+    ap.add_argument("--maps", default=",".join(MAPS))
+    ap.add_argument("--robots", default=",".join(ROBOTS))
+    ap.add_argument("--limit", type=float, default=5.0)
+    ap.add_argument("--bit-limit", type=float, default=10.0, help="0: no BITstar")
+    ap.add_argument("--one", help=argparse.SUPPRESS)  # a map's own process
     args = ap.parse_args()
+    if args.one:
+        return one_map(args.one, args)
     if not os.path.isdir(DATA):
         sys.exit("bench/lattice.py reads the maps of ../shared/data, which this checkout does not have")
-    print(f"{args.pairs} start/goal pairs per map, 0.6 x 0.4 m box; lattice and RRTConnect limits 10 s, "
+    print(f"{args.pairs} start/goal pairs per map, 0.6 x 0.4 m box; lattice and RRTConnect limits {args.limit:g} s, "
           f"BITstar {args.bit_limit:g} s")
-    hdr = (f"{'map':13s} {'robot':12s} {'planner':16s} {'success':>8s} {'median ms':>10s} {'p95 ms':>8s} "
-           f"{'median cost':>12s} {'cost/BIT* med':>14s} {'worst':>6s} {'<=5%':>6s} {'colliding':>10s}")
+    hdr = (f"{'map':13s} {'robot':12s} {'planner':14s} {'solved':7s} {'first ms':>9s} {'median ms':>9s} "
+           f"{'max over':>9s} {'/BIT* med':>8s} {'<=BIT*':>7s} {'bound':>7s} {'coll.':>5s}")
     print(hdr)
-    print("-" * len(hdr))
+    print("-" * len(hdr), flush=True)
     for name in args.maps.split(","):
-        m, world, pairs = problems(name, args.pairs)
-        for rname, robot in ROBOTS.items():
-            rows = {
-                "BITstar": run(m, world, robot, pairs, "BITstar", args.bit_limit),
-                "lattice": run(m, world, robot, pairs, "lattice", 10.0),
-                "lattice w=1.05": run(m, world, robot, pairs, "lattice", 10.0, heuristic_weight=1.05),
-                "lattice w=1.1": run(m, world, robot, pairs, "lattice", 10.0, heuristic_weight=1.1),
-                "RRTConnect+sc": run(m, world, robot, pairs, "RRTConnect", 10.0),
-            }
-            bit = [c for _, _, c, _ in rows["BITstar"]]
-            for planner, res in rows.items():
-                ok = [r for r in res if r[0]]
-                times = [r[1] for r in res]
-                costs = [r[2] for r in ok]
-                ratios = [r[2] / b for r, b in zip(res, bit) if r[0] and b == b]
-                med_r = f"{statistics.median(ratios):14.3f}" if ratios and planner != "BITstar" else f"{'':14s}"
-                worst = f"{max(ratios):6.3f}" if ratios and planner != "BITstar" else f"{'':6s}"
-                within = f"{sum(x <= 1.05 for x in ratios):3d}/{len(ratios):<2d}" if ratios and planner != "BITstar" else f"{'':6s}"
-                print(f"{name:13s} {rname:12s} {planner:16s} {len(ok) / len(res):8.2f} "
-                      f"{1e3 * statistics.median(times):10.1f} {1e3 * np.percentile(times, 95):8.1f} "
-                      f"{statistics.median(costs) if costs else math.nan:12.2f} {med_r} {worst} {within} "
-                      f"{sum(r[3] for r in res):10d}", flush=True)
+        subprocess.run([sys.executable, __file__, "--one", name, *sys.argv[1:]], check=True)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,8 @@ wheelplan.planner.pipeline runs every one the same way.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 
 from wheelplan.maps.collision import CollisionWorld
 from wheelplan.planner.outcome import Outcome
@@ -23,12 +24,14 @@ POST_FRACTION = 0.15
 
 @dataclass
 class Context:
-    """What a search gets: the steering function, the collision world, its termination and the counters."""
+    """What a search gets: the steering function, the collision world, its termination and the counters;
+    ``started``: the time.perf_counter() second the plan's time counts from (its set-up included)."""
 
     sf: SteeringFunction
     world: CollisionWorld
     stats: Stats
     term: Termination
+    started: float = field(default_factory=time.perf_counter)
 
     @property
     def deadline(self) -> float:

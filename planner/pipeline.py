@@ -32,7 +32,6 @@ from wheelplan.steering.path import concatenate
 
 #: the module holding each planner's ``search`` (imported when first asked for: OMPL loads in a second)
 SEARCH_MODULE = {"subdivision": "wheelplan.planner.subdivision", "lattice": "wheelplan.planner.lattice.search",
-                 "lattice-anytime": "wheelplan.planner.lattice.search",
                  **{name: "wheelplan.planner.ompl_backend" for name in OMPL_PLANNERS}}
 
 
@@ -87,7 +86,7 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
     if world is None:
         world = CollisionWorld(problem.map, robot.footprint)
     term = Termination(t0 + problem.time_limit, problem.max_iterations, cancel)
-    ctx = Context(sf, world, stats, term)
+    ctx = Context(sf, world, stats, term, started=t0 - setup_time)
     bad = occupied_end(problem, world)
     if bad is not None:
         return done(*bad)
@@ -134,7 +133,7 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
 def preload(problem: Problem, world: CollisionWorld) -> None:
     """Make in this process what the problem's search keeps from plan to plan for its robot and map
     (wheelplan.planner.pool_server calls this before it forks a plan's child, so the child inherits it)."""
-    if problem.planner in ("lattice", "lattice-anytime"):
+    if problem.planner == "lattice":
         from wheelplan.planner.lattice.search import preload as lattice_preload
 
         lattice_preload(problem, world)

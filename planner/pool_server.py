@@ -54,7 +54,7 @@ from collections import OrderedDict
 WORLDS = 4
 #: planners whose jobs go to a warm worker: they use no OMPL, whose seed takes effect only before its random
 #: numbers are first used (so an OMPL plan needs a process of its own)
-WARM_PLANNERS = ("lattice", "lattice-anytime", "subdivision")
+WARM_PLANNERS = ("lattice", "subdivision")
 #: warm workers the zygote keeps at most, and the jobs a worker plans before it leaves (and another is forked)
 MAX_WORKERS = max(2, os.cpu_count() or 2)
 WORKER_JOBS = 2000

@@ -94,6 +94,10 @@ class Stats:
     motion_checks: int = 0  # exact steering-path checks
     expansions: int = 0  # states expanded (the lattice planners)
     shortcut_gain: float = 0.0  # cost removed by shortcutting
+    # the lattice planners: the search's plan costs at most this factor above the lattice optimum (1.0: proven
+    # optimal), and each plan it found on the way: {"time": s since the plan began, "cost", "bound"}
+    suboptimality_bound: float | None = None
+    improvements: list = field(default_factory=list)
 
 
 @dataclass

@@ -150,15 +150,15 @@ def lead(q, ctx, robot, sense: int):
 
 
 def lattice_reference(problem, ctx) -> np.ndarray | None:
-    """A reference that keeps the motion constraints: the lattice planner's path (weighted A*, w = 1.5,
-    with half the time left), poses every LATTICE_STEP m, for where no grid route subdivides."""
+    """A reference that keeps the motion constraints: the anytime lattice planner's first plan (with half the
+    time left), poses every LATTICE_STEP m, for where no grid route subdivides."""
     import dataclasses
 
     from wheelplan.planner.lattice.search import search as lattice_search
     from wheelplan.steering.path import concatenate
 
-    sub = dataclasses.replace(problem, planner="lattice", heuristic_weight=max(1.5, problem.heuristic_weight))
-    found = lattice_search(sub, ctx.with_deadline(time.perf_counter() + 0.5 * ctx.term.left()))
+    sub = dataclasses.replace(problem, planner="lattice")
+    found = lattice_search(sub, ctx.with_deadline(time.perf_counter() + 0.5 * ctx.term.left()), first=True)
     if not found.states:
         return None
     return concatenate(found.legs).sample(LATTICE_STEP)

@@ -54,5 +54,6 @@ def _lattice_warm_up() -> None:
     _sweep(np.zeros((2, 3)), 0.01, pieces, counts, -1.0, 0.1, 4)
     keys = np.full(4, -1, np.int64)
     keys[1] = 7
-    Q.rehash(keys, np.zeros(4), np.zeros(4, np.int64), np.zeros(4, np.int64), np.full(8, -1, np.int64),
-             np.zeros(8), np.zeros(8, np.int64), np.zeros(8, np.int64))
+    Q.rehash(keys, np.zeros(4), np.zeros(4, np.int64), np.zeros(4, np.int64), np.zeros(4), np.zeros(4, np.int64),
+             np.full(8, -1, np.int64), np.zeros(8), np.zeros(8, np.int64), np.zeros(8, np.int64), np.zeros(8),
+             np.zeros(8, np.int64))

@@ -408,13 +408,14 @@ def test_the_heuristic_never_exceeds_the_true_cost_to_go(small_graph, monkeypatc
 NEAR_WALL_START = (1.9022, 1.4494, 1.3985)
 
 
-@pytest.mark.parametrize("start", [SMALL_START, NEAR_WALL_START], ids=["open", "near-wall"])
-def test_lattice_astar_cost_equals_a_brute_force_dijkstra(small_graph, monkeypatch, start):
+def brute_force(small_graph, start, goal=SMALL_GOAL):
+    """The cheapest plan over the lattice and every analytic expansion: Dijkstra from the start edges (every
+    free steering path from the start to the lattice states of its cell and the neighbouring ones at the
+    nearest headings), then the cheapest lattice state + free steering path to the goal; and how many start
+    edges have free samples but fail the exact check."""
     problem, s, lat, world, edges, analytic = small_graph
-    problem = Problem(problem.map, SMALL, start, SMALL_GOAL, planner="lattice", headings=8)
-    # brute force: Dijkstra from the start edges (every steering path from the start to the lattice
-    # states of its cell and the neighbouring ones at the nearest headings that is free), then the
-    # cheapest lattice state + analytic expansion
+    if goal != SMALL_GOAL:
+        analytic = _analytic_to(s, world, edges, goal)
     sf = SMALL.steering
     k0 = int(np.argmin(np.abs(wrap(s.lat.headings - start[2]))))
     cx, cy = int(start[0] / 0.1), int(start[1] / 0.1)
@@ -430,7 +431,6 @@ def test_lattice_astar_cost_equals_a_brute_force_dijkstra(small_graph, monkeypat
                 if path.cost < dist.get(key, math.inf):
                     dist[key] = path.cost
                     heapq.heappush(heap, (path.cost, key))
-    assert touching > 0 if start == NEAR_WALL_START else True
     while heap:
         d, u = heapq.heappop(heap)
         if d > dist[u]:
@@ -439,7 +439,32 @@ def test_lattice_astar_cost_equals_a_brute_force_dijkstra(small_graph, monkeypat
             if d + c < dist.get(v, math.inf):
                 dist[v] = d + c
                 heapq.heappush(heap, (d + c, v))
-    best = min(dist[k] + a for k, a in analytic.items() if k in dist)
+    return min(dist[k] + a for k, a in analytic.items() if k in dist), touching
+
+
+_ANALYTIC: dict = {}
+
+
+def _analytic_to(s, world, edges, goal):
+    # the free steering paths from every free lattice state to another goal
+    if goal not in _ANALYTIC:
+        sf, out = SMALL.steering, {}
+        for key in edges:
+            if world.is_free(s.pose(key)):
+                path = sf.path(s.pose(key), goal)
+                if world.path_free(path):
+                    out[key] = path.cost
+        _ANALYTIC[goal] = out
+    return _ANALYTIC[goal]
+
+
+@pytest.mark.parametrize("start", [SMALL_START, NEAR_WALL_START], ids=["open", "near-wall"])
+def test_lattice_astar_cost_equals_a_brute_force_dijkstra(small_graph, monkeypatch, start):
+    problem, s, lat, world, edges, analytic = small_graph
+    problem = Problem(problem.map, SMALL, start, SMALL_GOAL, planner="lattice", headings=8)
+    sf = SMALL.steering
+    best, touching = brute_force(small_graph, start)
+    assert touching > 0 if start == NEAR_WALL_START else True
     monkeypatch.setattr(LS, "ANALYTIC_RATIO", 1e12)  # an analytic expansion at every expansion
     ctx = Context(sf, world, Stats(), Termination(1e18))
     found = LS.search(problem, ctx)
@@ -453,10 +478,63 @@ def test_lattice_astar_cost_equals_a_brute_force_dijkstra(small_graph, monkeypat
         assert np.allclose(a.end[:2], b.start[:2], atol=1e-9) and abs(wrap(a.end[2] - b.start[2])) < 1e-9
 
 
+GOALS = [SMALL_GOAL, (2.6, 1.2, math.pi / 2), (1.8, 1.0, -math.pi / 2), (1.65, 1.95, math.pi)]
+
+
+def test_the_anytime_search_improves_monotonically_within_its_proven_bounds(small_graph, monkeypatch):
+    problem, s, lat, world, edges, analytic = small_graph
+    monkeypatch.setattr(LS, "ANALYTIC_RATIO", 1e12)  # every analytic expansion the brute force counts is tried
+    sf = SMALL.steering
+    several = 0
+    for goal in GOALS:
+        best, _ = brute_force(small_graph, SMALL_START, goal)
+        stats = Stats()
+        found = LS.search(Problem(problem.map, SMALL, SMALL_START, goal, planner="lattice", headings=8),
+                          Context(sf, world, stats, Termination(1e18)))
+        profile = stats.improvements
+        costs = [p["cost"] for p in profile]
+        assert all(b < a for a, b in zip(costs, costs[1:])), costs  # each plan cheaper than the last
+        for p in profile:
+            assert best - 1e-9 <= p["cost"] <= p["bound"] * best + 1e-9, (goal, p, best)
+        assert [p["time"] for p in profile] == sorted(p["time"] for p in profile)
+        # no limit: it ends proven optimal, with the brute force's cost
+        assert stats.suboptimality_bound == 1.0 and abs(costs[-1] - best) < 1e-9
+        assert abs(sum(q.cost for q in found.legs) - best) < 1e-9
+        several += len(profile) > 1 and profile[0]["bound"] > 1.0
+    assert several >= 2  # the first plans were not already the optimum
+
+
+def test_a_search_cut_by_its_budget_after_its_first_plan_returns_it_with_its_bound(small_graph, monkeypatch):
+    problem, s, lat, world, edges, analytic = small_graph
+    monkeypatch.setattr(LS, "ANALYTIC_RATIO", 1e12)
+    sf = SMALL.steering
+    goal = GOALS[1]
+    best, _ = brute_force(small_graph, SMALL_START, goal)
+    probe = Stats()
+    LS.search(Problem(problem.map, SMALL, SMALL_START, goal, planner="lattice", headings=8),
+              Context(sf, world, probe, Termination(1e18)))
+    assert probe.improvements[0]["bound"] > 1.0 and probe.expansions > 20
+    for budget in (probe.expansions // 4, probe.expansions // 2):
+        stats = Stats()
+        found = LS.search(Problem(problem.map, SMALL, SMALL_START, goal, planner="lattice", headings=8,
+                                  max_iterations=budget), Context(sf, world, stats, Termination(1e18, budget)))
+        assert stats.expansions <= budget
+        if not stats.improvements:
+            continue  # the budget came before a first plan
+        cost = sum(q.cost for q in found.legs)
+        assert found.outcome is None and stats.suboptimality_bound > 1.0
+        assert best - 1e-9 <= cost <= stats.suboptimality_bound * best + 1e-9
+        assert abs(cost - stats.improvements[-1]["cost"]) < 1e-9
+        assert np.allclose(found.legs[-1].end, goal, atol=1e-9) and all(world.path_free(q) for q in found.legs)
+        break
+    else:
+        pytest.fail("no budget fell between the first plan and the proof of the optimum")
+
+
 def test_a_search_hands_on_its_arrays_zeroed_and_the_next_plans_as_from_fresh_ones(small_graph):
     problem, s, lat, world, edges, analytic = small_graph
     sf = SMALL.steering
-    goals = [SMALL_GOAL, (2.6, 1.2, math.pi / 2), (1.8, 1.0, -math.pi / 2), (1.65, 1.95, math.pi)]
+    goals = GOALS
 
     def plans():
         out = []
@@ -558,10 +636,13 @@ def test_limits_on_expansions_and_states_are_respected():
     m = lot()
     robot = Robot("reeds-shepp", {"turning_radius": 1.0}, Footprint.box(1.0, 0.6, rear=0.3))
     args = (m, robot, (1.8, 8.0, 0.0), (15.85, 2.5, -math.pi / 2))
-    r = plan(Problem(*args, planner="lattice", time_limit=5.0, max_iterations=50))
-    assert r.status == "timeout" and "limit of 50 expansions" in r.reason and r.stats.expansions <= 50
-    r = plan(Problem(*args, planner="lattice", time_limit=5.0, max_states=300))
-    assert "cap of 300 lattice states" in r.reason and r.stats.states <= 300 + 64
+    r = plan(Problem(*args, planner="lattice", time_limit=5.0, max_iterations=5))  # before a first plan
+    assert r.status == "timeout" and "limit of 5 expansions" in r.reason and r.stats.expansions <= 5
+    r = plan(Problem(*args, planner="lattice", time_limit=5.0, max_iterations=50))  # after it: the plan, bounded
+    assert r.status == "exact" and r.stats.expansions <= 50 and r.stats.suboptimality_bound > 1.0
+    check_plan(m, box_corners(1.0, 0.6, 0.3), r, Problem(*args, planner="lattice"))
+    r = plan(Problem(*args, planner="lattice", time_limit=5.0, max_states=50))
+    assert "cap of 50 lattice states" in r.reason and r.stats.states <= 50 + 64
     with pytest.raises(PlannerError, match="heuristic_weight must be a factor >= 1"):
         Problem(*args, planner="lattice", heuristic_weight=0.5)
     with pytest.raises(PlannerError, match="max_iterations must be a whole number"):

@@ -9,9 +9,12 @@ splits its search: the open list and state table
 (wheelplan.planner.lattice.open_list), the heuristic
 (wheelplan.planner.lattice.heuristic), and here the loop: pop, the
 termination tests, the analytic expansion's trigger and its cheap refusal,
-and the expansion of a state by its primitives.  A state whose cost improves
-is reopened, since the heuristic is admissible but, by the grid bound's fixed
-slack, not strictly consistent.
+and the expansion of a state by its primitives.  As ARA* does, a state is
+expanded at most once an iteration: one whose cost improves after that waits
+for the next iteration (the heuristic is admissible but, by the grid bound's
+fixed slack, not strictly consistent, so the plan's bound is certified from
+the open states, wheelplan.planner.lattice.open_list.lower_bound, not
+assumed from the weight).
 """
 
 from __future__ import annotations
@@ -25,21 +28,23 @@ from wheelplan.maps.refusal import steer_samples_free
 from wheelplan.planner.lattice.heuristic import (H2_CHUNK, H2_STRAIGHT, SETTLED, UNSEEN, cheap_h, h2_cell, h2_query,
                                                  lut_fill, lut_index)
 from wheelplan.planner.lattice.open_list import find, heap_pop, heap_push, insert
-from wheelplan.planner.lattice.state import CAP, DONE, EMPTY, GROW_HEAP, GROW_TABLE, INF, LIMIT, REQUEST, YIELD
+from wheelplan.planner.lattice.state import (CAP, DONE, EMPTY, GROW_HEAP, GROW_INCONS, GROW_TABLE, INF, LIMIT, REQUEST,
+                                             YIELD)
 from wheelplan.steering.compiled import steer_bound
 
 
 # ---- the search -------------------------------------------------------------------------------------
 
 @numba.njit(cache=True)
-def run(keys, g, par, prim, hf, hg, hk, state,
+def run(keys, g, par, prim, hv, ep, hf, hg, hk, inc, state,
         occ, clear, nx, ny, H, G, res, ox, oy, headings,
         hptr, pdx, pdy, pend, pcost, pdir, pbox, sptr, scells, dptr, dcells, drad, gear_penalty,
         free2, nx2, s2, d2, nxt2, prv2, head2, slack, unit,
         code, kp, goal, tol_pos, tol_head, win, lut, filled, gcx, gcy,
         chunk, analytic, bounds, pieces, counts, radius, masks, mcounts, reach, prefilter):
-    """Expand states until the open list is empty or no open state can improve on the goal (DONE),
-    or Python is needed (YIELD after ``chunk`` expansions, REQUEST, GROW_*, LIMIT, CAP)."""
+    """Expand states until the open list is empty (EMPTY) or no open state's f can improve on the goal
+    (DONE): one iteration of ARA*, whose weight and number are ``state.weight`` and ``state.epoch``; or
+    until Python is needed (YIELD after ``chunk`` expansions, REQUEST, GROW_*, LIMIT, CAP)."""
     st = state[0]  # the search's counters: a record, written through (planner.lattice.state)
     raw, bk, bl = np.zeros(5), np.zeros(5), np.zeros(5)
     spin, val = np.zeros(4, dtype=np.bool_), np.zeros(4)
@@ -61,6 +66,8 @@ def run(keys, g, par, prim, hf, hg, hk, state,
             return GROW_TABLE
         if st.heap + maxb >= hf.shape[0]:
             return GROW_HEAP
+        if st.incons + maxb >= inc.shape[0]:
+            return GROW_INCONS
         if done_here >= chunk or st.pops2 - pops0 > H2_CHUNK:
             return YIELD
         f, gp, key, st.heap = heap_pop(hf, hg, hk, st.heap)
@@ -68,8 +75,8 @@ def run(keys, g, par, prim, hf, hg, hk, state,
             st.heap = heap_push(hf, hg, hk, st.heap, f, gp, key)  # keep it for a later, looser bound
             return DONE
         s = find(keys, key)
-        if gp > g[s]:
-            continue  # stale
+        if gp > g[s] or ep[s] == st.epoch:
+            continue  # stale, or expanded in this iteration already (ARA* expands a state once an iteration)
         gear = key % G
         k = (key // G) % H
         cell = key // (G * H)
@@ -88,12 +95,14 @@ def run(keys, g, par, prim, hf, hg, hk, state,
                 lut_fill(lut, li, steer_bound(code, kp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val),
                       filled, state)
             hf_full = max(hf_full, lut[li])
+        hv[s] = max(hv[s], hf_full)
         if gp + w * hf_full > f + 1e-12:
             if gp + hf_full < st.goal_cost:
                 st.heap = heap_push(hf, hg, hk, st.heap, gp + w * hf_full, gp, key)
             continue
         done_here += 1
         st.expanded += 1
+        ep[s] = st.epoch
         # a lattice state within the goal tolerance is a goal
         dth = abs((th - goal[2] + math.pi) % (2 * math.pi) - math.pi)
         if math.hypot(x - goal[0], y - goal[1]) <= tol_pos and dth <= tol_head and gp < st.goal_cost:
@@ -147,10 +156,17 @@ def run(keys, g, par, prim, hf, hg, hk, state,
             t, new = insert(keys, nkey)
             if new:
                 st.states += 1
+                ep[t], hv[t] = 0, h
             elif gn >= g[t] - 1e-12:
                 continue
+            else:
+                hv[t] = max(hv[t], h)
             g[t], par[t], prim[t] = gn, key, p
-            st.heap = heap_push(hf, hg, hk, st.heap, gn + w * h, gn, nkey)
+            if ep[t] == st.epoch:  # expanded in this iteration: the next one reopens it (ARA*'s INCONS)
+                inc[st.incons] = nkey
+                st.incons += 1
+            else:
+                st.heap = heap_push(hf, hg, hk, st.heap, gn + w * hv[t], gn, nkey)
         # the analytic expansion: more often nearer the goal
         if analytic:
             st.since += 1

@@ -2,8 +2,11 @@
 
 States are int64 keys ((cell * H + heading) * G + gear), cell = row * nx + col.
 A hash table with linear probing maps a key to its slot (g, parent key,
-primitive); it is sized to what the search touches, not to the whole lattice.
-The open list is a binary heap of (f, g, key) with stale entries skipped.
+primitive, the best heuristic known for the state, the iteration that last
+expanded it); it is sized to what the search touches, not to the whole
+lattice.  The open list is a binary heap of (f, g, key) with stale entries
+skipped; beside it, the keys of states improved after their expansion in the
+current iteration (ARA*'s INCONS list), which the next iteration reopens.
 """
 
 from __future__ import annotations
@@ -63,12 +66,12 @@ def insert(keys, key):
 
 
 @numba.njit(cache=True)
-def rehash(keys, g, par, prim, nkeys, ng, npar, nprim):
+def rehash(keys, g, par, prim, hv, ep, nkeys, ng, npar, nprim, nhv, nep):
     """Move every entry into the (larger, empty) new table."""
     for i in range(keys.shape[0]):
         if keys[i] != -1:
             j, _ = insert(nkeys, keys[i])
-            ng[j], npar[j], nprim[j] = g[i], par[i], prim[i]
+            ng[j], npar[j], nprim[j], nhv[j], nep[j] = g[i], par[i], prim[i], hv[i], ep[i]
 
 
 @numba.njit(cache=True, inline="always")
@@ -106,15 +109,52 @@ def heap_pop(hf, hg, hk, n):
 
 
 @numba.njit(cache=True)
-def seed(keys, g, par, prim, hf, hg, hk, state, skeys, costs, hs, edges):
+def seed(keys, g, par, prim, hv, ep, hf, hg, hk, state, skeys, costs, hs, edges):
     """Put the start states (skeys[i] reached by start edge edges[i] at costs[i], heuristic hs[i]) in the
-    table and the open list (which hold at least as many entries)."""
+    (empty) table and the open list (which hold at least as many entries)."""
     for i in range(skeys.shape[0]):
         key, cost = skeys[i], costs[i]
         s, new = insert(keys, key)
         if new:
             state[0].states += 1
+            ep[s], hv[s] = 0, hs[i]
         elif cost >= g[s]:
             continue
         g[s], par[s], prim[s] = cost, -1, -(edges[i] + 1)
         state[0].heap = heap_push(hf, hg, hk, state[0].heap, cost + state[0].weight * hs[i], cost, key)
+
+
+@numba.njit(cache=True)
+def reopen(keys, g, hv, hf, hg, hk, inc, state):
+    """Begin the next iteration (ARA*'s): the open list and the improved-after-expansion states (``inc``) become
+    one open list keyed with the new ``state.weight``, without stale entries or states that cannot beat the
+    plan in hand (g + h >= goal_cost); the open list's arrays hold at least heap + incons entries."""
+    st = state[0]
+    w, best = st.weight, st.goal_cost
+    m = 0
+    for i in range(st.heap + st.incons):
+        key = hk[i] if i < st.heap else inc[i - st.heap]
+        s = find(keys, key)
+        if i < st.heap and hg[i] > g[s]:
+            continue  # stale
+        if g[s] + hv[s] >= best:
+            continue
+        f, gs = g[s] + w * hv[s], g[s]
+        m = heap_push(hf, hg, hk, m, f, gs, key)  # in place: slot m is read (above) before it is written
+    st.heap, st.incons = m, 0
+
+
+@numba.njit(cache=True)
+def lower_bound(keys, g, hv, hk, hg, inc, state):
+    """A lower bound on the cost of every plan cheaper than the one in hand: min(goal_cost, g + h over the open
+    list and the improved-after-expansion states).  Every cheaper plan's first state not yet expanded with
+    its final cost is one of those, at its final cost, and h is admissible; no consistency is needed."""
+    st = state[0]
+    lb = st.goal_cost
+    for i in range(st.heap + st.incons):
+        key = hk[i] if i < st.heap else inc[i - st.heap]
+        s = find(keys, key)
+        if i < st.heap and hg[i] > g[s]:
+            continue
+        lb = min(lb, g[s] + hv[s])
+    return lb

@@ -101,9 +101,8 @@ def h2_scale(res: float, inscribed_radius: float, weighted: bool = False) -> int
 
 
 def weighted_throughout(problem) -> bool:
-    """Whether the problem's search is weighted A* throughout (``lattice`` with heuristic_weight > 1;
-    ``lattice-anytime`` ends with weight 1)."""
-    return problem.planner == "lattice" and problem.heuristic_weight > 1.0
+    """Whether the problem's search ends at a weight above 1 (heuristic_weight > 1), not at the optimum."""
+    return problem.heuristic_weight > 1.0
 
 
 #: the lattice grids made for each collision world, by (resolution, block size): they live as long as the world
@@ -331,26 +330,54 @@ class _Search:
                 return
 
     def fresh(self, weight: float, goal_cost: float) -> None:
+        """A new search table and open list, holding the start edges' states (again, after a start edge failed
+        its exact check: the states it reached are dropped with the rest)."""
         n = _INITIAL_TABLE
         self.keys = np.full(n, -1, np.int64)
         self.g = np.empty(n)
         self.par = np.empty(n, np.int64)
         self.prim = np.empty(n, np.int64)
+        self.hv = np.empty(n)
+        self.ep = np.empty(n, np.int64)
         self.hf, self.hg, self.hk = np.empty(n), np.empty(n), np.empty(n, np.int64)
+        self.inc = np.empty(n, np.int64)
         st = self.state
-        st["heap"], st["states"], st["since"] = 0, 0, 0
+        st["heap"], st["states"], st["since"], st["incons"], st["epoch"] = 0, 0, 0, 0, 1
         st["expanded"], st["limit"], st["cap"] = self.expanded, self.limit, self.cap
         st["goal_cost"], st["weight"], st["ratio"] = goal_cost, weight, ANALYTIC_RATIO
         live = [(e, *edge) for e, edge in enumerate(self.seed_edges) if edge is not None]
-        Q.seed(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.state,
+        Q.seed(self.keys, self.g, self.par, self.prim, self.hv, self.ep, self.hf, self.hg, self.hk, self.state,
                np.array([x[1] for x in live], np.int64), np.array([x[2] for x in live], np.float64),
                np.array([x[3] for x in live], np.float64), np.array([x[0] for x in live], np.int64))
 
+    def reweight(self, weight: float) -> None:
+        """The next iteration, with ``weight``: what is open and what improved after its expansion, reopened."""
+        st = self.state
+        while len(self.hf) < int(st["heap"][0] + st["incons"][0]) + 1:
+            self.grow_heap()
+        st["weight"] = weight
+        st["epoch"] += 1
+        Q.reopen(self.keys, self.g, self.hv, self.hf, self.hg, self.hk, self.inc, self.state)
+
+    def open_states(self) -> int:
+        """States open or improved after their expansion (0: the search has nothing left to look at)."""
+        return int(self.state["heap"][0] + self.state["incons"][0])
+
+    def bound(self) -> float:
+        """The plan in hand's proven bound: its cost over a lower bound on any cheaper plan's (1: optimal over
+        the lattice and the analytic expansions; inf: no plan)."""
+        cost = float(self.state["goal_cost"][0])
+        if cost == math.inf:
+            return math.inf
+        lb = Q.lower_bound(self.keys, self.g, self.hv, self.hk, self.hg, self.inc, self.state)
+        return max(1.0, cost / lb) if lb > 0 else math.inf
+
     def grow_table(self) -> None:
         n = 2 * len(self.keys)
-        keys, g, par, prim = np.full(n, -1, np.int64), np.empty(n), np.empty(n, np.int64), np.empty(n, np.int64)
-        Q.rehash(self.keys, self.g, self.par, self.prim, keys, g, par, prim)
-        self.keys, self.g, self.par, self.prim = keys, g, par, prim
+        new = (np.full(n, -1, np.int64), np.empty(n), np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n),
+               np.empty(n, np.int64))
+        Q.rehash(self.keys, self.g, self.par, self.prim, self.hv, self.ep, *new)
+        self.keys, self.g, self.par, self.prim, self.hv, self.ep = new
 
     def grow_heap(self) -> None:
         n = 2 * len(self.hf)
@@ -359,9 +386,15 @@ class _Search:
             a[:len(getattr(self, name))] = getattr(self, name)
             setattr(self, name, a)
 
+    def grow_incons(self) -> None:
+        a = np.empty(2 * len(self.inc), np.int64)
+        a[:len(self.inc)] = self.inc
+        self.inc = a
+
     def step(self, analytic: bool) -> int:
         L = self.lat
-        return K.run(self.keys, self.g, self.par, self.prim, self.hf, self.hg, self.hk, self.state,
+        return K.run(self.keys, self.g, self.par, self.prim, self.hv, self.ep, self.hf, self.hg, self.hk, self.inc,
+                     self.state,
                      self.occ, self.clear, self.nx, self.ny, self.H, self.G, self.res, self.ox, self.oy, self.headings,
                      L.hptr, L.pdx, L.pdy, L.pend, self.pcost, L.pdir, L.pbox, L.sptr, L.scells, L.dptr, L.dcells, L.drad,
                      self.gear_penalty, self.free2, self.nx2, self.block, self.d2, self.nxt2, self.prv2, self.head2,
@@ -383,18 +416,20 @@ class _Search:
                 self.state["goal_kind"][0] = 1
                 self.analytic[key] = path
 
-    def run(self, weight: float, goal_cost: float, term: Termination,
-            analytic: bool = True) -> tuple[Outcome, str] | None:
-        """One (weighted) A* to its end (None), or until ``term`` or a limit stops it: (TIMEOUT or CANCELLED,
-        what stopped it)."""
-        self.fresh(weight, goal_cost)
+    def iterate(self, term: Termination, on_plan, analytic: bool = True) -> tuple[Outcome, str] | None:
+        """Run the current iteration to its end or until ``on_plan()`` (called whenever the kernel stops) says
+        to stop (None), or until ``term`` or a limit stops it: (TIMEOUT or CANCELLED, what stopped it)."""
         while True:
             code = self.step(analytic)
             self.expanded = int(self.state["expanded"][0])
             if code == S.REQUEST:
                 self.try_analytic()
-            elif code == S.GROW_TABLE:
+            if on_plan():
+                return None
+            if code == S.GROW_TABLE:
                 self.grow_table()
+            elif code == S.GROW_INCONS:
+                self.grow_incons()
             elif code == S.GROW_HEAP:
                 if len(self.hf) >= HEAP_PER_STATE * self.cap:
                     return Outcome.TIMEOUT, (f"stopped at the open list's cap of {len(self.hf)} entries "
@@ -404,7 +439,7 @@ class _Search:
                 return Outcome.TIMEOUT, f"stopped at the limit of {self.limit} expansions"
             elif code == S.CAP:
                 return Outcome.TIMEOUT, f"stopped at the cap of {self.cap} lattice states (max_states)"
-            elif code in (S.DONE, S.EMPTY):
+            if code in (S.DONE, S.EMPTY):
                 return None
             stop = term.stop()
             if stop is not None:
@@ -422,9 +457,9 @@ class _Search:
         _SPARE[(len(self.prv2), len(self.lut))] = (self.d2, self.nxt2, self.prv2, self.lut, self.filled)
 
     def plan(self) -> tuple:
-        """The best plan found, as the lattice's keys and primitives (Q.chain's, goal first) and the analytic
+        """The plan in hand, as the lattice's keys and primitives (Q.chain's, goal first) and the analytic
         expansion's path at its end (None if it ends at a lattice state): what :meth:`legs` makes it of, kept
-        small since a later search may find a better one (and starts on a fresh table)."""
+        small, since the table's parents change as the search goes on."""
         key = int(self.state["goal_key"][0])
         keys, prims = Q.chain(self.keys, self.par, self.prim, key)
         return keys, prims, self.analytic.get(key) if self.state["goal_kind"][0] == 1 else None
@@ -475,43 +510,61 @@ class PlacedLegs(Sequence):
         return item
 
 
-def search(problem, ctx: Context) -> Found:
-    """The lattice planners' search (wheelplan.planner.context)."""
+def search(problem, ctx: Context, first: bool = False) -> Found:
+    """The lattice planner's search (wheelplan.planner.context); ``first``: end with the first plan found
+    (the subdivision planner's reference)."""
     t0 = time.perf_counter()
     lat = problem_lattice(problem)
     readied = time.perf_counter() - t0  # seconds: a robot's first plan generates its primitives and sweeps
     s = _Search(problem, ctx, lat)
     try:
-        return _searched(s, problem, ctx, readied)
+        return _searched(s, problem, ctx, readied, first)
     finally:
         s.release()
 
 
-def _searched(s: _Search, problem, ctx: Context, readied: float) -> Found:
-    """:func:`search` once its set-up is made (``readied``: seconds the primitives took)."""
+def next_weight(weight: float, bound: float, target: float) -> float:
+    """ARA*'s next weight: the largest of ANYTIME_WEIGHTS below both the last one and the bound the plan in hand
+    has been proven to meet, never below ``target`` (1, or the fixed weight asked for)."""
+    below = [w for w in ANYTIME_WEIGHTS if target <= w < min(weight, bound) - 1e-9]
+    return max(below) if below else target
+
+
+def _searched(s: _Search, problem, ctx: Context, readied: float, first: bool = False) -> Found:
+    """:func:`search` once its set-up is made (``readied``: seconds the primitives took): ARA* from
+    GREEDY_WEIGHT down to the target weight, each iteration reusing the last's states, until the plan in hand
+    is proven within the target's bound, nothing is left open, or the limit comes (then the best plan found)."""
     why = s.start_edges()
     if why:
         return Found.none(Outcome.NO_VALID_PATH, why)
     term = dataclasses.replace(ctx.term, deadline=time.perf_counter() + ctx.search_budget())
-    weights = (problem.heuristic_weight,)
-    if problem.planner == "lattice-anytime":
-        top = max(problem.heuristic_weight, ANYTIME_WEIGHTS[0])
-        weights = (top,) + tuple(w for w in ANYTIME_WEIGHTS if w < top)
-    elif weighted_throughout(problem) and problem.heuristic_weight < GREEDY_WEIGHT:
-        weights = (GREEDY_WEIGHT, problem.heuristic_weight)
-    best, stopped = None, None
-    for w in weights:
-        stop = s.run(w, best[0] if best else math.inf, term)
-        while s.state["goal_cost"][0] < (best[0] if best else math.inf) and not s.first_leg_free():
-            stop = s.run(w, best[0] if best else math.inf, term)  # again, without that start edge
-        if s.state["goal_cost"][0] < (best[0] if best else math.inf):
-            best = (float(s.state["goal_cost"][0]), s.plan())
-        if stop:
-            stopped = stop
+    target = problem.heuristic_weight if weighted_throughout(problem) else 1.0
+    best: list = []  # [cost, plan] once the search holds a plan whose start edge passed the exact check
+    profile = ctx.stats.improvements
+
+    def on_plan() -> bool:
+        while s.state["goal_cost"][0] < (best[0] if best else math.inf) - 1e-12:
+            if s.first_leg_free():
+                best[:] = [float(s.state["goal_cost"][0]), s.plan()]
+                profile.append({"time": time.perf_counter() - ctx.started, "cost": best[0], "bound": s.bound()})
+                return first
+            s.fresh(float(s.state["weight"][0]), best[0] if best else math.inf)  # without that start edge
+        return False
+
+    weight = max(GREEDY_WEIGHT, target)
+    s.fresh(weight, math.inf)
+    while True:
+        stopped = s.iterate(term, on_plan)
+        if stopped or s.open_states() == 0 or first and best:
             break
+        bound = s.bound()
+        if bound <= target + 1e-9:
+            break
+        weight = next_weight(weight, bound, target)
+        s.reweight(weight)
     ctx.stats.states = int(s.state["states"][0])
     ctx.stats.expansions = s.expanded
-    if best is None:
+    if not best:
         if stopped:
             first = (f" (generating this robot's primitives and their swept cells took {readied:.2g} s of the limit, "
                      "once: they are kept for its next plans)" if readied > 0.1 * problem.time_limit else "")
@@ -520,6 +573,9 @@ def _searched(s: _Search, problem, ctx: Context, readied: float) -> Found:
         # the search ran to its end: the lattice holds no path (the grid bound may say why)
         return Found.none(Outcome.NO_VALID_PATH, s.unreachable() or f"{problem.planner} found no path: the lattice "
                           f"holds none from the start to the goal ({s.expanded} expansions)")
+    if stopped and stopped[0] == Outcome.CANCELLED:
+        return Found.none(*stopped)
+    ctx.stats.suboptimality_bound = 1.0 if s.open_states() == 0 else s.bound()
     states, legs = s.legs(best[1])
     return Found(states, legs)
 

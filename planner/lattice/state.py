@@ -17,8 +17,8 @@ INF = math.inf
 
 #: what the search returns when it stops: the open list is empty; no open state can improve on the goal; it
 #: yields to the clock; it asks for an analytic expansion to be tried; its state table or open list must grow;
-#: the iteration limit; the state cap
-EMPTY, DONE, YIELD, REQUEST, GROW_TABLE, GROW_HEAP, LIMIT, CAP = range(8)
+#: the iteration limit; the state cap; the list of states improved after their expansion must grow
+EMPTY, DONE, YIELD, REQUEST, GROW_TABLE, GROW_HEAP, LIMIT, CAP, GROW_INCONS = range(9)
 
 STATE = np.dtype([
     ("heap", np.int64),  # entries in the open list
@@ -36,8 +36,10 @@ STATE = np.dtype([
     ("sx2", np.int64),  # the start's block, x
     ("sy2", np.int64),  # and y
     ("filled", np.int64),  # the steering-cost table's entries logged
+    ("epoch", np.int64),  # the anytime search's iteration (ARA*'s): a state expanded in it is closed
+    ("incons", np.int64),  # states improved after their expansion in this iteration (ARA*'s INCONS)
     ("goal_cost", np.float64),  # the best plan's cost (inf: none yet)
-    ("weight", np.float64),  # the heuristic weight
+    ("weight", np.float64),  # the heuristic weight of this iteration
     ("ratio", np.float64),  # the analytic expansions' spacing (cells to go per expansion)
     ("req_g", np.float64),  # the cost of the state whose analytic expansion is asked for
 ])
