@@ -85,7 +85,7 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
         return done(*outside)
     if world is None:
         world = CollisionWorld(problem.map, robot.footprint)
-    term = Termination(t0 + problem.time_limit, problem.max_iterations, cancel)
+    term = Termination(t0 - setup_time + problem.time_limit, problem.max_iterations, cancel)  # set-up counts
     ctx = Context(sf, world, stats, term, started=t0 - setup_time)
     bad = occupied_end(problem, world)
     if bad is not None:

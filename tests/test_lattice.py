@@ -368,7 +368,7 @@ def test_the_heuristic_never_exceeds_the_true_cost_to_go(small_graph, monkeypatc
     """Also with the grid heuristic's blocks of 2 x 2 and 3 x 3 cells (None: the size it takes here)."""
     problem, s, lat, world, edges, analytic = small_graph
     if block is not None:
-        monkeypatch.setattr(LS, "h2_scale", lambda res, radius, weighted=False: block)
+        monkeypatch.setattr(LS, "h2_scale", lambda res, radius: block)
         s = ready(problem)[0]  # a new world, so new grids
         assert s.block == block
     # cost to go over the lattice and its analytic expansions: Dijkstra backwards from the goal

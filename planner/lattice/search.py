@@ -1,21 +1,21 @@
-"""The state-lattice planner (``lattice``, ``lattice-anytime``): set-up, the search loop, the plan.
+"""The state-lattice planner (``lattice``; ``lattice-anytime`` is another name for it): set-up, the search
+loop, the plan.
 
 The start pose is joined to the lattice by exact steering paths to the
-nearest lattice states; the search (planner.lattice.kernel) runs A* over the
-lattice; every so often, more often nearer the goal, it asks for an analytic
-expansion: the steering path from the state it expanded straight to the exact
-goal, taken when it is collision-free by the exact check.  A lattice state
-within the goal tolerance ends a plan too (planner.pipeline then tries to join it
-to the exact goal).  ``lattice`` is plain A* (optimal over the lattice and the
-analytic expansions it tried), or with ``heuristic_weight`` w > 1 weighted
-A*, whose plan costs at most w times that optimum and which expands far
-fewer states (below GREEDY_WEIGHT, a plan found with that weight first prunes
-it and ends it as soon as no open state can beat that plan within w: the
-bound holds, since it holds for any plan the search has when it ends);
-``lattice-anytime`` starts with the heuristic inflated by
-ANYTIME_WEIGHTS[0] (or w if larger) and lowers it while time remains, each
-search pruned by the best cost found so far, and returns the best plan at the
-limit, or sooner when the search with weight 1 has ended (then it is optimal).
+nearest lattice states; the search (planner.lattice.kernel) runs ARA*
+(Likhachev, Gordon and Thrun 2003) over the lattice: weighted A* with the
+weights of ANYTIME_WEIGHTS, one search reused from iteration to iteration
+(a state expanded once an iteration; those improved after their expansion
+reopened in the next), each plan pruning what cannot beat it.  Every so
+often, more often nearer the goal, it asks for an analytic expansion: the
+steering path from the state it expanded straight to the exact goal, taken
+when it is collision-free by the exact check.  A lattice state within the
+goal tolerance ends a plan too (planner.pipeline then tries to join it to the
+exact goal).  Each plan's bound is proven, not assumed: its cost over a lower
+bound on every cheaper plan over the lattice and analytic expansions (the open
+states' g + h).  The search ends when that bound reaches 1 (optimal) or the
+``heuristic_weight`` asked for, when nothing is left open, or at the limit,
+the budget or the state cap, with the best plan found (no plan: TIMEOUT).
 """
 
 from __future__ import annotations
@@ -42,9 +42,12 @@ from wheelplan.maps.refusal import SampledRefusal
 from wheelplan.planner.outcome import Outcome
 from wheelplan.planner.termination import Termination
 
-ANYTIME_WEIGHTS = (3.0, 2.0, 1.5, 1.2, 1.0)
-#: weighted A* (``lattice`` with heuristic_weight w > 1) first finds a plan with this weight, whose cost then
-#: prunes the search with w and ends it as soon as no open state can beat it by w's bound
+#: the anytime search's weights, iteration after iteration (ARA*'s epsilons): a first plan as fast as a strongly
+#: weighted search finds one, then each iteration at the next weight below both the last and the proven bound
+#: (measured in docs/benchmarks.md: 10 finds the first plan about twice as fast as 3 on large maps, at the same
+#: cost at the limit)
+ANYTIME_WEIGHTS = (10.0, 5.0, 3.0, 2.0, 1.5, 1.2, 1.0)
+#: the first iteration's weight (with heuristic_weight w > 1 too, when w is below it: its plan prunes the rest)
 GREEDY_WEIGHT = ANYTIME_WEIGHTS[0]
 #: expansions between looks at the clock
 CHUNK = 2048
@@ -62,11 +65,10 @@ JOIN_CHUNK = 32
 #: the steering-cost heuristic is kept for every state of lattices up to LUT_CAP states (4 bytes
 #: each), else for a window of that many about the goal
 LUT_CAP = 16_000_000
-#: the grid heuristic's blocks are at most the inscribed radius / H2_BLOCK to a side (the looser bound of a
-#: larger block costs more lattice expansions than its smaller grid search saves beyond that; measured in
-#: the README), and the inscribed radius / H2_BLOCK_WEIGHTED for weighted A* (which expands so few states
-#: that the grid search is most of its work)
-H2_BLOCK, H2_BLOCK_WEIGHTED = 2.0, 1.0
+#: the grid heuristic's blocks are at most the inscribed radius / H2_BLOCK to a side: on large maps the grid
+#: search is most of a first plan's work (a block half the size made the first plan on a 4-million-cell
+#: map twice as slow, at the same cost at the limit; docs/benchmarks.md)
+H2_BLOCK = 1.0
 #: the steering-cost table's entries a search logs as it fills them; a search that fills more hands no arrays
 #: on (:meth:`_Search.release`)
 FILL_LOG = 1 << 16
@@ -94,15 +96,10 @@ def _arrays(n2: int, nlut: int) -> tuple:
     return kit
 
 
-def h2_scale(res: float, inscribed_radius: float, weighted: bool = False) -> int:
+def h2_scale(res: float, inscribed_radius: float) -> int:
     """Lattice cells to a side of the grid heuristic's blocks (planner.lattice.kernel): as many as fit
-    H2_BLOCK (H2_BLOCK_WEIGHTED for a weighted search) times in the footprint's inscribed radius, at least 1."""
-    return max(1, int(inscribed_radius / ((H2_BLOCK_WEIGHTED if weighted else H2_BLOCK) * res) + 1e-9))
-
-
-def weighted_throughout(problem) -> bool:
-    """Whether the problem's search ends at a weight above 1 (heuristic_weight > 1), not at the optimum."""
-    return problem.heuristic_weight > 1.0
+    H2_BLOCK times in the footprint's inscribed radius, at least 1."""
+    return max(1, int(inscribed_radius / (H2_BLOCK * res) + 1e-9))
 
 
 #: the lattice grids made for each collision world, by (resolution, block size): they live as long as the world
@@ -110,18 +107,14 @@ def weighted_throughout(problem) -> bool:
 _GRIDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def grids(problem, world, res: float,
-          weighted: bool | None = None) -> tuple[Map, np.ndarray, np.ndarray, np.ndarray, int, int]:
+def grids(problem, world, res: float) -> tuple[Map, np.ndarray, np.ndarray, np.ndarray, int, int]:
     """The lattice's grid (the map, or the polygon map rasterised at ``res``), its occupancy, its clearance
     field (m, a lower bound from any point of a cell; inf where the map has no obstacle: no bound), the
     grid heuristic's blocks (flat, with the blocked border of kernel.h2_cell: open where some point has the
     footprint's inscribed radius of clearance), their number to a row, and the cells to a block's side.
-    Made once per collision world, resolution and block size (the weighted search's, :func:`h2_scale`, when
-    ``weighted``; None: as the problem's search takes them)."""
+    Made once per collision world, resolution and block size (:func:`h2_scale`)."""
 
-    if weighted is None:
-        weighted = weighted_throughout(problem)
-    s2 = h2_scale(res, world.footprint.inscribed_radius, weighted)
+    s2 = h2_scale(res, world.footprint.inscribed_radius)
 
     def make():
         grid = lattice_grid(problem, res)
@@ -538,7 +531,7 @@ def _searched(s: _Search, problem, ctx: Context, readied: float, first: bool = F
     if why:
         return Found.none(Outcome.NO_VALID_PATH, why)
     term = dataclasses.replace(ctx.term, deadline=time.perf_counter() + ctx.search_budget())
-    target = problem.heuristic_weight if weighted_throughout(problem) else 1.0
+    target = problem.heuristic_weight  # 1: until proven optimal; w > 1: until proven within w
     best: list = []  # [cost, plan] once the search holds a plan whose start edge passed the exact check
     profile = ctx.stats.improvements
 
@@ -583,11 +576,10 @@ def _searched(s: _Search, problem, ctx: Context, readied: float, first: bool = F
 def preload(problem, world) -> None:
     """Make what every plan of this robot on this map would make again, when it is quick: the robot's
     readied primitives if they are on disk or in memory already (generating them takes seconds, and is the
-    plan's own work), all their exact paths, and the lattice's grids with either search's blocks
+    plan's own work), all their exact paths, and the lattice's grids
     (planner.pool_server calls this before it forks, so its children inherit them)."""
     lat = problem_lattice(problem, make=False)
     if lat is None:
         return
     lat.make_all()
-    for weighted in (False, True):  # either search's blocks: a robot's next plan on the map may take the other
-        grids(problem, world, lat.resolution, weighted)
+    grids(problem, world, lat.resolution)
