@@ -428,9 +428,9 @@ def make_parser() -> argparse.ArgumentParser:
     v.add_argument("--degrees", action="store_true", help="theta of --start and --goal in degrees")
     v.add_argument("--scen", help="MovingAI .scen file: take start and goal from query --index")
     v.add_argument("--index", type=int, default=0, help="query number in --scen (from 0)")
-    from wheelplan.planner.registry import PLANNERS
+    from wheelplan.planner.registry import DEFAULT_PLANNER, PLANNERS
 
-    v.add_argument("--planner", default="rrtconnect", help="one of: " + ", ".join(PLANNERS) + " (any case)")
+    v.add_argument("--planner", default=DEFAULT_PLANNER, help="one of: " + ", ".join(PLANNERS) + " (any case)")
     v.add_argument("--smooth", choices=("subdivision",), help="smooth the planner's waypoints by recursive subdivision")
     v.add_argument("--shortcut", choices=("deterministic", "random"), default="deterministic",
                    help="the shortcut pass: farthest-first, or random pairs seeded by --seed")

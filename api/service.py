@@ -35,6 +35,7 @@ from wheelplan.api.store import Store
 from wheelplan.maps import Map
 from wheelplan.planner import PLANNERS, Outcome, Problem, Robot, solve
 from wheelplan.planner.robot import footprint_from
+from wheelplan.planner.registry import ALIASES, DEFAULT_PLANNER
 from wheelplan.steering import MODELS
 from wheelplan.planner.lattice.primitive_cache import POLYGON_RESOLUTION  # the planners rasterise polygon maps at it
 from wheelplan.planner.outcome import NAV2_INVALID_PLANNER
@@ -150,7 +151,7 @@ class PlanRequest(BaseModel):
     robot: RobotIn
     start: list[float] = Field(min_length=3, max_length=3, description="[x m, y m, theta rad]")
     goal: list[float] = Field(min_length=3, max_length=3, description="[x m, y m, theta rad]")
-    planner: str = "rrtconnect"
+    planner: str = DEFAULT_PLANNER
     time_limit: float = Field(1.0, gt=0, description="s")
     seed: int = Field(1, ge=0)
     step: float = Field(0.05, gt=0, description="m (and rad) between returned poses; made coarser where it would "
@@ -392,7 +393,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     @app.get("/v1/planners", dependencies=[Depends(auth)])
     def planners():
-        return {"planners": list(PLANNERS), "default": "RRTConnect"}
+        return {"planners": list(PLANNERS), "default": DEFAULT_PLANNER, "aliases": dict(ALIASES)}
 
     @app.get("/v1/robots", dependencies=[Depends(auth)])
     def robots():

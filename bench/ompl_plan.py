@@ -1,6 +1,6 @@
 """Planning with OMPL on real maps: our steering plugged into OMPL, next to OMPL's native Reeds-Shepp planning.
 
-    .venv/bin/python bench/ompl_plan.py [--pairs 20] [--maps depot,tb3_sandbox,Denver_1_256]
+    .venv/bin/python bench/ompl_plan.py [--pairs 20] [--maps depot,tb3_sandbox,Denver_1_256] [--simplify]
 
 For each map, `--pairs` random start/goal pairs of free poses (fixed seed) for a
 0.6 x 0.4 m box.  Each model (Reeds-Shepp and Dubins with a 0.5 m radius, a
@@ -13,6 +13,8 @@ its ReedsSheppStateSpace with its own discrete motion validation (states every
 collision world built before the timing, as the planning zygote keeps ours) and
 its path-length objective, in this process.  Every returned path is then
 checked by the exact continuous check; 'colliding' counts the paths that fail it.
+With --simplify: our shortcut next to OMPL's PathSimplifier on the same raw
+paths (simplify_side_by_side).
 """
 
 from __future__ import annotations
@@ -111,14 +113,89 @@ def native_rs(m, exact_world, start, goal, planner, time_limit, seed):
     return True, elapsed, path.cost, exact_world.path_free(path)
 
 
+def simplify_side_by_side(name: str, n: int, limit: float = 1.0) -> None:
+    """On the same raw RRTConnect paths (our OMPL search, before any shortcutting) of the Reeds-Shepp car: our
+    shortcut on the waypoints only, our shortcut (refined along the legs), and OMPL's PathSimplifier.simplify
+    (reduceVertices, shortcutPath, B-spline smoothing, collapsing close vertices, until it converges) in OMPL's
+    ReedsSheppStateSpace with our exact motion validator, both with ``limit`` s.  Costs are our exact
+    Reeds-Shepp costs through the returned states; every result is checked collision-free exactly."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    import wheelplan.planner.shortcut as SC
+    from wheelplan.planner.context import Context
+    from wheelplan.planner.ompl_backend import _MotionValidator, _Counters, search
+    from wheelplan.planner.problem import Stats
+    from wheelplan.planner.termination import Termination
+
+    ou.setLogLevel(ou.LOG_NONE)
+    m, world, probs = problems(name, n)
+    robot = ROBOTS["reeds-shepp"]
+    sf = robot.steering
+    rows = []
+    for k, (a, b) in enumerate(probs):
+        p = Problem(m, robot, a, b, planner="RRTConnect", time_limit=5.0, seed=k + 1)
+        found = search(p, Context(sf, world, Stats(), Termination(time.perf_counter() + 5.0)))
+        if not found.states:
+            continue
+        states = found.states
+        raw = sum(sf.distance(x, y) for x, y in zip(states, states[1:]))
+        out = {"raw": raw}
+        for label, rounds in (("vertices", 0), ("refined", SC.ROUNDS)):
+            keep, SC.ROUNDS = SC.ROUNDS, rounds
+            t0 = time.perf_counter()
+            st, legs, _ = SC.shortcut(states, [sf.path(x, y) for x, y in zip(states, states[1:])], sf, world,
+                                      time.perf_counter() + limit)
+            out[label] = (sum(q.cost for q in legs), time.perf_counter() - t0, all(world.path_free(q) for q in legs))
+            SC.ROUNDS = keep
+        space = ob.ReedsSheppStateSpace(0.5)
+        bounds = ob.RealVectorBounds(2)
+        bounds.setLow(0, m.bounds[0]); bounds.setHigh(0, m.bounds[2]); bounds.setLow(1, m.bounds[1]); bounds.setHigh(1, m.bounds[3])
+        space.setBounds(bounds)
+        si = ob.SpaceInformation(space)
+        si.setStateValidityChecker(lambda s: world.is_free((s.getX(), s.getY(), s.getYaw())))
+        si.setMotionValidator(_MotionValidator(si, sf, world, _Counters()))
+        si.setup()
+        path = og.PathGeometric(si)
+        for q in states:
+            s = space.allocState()
+            s.setX(q[0]); s.setY(q[1]); s.setYaw(q[2])
+            path.append(s)
+        ou.RNG.setSeed(k + 1)
+        t0 = time.perf_counter()
+        og.PathSimplifier(si).simplify(path, limit)
+        took = time.perf_counter() - t0
+        qs = [(path.getState(i).getX(), path.getState(i).getY(), path.getState(i).getYaw()) for i in range(path.getStateCount())]
+        legs = [sf.path(x, y) for x, y in zip(qs, qs[1:])]
+        out["OMPL"] = (sum(q.cost for q in legs), took, all(world.path_free(q) for q in legs))
+        rows.append(out)
+    med = lambda xs: statistics.median(xs) if xs else math.nan  # noqa: E731
+    for label in ("vertices", "refined", "OMPL"):
+        ratio = [r[label][0] / r["OMPL"][0] for r in rows]
+        print(f"{name:13s} {label:9s} {len(rows):3d} {med([r['raw'] for r in rows]):9.2f} "
+              f"{med([r[label][0] for r in rows]):9.2f} {med([r[label][0] / r['raw'] for r in rows]):8.3f} "
+              f"{med(ratio):8.3f} {sum(x <= 1 + 1e-9 for x in ratio):3d}/{len(ratio):<3d} "
+              f"{1e3 * med([r[label][1] for r in rows]):8.1f} {sum(not r[label][2] for r in rows):6d}", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--pairs", type=int, default=20)
     ap.add_argument("--maps", default=",".join(MAPS))
     ap.add_argument("--planners", default=",".join(PLANNERS))
+    ap.add_argument("--simplify", action="store_true",
+                    help="only our shortcut next to OMPL's PathSimplifier on the same raw RRTConnect paths")
     args = ap.parse_args()
     if not os.path.isdir(DATA):
         sys.exit("bench/ompl_plan.py reads the maps of ../shared/data, which this checkout does not have")
+    if args.simplify:
+        print(f"{args.pairs} raw RRTConnect paths per map (Reeds-Shepp, r = 0.5 m, 0.6 x 0.4 m box), 1 s each to simplify")
+        print(f"{'map':13s} {'shortcut':9s} {'n':>3s} {'raw cost':>9s} {'cost':>9s} {'/raw':>8s} {'/OMPL':>8s} "
+              f"{'<=OMPL':>7s} {'ms':>8s} {'colliding':>6s}")
+        for name in args.maps.split(","):
+            simplify_side_by_side(name, args.pairs)
+        return
     print(f"{args.pairs} start/goal pairs per map, 0.6 x 0.4 m box, limits: " + ", ".join(f"{k} {v:g} s" for k, v in PLANNERS.items()))
     hdr = f"{'map':13s} {'robot':17s} {'planner':11s} {'success':>8s} {'median s':>9s} {'median cost':>12s} {'colliding':>10s}"
     print(hdr)

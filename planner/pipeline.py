@@ -120,6 +120,8 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
                                     rng=np.random.default_rng(problem.seed) if problem.shortcut == "random" else None)
     stats.motion_checks += checks
     path = concatenate(legs) if legs else sf.path(states[0], states[0])
+    if LAST_SUBDIVISION and problem.smooth is None and problem.planner != "subdivision":
+        path = _subdivided_if_cheaper(path, sf, world, stats, ctx.deadline)
     stats.shortcut_gain = max(0.0, before - path.cost)
     contact = world.first_collision(path)
     if contact is not None:
@@ -128,6 +130,25 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
         return done(Outcome.EXACT, path=path)
     return done(Outcome.APPROXIMATE, f"{problem.planner} reached {tuple(round(v, 3) for v in path.end)}, "
                                      f"not the goal, in {problem.time_limit:g} s", path)
+
+
+#: poses every SUBDIVISION_STEP m along the shortcut path are the last pass's reference
+LAST_SUBDIVISION, SUBDIVISION_STEP = True, 0.05
+
+
+def _subdivided_if_cheaper(path, sf, world, stats: Stats, deadline: float):
+    """The last pass: the subdivision smoother along the shortcut path, shortcut again; kept only if cheaper."""
+    if time.perf_counter() >= deadline or len(path.segments) < 2:
+        return path
+    sub = subdivide(path.sample(SUBDIVISION_STEP), sf, world, path.start, path.end, deadline=deadline)
+    stats.motion_checks += sub.checks
+    if not sub.ok or len(sub.states) < 3:
+        return path
+    legs = [sf.path(a, b) for a, b in zip(sub.states, sub.states[1:])]
+    _, legs, checks = shortcut(sub.states, legs, sf, world, deadline)
+    stats.motion_checks += checks
+    smoothed = concatenate(legs)
+    return smoothed if smoothed.cost < path.cost - 1e-9 * max(1.0, path.cost) else path
 
 
 def preload(problem: Problem, world: CollisionWorld) -> None:

@@ -10,6 +10,7 @@ import numpy as np
 from wheelplan.maps import Map
 from wheelplan.planner.errors import PlannerError
 from wheelplan.planner.outcome import Outcome
+from wheelplan.planner.registry import DEFAULT_PLANNER
 from wheelplan.planner.robot import Robot
 from wheelplan.steering import Path
 from wheelplan.steering.base import SteeringError, as_pose
@@ -28,7 +29,7 @@ class Problem:
     robot: Robot
     start: tuple
     goal: tuple
-    planner: str = "rrtconnect"
+    planner: str = DEFAULT_PLANNER
     time_limit: float = 1.0
     seed: int = 1
     goal_tolerance: tuple = (0.01, 0.01)

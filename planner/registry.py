@@ -9,6 +9,10 @@ OMPL_PLANNERS = ("RRTConnect", "RRT", "RRTstar", "InformedRRTstar", "BITstar", "
 #: the project's own planners
 OWN_PLANNERS = ("subdivision", "lattice")
 PLANNERS = OMPL_PLANNERS + OWN_PLANNERS
+#: the planner a problem gets when it names none: the anytime lattice planner applies to every map and model,
+#: and in bench/lattice.py its first plan came 10 - 50 times sooner than RRTConnect's (with our shortcut) and its
+#: plan at the limit was about a third cheaper (docs/benchmarks.md)
+DEFAULT_PLANNER = "lattice"
 #: other names a planner answers to (``lattice-anytime``: the lattice planner is anytime itself)
 ALIASES = {"lattice-anytime": "lattice"}
 _BY_LOWER = {**{p.lower(): p for p in PLANNERS}, **ALIASES}

@@ -25,7 +25,10 @@ def shortcut(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, wo
 
     Deterministic (rng None): from each kept pose, jump to the farthest later
     pose whose direct steering path is collision-free and cheaper than the way
-    through the poses between, in one pass (its result is a fixed point).
+    through the poses between, in one pass (its result is a fixed point); then,
+    as OMPL's shortcutPath joins points inside its path's motions, again over
+    poses taken along the legs (DENSE_POSES of them along the path, again
+    while that gains, up to ROUNDS times).
     With an rng: random pairs instead, as many as time allows.  Stops at
     ``deadline`` (time.perf_counter seconds).  ``legs``: the path between each
     pair of consecutive poses (the steering function's own, or a lattice
@@ -35,7 +38,7 @@ def shortcut(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, wo
     states = list(states)
     sampled = SampledRefusal(sf, world)
     if rng is None:
-        return _farthest_joins(states, legs, sf, world, sampled, deadline)
+        return _refined(states, legs, sf, world, sampled, deadline)
     legs = list(legs)
     checks = 0
     improved = True
@@ -58,6 +61,63 @@ def shortcut(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, wo
                     improved = True
                     break
     return states, legs, checks
+
+
+#: poses along the path each refining round takes, and the rounds at most (48 poses, up to 8 rounds: at or below
+#: OMPL's PathSimplifier on 56 of 59 raw RRTConnect paths, median 0.96 - 0.99 of its cost, in 25 - 45 ms a path;
+#: doubling the poses each round cost ten times the time for less; bench/ompl_plan.py --simplify)
+DENSE_POSES, ROUNDS = 48, 8
+
+
+def _refined(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, world: CollisionWorld,
+             sampled: SampledRefusal, deadline: float) -> tuple[list[tuple], list[Path], int]:
+    """Farthest joins over the waypoints, then over poses along the legs while that gains and time is left."""
+    states, legs, checks = _farthest_joins(states, legs, sf, world, sampled, deadline)
+    cost = sum(leg_costs(legs))
+    poses = DENSE_POSES
+    for _ in range(ROUNDS):
+        if time.perf_counter() >= deadline or cost <= 0:
+            break
+        length = sum(p.length for p in legs)
+        dense, dense_legs, made = _densified(states, legs, sf, world, max(length / poses, 1e-3), deadline)
+        checks += made
+        if len(dense) == len(states):
+            break
+        joined, joined_legs, made = _farthest_joins(dense, dense_legs, sf, world, sampled, deadline)
+        checks += made
+        new = sum(leg_costs(joined_legs))
+        if new > cost - 1e-9 * max(1.0, cost):
+            break
+        states, legs, cost = joined, joined_legs, new
+    return states, list(legs), checks
+
+
+def _densified(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, world: CollisionWorld,
+               spacing: float, deadline: float) -> tuple[list[tuple], list[Path], int]:
+    """The same path with poses every ``spacing`` m or so along each leg as waypoints, each piece the steering
+    path between them: a leg is split only where its pieces are collision-free by the exact check and cost no
+    more than it (a steering function's optimal path's pieces are optimal too; a lattice primitive's need not be)."""
+    out, out_legs, checks = [states[0]], [], 0
+    for i, leg in enumerate(legs):
+        pieces = None
+        # (a leg is not split at a cusp its cost charges: the pieces' costs would not)
+        if leg.length > 2 * spacing and time.perf_counter() < deadline and not (
+                leg.cusps and sf.gear_change_penalty > 0):
+            q = leg.sample(spacing)
+            q[0], q[-1] = states[i], states[i + 1]
+            pieces = [sf.path(tuple(a), tuple(b)) for a, b in zip(q[:-1], q[1:])]
+            checks += len(pieces)
+            if sum(p.cost for p in pieces) > leg.cost + 1e-9 * max(1.0, leg.cost) or \
+                    not all(world.path_free(p) for p in pieces):
+                pieces = None
+        if pieces is None:
+            out.append(states[i + 1])
+            out_legs.append(leg)
+        else:
+            out.extend(p.end for p in pieces[:-1])
+            out.append(states[i + 1])
+            out_legs.extend(pieces)
+    return out, out_legs, checks
 
 
 def _farthest_joins(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, world: CollisionWorld,

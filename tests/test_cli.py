@@ -123,7 +123,13 @@ def test_solve_writes_plan_and_picture(tmp_path):
                   "--out", str(out), "--picture", str(pic), "--step", "0.1")
     assert r.returncode == 0, r.stderr
     doc = json.loads(out.read_text())
-    assert doc["status"] == "exact" and doc["planner"] == "RRTConnect" and doc["robot"]["model"] == "reeds-shepp"
+    # the default planner: the anytime lattice, with its proven bound and its profile
+    assert doc["status"] == "exact" and doc["planner"] == "lattice" and doc["robot"]["model"] == "reeds-shepp"
+    profile = doc["stats"]["improvements"]
+    assert profile and all(b["cost"] < a["cost"] for a, b in zip(profile, profile[1:]))
+    assert 1.0 <= doc["stats"]["suboptimality_bound"] <= profile[0]["bound"]
+    assert doc["cost"] <= profile[-1]["cost"] + 1e-9  # the shortcut never makes the search's plan worse
+    assert "first plan after" in r.stdout or "one plan after" in r.stdout
     assert doc["robot"]["footprint"]["type"] == "polygon" and doc["goal"] == pytest.approx([15.85, 1.5, math.pi / 2])
     assert doc["cost"] == pytest.approx(sum(s["length"] for s in doc["segments"]))
     assert doc["cusps"] >= 1  # it backs into the bay

@@ -100,14 +100,27 @@ def test_the_shortcut_is_never_costlier_joins_only_free_paths_and_is_a_fixed_poi
     states = [(float(x), float(y), float(t)) for (x, y), t in zip(xy, np.append(heading, -math.pi / 2))]
     legs = [sf.path(a, b) for a, b in zip(states, states[1:])]
     out, out_legs, checks = shortcut(states, legs, sf, CollisionWorld(m, fp))
-    assert out[0] == states[0] and out[-1] == states[-1] and len(out) < len(states)
-    assert sum(p.cost for p in out_legs) <= sum(p.cost for p in legs) + 1e-9
+    assert out[0] == states[0] and out[-1] == states[-1]
+    cost = sum(p.cost for p in out_legs)
+    assert cost <= sum(p.cost for p in legs) + 1e-9
     fresh = CollisionWorld(m, fp)  # no memory of what the shortcut's world passed
     joins = [p for p in out_legs if not any(p is q for q in legs)]
     assert joins and checks >= len(joins)
     assert all(fresh.first_collision(p) is None for p in joins)
-    again, _, _ = shortcut(out, out_legs, sf, CollisionWorld(m, fp))
-    assert again == out  # one pass is all it takes
+    for a, b in zip(out_legs, out_legs[1:]):  # the legs chain
+        assert np.allclose(a.end, b.start, atol=1e-9)
+    # the pass over the waypoints alone is a fixed point: one pass is all it takes
+    from wheelplan.maps.refusal import SampledRefusal
+    from wheelplan.planner.shortcut import _farthest_joins
+
+    world = CollisionWorld(m, fp)
+    once, once_legs, _ = _farthest_joins(states, legs, sf, world, SampledRefusal(sf, world), math.inf)
+    assert len(once) < len(states)
+    assert _farthest_joins(once, once_legs, sf, world, SampledRefusal(sf, world), math.inf)[0] == once
+    # and the whole shortcut, refined along the legs, does at least as well as that pass
+    assert cost <= sum(p.cost for p in once_legs) + 1e-9
+    again, again_legs, _ = shortcut(out, out_legs, sf, CollisionWorld(m, fp))
+    assert sum(p.cost for p in again_legs) <= cost + 1e-9
 
 
 @needs_shared
@@ -156,12 +169,17 @@ def test_invalid_start_and_goal():
     assert r.status == "goal_outside_map" and "outside" in r.reason
 
 
-def test_walled_in_goal_is_not_exact():
+@pytest.mark.parametrize("planner", ["RRTConnect", "lattice"])
+def test_walled_in_goal_is_not_exact(planner):
     occ = np.zeros((100, 100), dtype=bool)
     occ[40:60, 40] = occ[40:60, 59] = occ[40, 40:60] = occ[59, 40:60] = True  # a closed pen
     m = maps.Map.from_grid(occ, 0.1)
-    p = Problem(m, Robot("diff-drive", {}, Footprint.circle(0.2)), (1.0, 1.0, 0.0), (5.0, 5.0, 0.0), time_limit=1.0)
+    p = Problem(m, Robot("diff-drive", {}, Footprint.circle(0.2)), (1.0, 1.0, 0.0), (5.0, 5.0, 0.0), time_limit=1.0,
+                planner=planner)
     r = solve(p)
+    if planner == "lattice":  # the grid bound proves it at once
+        assert r.status == "no_valid_path" and "cannot be reached" in r.reason and r.stats.planning_time < 1.0
+        return
     assert r.status in ("timeout", "approximate") and r.reason
     if r.status == "approximate":
         assert r.path is not None and np.hypot(r.path.end[0] - 5.0, r.path.end[1] - 5.0) > 0.5
@@ -170,7 +188,8 @@ def test_walled_in_goal_is_not_exact():
 def test_same_seed_same_path():
     m = lot()
     robot = Robot("reeds-shepp", {"turning_radius": 1.5}, Footprint.box(1.0, 0.6))
-    paths = [solve(Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), seed=s, time_limit=1.0)).path for s in (7, 7, 8)]
+    paths = [solve(Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), seed=s, time_limit=1.0, planner="RRTConnect")).path
+             for s in (7, 7, 8)]
     a, b, c = (p.sample(0.1) for p in paths)
     assert np.array_equal(a, b)
     assert a.shape != c.shape or not np.array_equal(a, c)
@@ -223,7 +242,7 @@ def test_lattice_jobs_go_to_a_warm_worker_and_plan_as_in_process():
         own = plan(p)
         assert r.status == own.status == "exact" and np.array_equal(r.path.sample(0.05), own.path.sample(0.05))
     # OMPL's planners still get a process each (its seed takes effect only before its first random number)
-    rrt = [_zygote_job(Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), seed=3, time_limit=2.0))[0]
+    rrt = [_zygote_job(Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), seed=3, time_limit=2.0, planner="RRTConnect"))[0]
            for _ in range(2)]
     assert rrt[0] != rrt[1] and answers[0][0] not in rrt
 

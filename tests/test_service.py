@@ -99,8 +99,9 @@ def test_upload_a_real_map_and_plan(server):
     m = maps.load(os.path.join(SHARED, "ros", "tb3_sandbox.yaml"))
     problem = Problem(m, Robot("diff-drive", {}, Footprint.circle(0.2)), (-1.5, -0.5, 0.0), (1.5, 0.5, 1.57))
     assert doc["status"] == "exact"
-    octagon = [(0.2 * math.cos(a), 0.2 * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 33)[:-1]]
-    check_poses(m, np.array(octagon) / math.cos(math.pi / 32), doc["poses"], problem, 0.05)  # a polygon around the disc
+    # the disc as a 256-gon inscribed in it, within 15 um of it (a shortest path may pass a millimetre from a wall)
+    polygon = [(0.2 * math.cos(a), 0.2 * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 257)[:-1]]
+    check_poses(m, np.array(polygon), doc["poses"], problem, 0.05)
 
 
 def test_async_polling_nav_msgs_and_pictures(server, lot_id):
