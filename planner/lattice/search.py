@@ -53,8 +53,9 @@ GREEDY_WEIGHT = ANYTIME_WEIGHTS[0]
 CHUNK = 2048
 #: analytic expansion every (grid cells to the goal) / RATIO expansions, every one within RATIO cells
 ANALYTIC_RATIO = 3.5
-#: default cap on stored lattice states: the table takes at most 64 bytes a state (32 a slot, half full)
-#: and the open list at most 24 bytes an entry, HEAP_PER_STATE entries a state: 2 M states, under 300 MB
+#: default cap on stored lattice states: the table takes at most 88 bytes a state (44 a slot, half full),
+#: the open list at most 24 bytes an entry, HEAP_PER_STATE entries a state, and the improved states' list 8
+#: bytes an entry: 2 M states, under 400 MB
 MAX_STATES = 2_000_000
 HEAP_PER_STATE = 4
 _INITIAL_TABLE = 1 << 12  # grown as needed: a fresh page costs a fault, and most searches are short
