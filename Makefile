@@ -18,9 +18,10 @@ $(NUMBA_STAMP): $(shell find steering maps planner -name '*.py' 2>/dev/null) | $
 	find steering maps planner \( -name '*.nbi' -o -name '*.nbc' \) -delete
 	touch $(NUMBA_STAMP)
 
-# the main job: the planning service, with the example lot the project ships already stored
+# the main job: the planning service, with the example lot the project ships already stored (make run PORT=8080)
+PORT ?= 8000
 run: $(STAMP) $(NUMBA_STAMP)
-	$(VENV)/bin/wheelplan serve --example examples/parking_lot.yaml
+	$(VENV)/bin/wheelplan serve --example examples/parking_lot.yaml --port $(PORT)
 
 # the command line on the same lot: the same plan as make run's curl line (writes plan.json and plan.png)
 solve-example: $(STAMP) $(NUMBA_STAMP)

@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import os
 import re
 import sys
+import time
 from typing import Sequence
 
 from wheelplan import steering
@@ -38,7 +40,21 @@ class UsageError(Exception):
     """Bad command-line input: printed as one line, exit status 2."""
 
 
+class _DefaultsFormatter(argparse.HelpFormatter):
+    """Help that shows each option's default (where it has one)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.option_strings and action.default not in (None, False, argparse.SUPPRESS) and "default" not in text:
+            text += " (default: %(default)s)"
+        return text
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message):  # argparse would print usage and exit; we want one line
         raise UsageError(message)
 
@@ -89,8 +105,17 @@ def robot_flags() -> dict[str, tuple[str, type, str]]:
     for m in MODELS.values():
         for p in m.parameters:
             seen.setdefault("--" + p.name.replace("_", "-"), (p, []))[1].append(m.name)
-    return {flag: (p.name, str if p.choices else float, f"{p.unit}: {p.help} ({', '.join(models)})")
-            for flag, (p, models) in seen.items()}
+    defaults = {}
+    for m in MODELS.values():
+        for p in m.parameters:
+            defaults.setdefault(p.name, set()).add(p.default)
+    out = {}
+    for flag, (p, models) in seen.items():
+        same = defaults[p.name]
+        default = f"; default {next(iter(same)):g}" if len(same) == 1 and isinstance(next(iter(same)), (int, float)) \
+            and next(iter(same)) is not None else ""
+        out[flag] = (p.name, str if p.choices else float, f"{p.unit}: {p.help} ({', '.join(models)}{default})")
+    return out
 
 
 def add_robot_flags(p: argparse.ArgumentParser) -> None:
@@ -286,6 +311,11 @@ def add_map_flags(c: argparse.ArgumentParser) -> None:
     c.add_argument("--threshold", type=float, help="plain images: darker than this (0..1) is occupied")
 
 
+#: planners `solve` runs in its own process: they use no OMPL (nothing to isolate), and starting the planning
+#: worker would cost more than most of their plans (bench/cli.py)
+IN_PROCESS = ("lattice", "subdivision")
+
+
 def cmd_solve(args) -> int:
     from wheelplan import maps
     from wheelplan.planner import Outcome, Problem, solve
@@ -322,7 +352,14 @@ def cmd_solve(args) -> int:
         from wheelplan.planner.lattice.formats import load_primitives
 
         load_primitives(args.primitives, robot)
-    result = solve(problem, keep_warm=False)
+    if problem.planner in IN_PROCESS:  # no OMPL: no crash to isolate, and no worker to start
+        from wheelplan.planner.pipeline import plan
+
+        t0 = time.perf_counter()
+        result = plan(problem)
+        result.stats.wall_time = time.perf_counter() - t0
+    else:
+        result = solve(problem, keep_warm=False)
     from wheelplan.api.documents import anytime_summary
 
     if args.out:
@@ -379,11 +416,26 @@ def _ready_example_lattice(m) -> None:
     robot_lattice(Robot("reeds-shepp", {"turning_radius": 2.5}, Footprint.box(3.6, 1.6, 0.7)), m.resolution)
 
 
+class _UvicornStyle(logging.Formatter):
+    """'INFO:     message', as uvicorn writes its own lines."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        return f"{record.levelname + ':':<10}{record.getMessage()}"
+
+
 def cmd_serve(args) -> int:
     import uvicorn
 
     from wheelplan.api.service import Limits, create_app
 
+    # the service's own lines (start-up, readiness, one access line a request) as uvicorn writes its own
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_UvicornStyle())
+    own = logging.getLogger("wheelplan")
+    own.handlers[:] = [handler]
+    own.setLevel(args.log_level.upper())
+    own.propagate = False
+    url = f"http://{args.host}:{args.port}"
     app = create_app(db=args.db, workers=args.workers, token=args.token, limits=Limits(queue=args.queue))
     if args.example:
         from wheelplan import maps
@@ -395,7 +447,6 @@ def cmd_serve(args) -> int:
             m = maps.load(args.example)
             store.add_map(m, os.path.basename(args.example), map_summary(m))
         mid = next(m["id"] for m in store.list_maps() if m["name"] == os.path.basename(args.example))
-        url = f"http://{args.host}:{args.port}"
         auth = f' -H "Authorization: Bearer {args.token}"' if args.token else ""
         print(f"wheelplan serving on {url} (docs: {url}/docs); example map {os.path.basename(args.example)} is {mid}")
         print(f"  curl -s{auth} -X POST {url}/v1/plans -H 'Content-Type: application/json' -d "
@@ -404,7 +455,9 @@ def cmd_serve(args) -> int:
               f"\"start\": [1.8, 8.0, 0], \"goal\": [15.85, 1.5, 1.5708], \"time_limit\": 2}}'")
         sys.stdout.flush()
         _ready_example_lattice(store.get_map(mid))
-    uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+    else:
+        print(f"wheelplan serving on {url} (docs: {url}/docs)", flush=True)
+    uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, access_log=False)
     return 0
 
 
@@ -423,8 +476,8 @@ def make_parser() -> argparse.ArgumentParser:
     v.add_argument("map", help="any map file maps.load reads")
     add_map_flags(v)
     add_robot_flags(v)
-    v.add_argument("--start", help="x,y,theta (m, m, rad)")
-    v.add_argument("--goal", help="x,y,theta (m, m, rad)")
+    v.add_argument("--start", help="x,y,theta (m, m, rad); required unless --scen gives it")
+    v.add_argument("--goal", help="x,y,theta (m, m, rad); required unless --scen gives it")
     v.add_argument("--degrees", action="store_true", help="theta of --start and --goal in degrees")
     v.add_argument("--scen", help="MovingAI .scen file: take start and goal from query --index")
     v.add_argument("--index", type=int, default=0, help="query number in --scen (from 0)")
@@ -435,14 +488,15 @@ def make_parser() -> argparse.ArgumentParser:
     v.add_argument("--shortcut", choices=("deterministic", "random"), default="deterministic",
                    help="the shortcut pass: farthest-first, or random pairs seeded by --seed")
     v.add_argument("--time-limit", type=float, default=1.0, help="s")
-    v.add_argument("--seed", type=int, default=1)
+    v.add_argument("--seed", type=int, default=1, help="OMPL planners' and the random shortcut's seed")
     v.add_argument("--goal-tolerance", default="0.01,0.01", help="position m, heading rad")
     v.add_argument("--step", type=float, default=0.05, help="sampling step of the poses in --out (m, rad)")
     v.add_argument("--primitives", help="lattice planners: a nav2 .json or SBPL .mprim primitive file "
                                         "(default: a set generated for the robot at the map's resolution)")
     v.add_argument("--headings", type=int, default=16, help="lattice planners: headings of a generated set")
     v.add_argument("--heuristic-weight", type=float, default=1.0,
-                   help="lattice: weighted A*, a plan within this factor of the lattice optimum (>= 1)")
+                   help="lattice: stop once the plan is proven within this factor of the lattice optimum "
+                        "(1: improve it until it is proven optimal or the time limit comes)")
     v.add_argument("--non-straight-penalty", type=float, default=1.0, help="lattice: cost factor on turning primitives")
     v.add_argument("--max-iterations", type=int, help="lattice: stop after this many expansions")
     v.add_argument("--out", help="write the plan as JSON here")
@@ -465,6 +519,8 @@ def make_parser() -> argparse.ArgumentParser:
     sv.add_argument("--queue", type=int, default=64, help="plans queued or running before 429")
     sv.add_argument("--token", help="require 'Authorization: Bearer TOKEN' (all but /livez and /readyz)")
     sv.add_argument("--example", help="a map file to store at start-up if it is not stored yet")
+    sv.add_argument("--log-level", choices=("critical", "error", "warning", "info", "debug"), default="info",
+                    help="the console's detail: info has the start-up, the readiness and a line a request")
     mp = sub.add_parser("map", help="look at a map file")
     msub = mp.add_subparsers(dest="map_command", required=True, parser_class=_Parser)
     for name, helptext in (("info", "size, resolution, bounds and occupancy"), ("show", "draw the map to a picture")):

@@ -8,6 +8,7 @@ Errors are RFC 9457 problem documents (application/problem+json).
 from __future__ import annotations
 
 import asyncio
+import urllib.parse
 import contextlib
 import hmac
 import logging
@@ -23,7 +24,8 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 import shapely
-from fastapi import Depends, FastAPI, Query, Request
+from fastapi import Depends, FastAPI, Header, Query, Request, Security
+from fastapi.security import HTTPBearer
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, PlainTextResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
@@ -34,6 +36,8 @@ from wheelplan.api.documents import failed_document, plan_document, stats_of
 from wheelplan.api.store import Store
 from wheelplan.maps import Map
 from wheelplan.planner import PLANNERS, Outcome, Problem, Robot, solve
+from wheelplan.planner.pool_client import is_ready
+from wheelplan.planner.pool_client import start as start_workers
 from wheelplan.planner.robot import footprint_from
 from wheelplan.planner.registry import ALIASES, DEFAULT_PLANNER
 from wheelplan.steering import MODELS
@@ -41,6 +45,8 @@ from wheelplan.planner.lattice.primitive_cache import POLYGON_RESOLUTION  # the 
 from wheelplan.planner.outcome import NAV2_INVALID_PLANNER
 
 log = logging.getLogger("wheelplan.service")
+#: one line a request: client, method, path, status, milliseconds
+access = logging.getLogger("wheelplan.access")
 
 #: a finished plan's state in the store and in GET /v1/plans, from its outcome (every other outcome: "done")
 PLAN_STATE = {Outcome.CANCELLED: "cancelled", Outcome.CRASHED: "failed", Outcome.FAILED: "failed"}
@@ -144,10 +150,16 @@ class RobotIn(BaseModel):
     footprint: FootprintIn | None = None
 
 
+#: the README's example: the shipped parking lot's car parks in its free bay (map_id: the id POST /v1/maps gave)
+PLAN_EXAMPLE = {"map_id": "0123456789ab", "robot": {"model": "reeds-shepp", "turning_radius": 2.5, "footprint": {
+    "type": "box", "length": 3.6, "width": 1.6, "rear": 0.7}}, "start": [1.8, 8.0, 0.0], "goal": [15.85, 1.5, 1.5708],
+    "planner": "lattice", "time_limit": 2.0}
+
+
 class PlanRequest(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    map_id: str | None = Field(None, description="a stored map's id")
-    map: OccupancyGrid | None = Field(None, description="or an inline map")
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [PLAN_EXAMPLE]})
+    map_id: str | None = Field(None, description="a stored map's id (exactly one of map_id and map)")
+    map: OccupancyGrid | None = Field(None, description="or an inline map (exactly one of map_id and map)")
     robot: RobotIn
     start: list[float] = Field(min_length=3, max_length=3, description="[x m, y m, theta rad]")
     goal: list[float] = Field(min_length=3, max_length=3, description="[x m, y m, theta rad]")
@@ -160,7 +172,8 @@ class PlanRequest(BaseModel):
     smooth: Literal["subdivision"] | None = None
     shortcut: Literal["deterministic", "random"] = "deterministic"
     headings: int = Field(16, ge=4, description="lattice planners: headings of the generated primitive set")
-    heuristic_weight: float = Field(1.0, ge=1.0, description="lattice: weighted A*, within this factor of the optimum")
+    heuristic_weight: float = Field(1.0, ge=1.0, description="lattice: stop once the plan is proven within this factor "
+                                    "of the lattice optimum (1: improve it until proven optimal or the time limit)")
     non_straight_penalty: float = Field(1.0, ge=1.0, description="lattice: cost factor on turning primitives")
     max_iterations: int | None = Field(None, ge=1, description="lattice: stop after this many expansions")
 
@@ -195,7 +208,8 @@ class PlanDocument(BaseModel):
 
     model_config = ConfigDict(extra="allow")
     id: str | None = None
-    state: str | None = Field(None, description="queued, running, done, failed, cancelled")
+    state: str | None = Field(None, description="queued, starting (waiting for the planning workers to start), "
+                              "running, done, failed, cancelled")
     status: Outcome | None = Field(None, description="how the plan ended")
     reason: str | None = None
     error_code: int | None = Field(None, description="nav2 ComputePathToPose error code (0 = NONE)")
@@ -307,9 +321,17 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     @contextlib.asynccontextmanager
     async def lifespan(app):
-        from wheelplan.planner.pool_client import start
+        def warm():
+            t0 = time.perf_counter()
+            log.info("starting the planning workers (a first run compiles the kernels: up to a minute)")
+            try:
+                start_workers()
+            except RuntimeError as e:
+                log.error("the planning workers did not start: %s", e)
+                return
+            log.info("planning workers ready in %.1f s", time.perf_counter() - t0)
 
-        threading.Thread(target=start, name="zygote-start", daemon=True).start()  # warm before the first plan
+        threading.Thread(target=warm, name="zygote-start", daemon=True).start()  # warm before the first plan
         yield
         for ev in list(cancels.values()):  # stop the running plans' workers
             ev.set()
@@ -318,12 +340,21 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     app = FastAPI(title="wheelplan", version="1.0", lifespan=lifespan, responses=ERRORS,
                   description="Motion planning for wheeled robots. Units are SI; poses are [x m, y m, theta rad] in the map frame.")
 
-    def auth(request: Request):
+    def check_token(request: Request) -> None:
         scheme, _, given = request.headers.get("authorization", "").partition(" ")
         # the scheme is case-insensitive (RFC 9110 11.1); the token is compared in constant time
         if token and not (scheme.lower() == "bearer" and hmac.compare_digest(given.strip().encode(), token.encode())):
             raise Problem9457(401, "Unauthorized", "this service needs 'Authorization: Bearer <token>'",
                               headers={"WWW-Authenticate": "Bearer"})
+
+    if token:  # the OpenAPI document then names the scheme (Swagger UI's Authorize button sends it)
+        bearer = HTTPBearer(auto_error=False, description="the token the service was started with (--token)")
+
+        def auth(request: Request, _=Security(bearer)):
+            check_token(request)
+    else:
+        def auth(request: Request):
+            check_token(request)
 
     @app.exception_handler(Problem9457)
     async def _p(request, e: Problem9457):
@@ -370,6 +401,10 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         response = await call_next(request)
         route = request.scope.get("route")
         path = getattr(route, "path", "unmatched")
+        took = time.perf_counter() - t
+        client = request.client.host if request.client else "-"
+        access.info("%s %s %s %d %.1f ms", client, request.method, request.url.path[:200], response.status_code,
+                    1e3 * took)
         with metrics.lock:
             metrics.requests[(request.method, path, response.status_code)] += 1
             metrics.req_time[path] += time.perf_counter() - t
@@ -382,8 +417,6 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     @app.get("/readyz")
     def readyz():
-        from wheelplan.planner.pool_client import is_ready
-
         return {"status": "ok", "workers": workers, "queue": state["pending"],
                 "planning": "ready" if is_ready() else "starting"}
 
@@ -458,8 +491,13 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         files = [v for v in form.getlist("file") if hasattr(v, "filename")]
         if not files:
             raise Problem9457(422, "Invalid map", "no file: send the map as form field 'file'", "file")
+        fields = (("unknown", str), ("cell_size", float), ("scale", float), ("resolution", float), ("threshold", float))
+        for k in form.keys():  # refused as unknown JSON fields are, not ignored
+            if k != "file" and k not in dict(fields):
+                raise Problem9457(422, "Invalid map option", f"unknown form field {k[:64]!r}; the fields are file, "
+                                  + ", ".join(name for name, _ in fields), k[:64])
         options: dict[str, Any] = {}
-        for k, typ in (("unknown", str), ("cell_size", float), ("scale", float), ("resolution", float), ("threshold", float)):
+        for k, typ in fields:
             if form.get(k) not in (None, ""):
                 try:
                     options[k] = typ(form.get(k))
@@ -549,6 +587,10 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     def _run(pid: str, problem: Problem, step: float, fault: str | None):
         try:
+            if not is_ready():  # the first plans after start-up wait for the planning workers, visibly
+                store.set_plan(pid, "starting")
+                log.info("plan %s waits for the planning workers to start", pid)
+                start_workers()
             store.set_plan(pid, "running")
             r = solve(problem, cancel=cancels[pid], _fault=fault)
             doc = plan_document(problem, r, step, max_poses=limits.poses)
@@ -571,7 +613,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     @app.post("/v1/plans", dependencies=[Depends(auth)],
               responses={200: {"model": PlanDocument, "description": "the plan (or nav_msgs/Path with ?format=nav_msgs)"},
                          202: {"description": "accepted, poll Location"}})
-    async def create_plan(req: PlanRequest, request: Request, format: Literal["plan", "nav_msgs"] = "plan"):
+    async def create_plan(req: PlanRequest, request: Request, format: Literal["plan", "nav_msgs"] = "plan",
+                          prefer: str | None = Header(None, description="'respond-async': answer 202 at once, with "
+                                                      "Location: /v1/plans/{id} to poll (RFC 7240)")):
         """Plan; with 'Prefer: respond-async' answers 202 at once with Location: /v1/plans/{id}."""
         problem, map_id = _problem(req)
         fault = request.headers.get("x-wheelplan-fault") if fault_hook else None
@@ -583,7 +627,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         pid = store.add_plan(map_id, req.model_dump(exclude={"map"}))
         cancels[pid] = threading.Event()
         fut = pool.submit(_run, pid, problem, req.step, fault)
-        if "respond-async" in request.headers.get("prefer", ""):
+        if "respond-async" in (prefer or ""):
             return JSONResponse({"id": pid, "state": "queued"}, status_code=202, headers={"Location": f"/v1/plans/{pid}"})
         doc = await asyncio.wrap_future(fut)
         return nav_msgs_path(doc) if format == "nav_msgs" else doc
@@ -592,13 +636,24 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         return _found(store.get_plan(pid), "plan", pid)
 
     @app.get("/v1/plans", dependencies=[Depends(auth)])
-    def list_plans(limit: int = Query(50, ge=1, le=1000)):
-        return {"plans": store.list_plans(limit)}
+    def list_plans(request: Request, limit: int = Query(50, ge=1, le=1000, description="plans a page"),
+                   offset: int = Query(0, ge=0, description="plans skipped, newest first"),
+                   state: Literal["queued", "starting", "running", "done", "failed", "cancelled"] | None = Query(
+                       None, description="only plans in this state"),
+                   map_id: str | None = Query(None, max_length=64, description="only plans on this stored map")):
+        """The plans, newest first: id, state, outcome (status and nav2 error_code once finished), planner, map,
+        times in ISO 8601 (UTC); ``total`` matching, and ``next``, the next page's URL (null on the last)."""
+        plans, total = store.list_plans(limit, offset, state, map_id)
+        nxt = None
+        if offset + len(plans) < total:
+            query = {**request.query_params, "offset": offset + len(plans), "limit": limit}
+            nxt = f"{request.url.path}?{urllib.parse.urlencode(query)}"
+        return {"plans": plans, "total": total, "offset": offset, "limit": limit, "next": nxt}
 
     @app.get("/v1/plans/{pid}", dependencies=[Depends(auth)], responses={200: {"model": PlanDocument}})
     def get_plan(pid: str, format: Literal["plan", "nav_msgs"] = "plan"):
         p = _plan_or_404(pid)
-        if p["state"] in ("queued", "running"):
+        if p["state"] in ("queued", "starting", "running"):
             return {"id": pid, "state": p["state"]}
         doc = p["result"] or {}
         return nav_msgs_path(doc) if format == "nav_msgs" else {**doc, "id": pid, "state": p["state"]}
@@ -618,7 +673,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         from wheelplan.planner import Result
 
         p = _plan_or_404(pid)
-        if p["state"] in ("queued", "running"):
+        if p["state"] in ("queued", "starting", "running"):
             raise Problem9457(409, "Not finished", f"plan {pid} is {p['state']}")
         req = PlanRequest.model_validate(p["request"])
         m = store.get_map(p["map_id"]) if p["map_id"] else None

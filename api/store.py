@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime
 import io
 import json
 import math
@@ -56,6 +57,13 @@ def decode_map(meta: dict, blob: bytes) -> Map:
     return Map(tuple(meta["bounds"]), polygons=tuple(polys), source=meta.get("source", ""))
 
 
+def iso(t: float | None) -> str | None:
+    """Unix seconds as ISO 8601 in UTC (None stays None)."""
+    if t is None:
+        return None
+    return datetime.datetime.fromtimestamp(t, datetime.timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
 def _finite(doc):
     """``doc`` with every non-finite float replaced by None (JSON has none; a row stored before maps were checked
     must not break a listing)."""
@@ -97,7 +105,7 @@ class Store:
         if not rows:
             return None
         name, created, meta = rows[0]
-        return {"id": mid, "name": name, "created": created, **_finite(json.loads(meta)["info"])}
+        return {"id": mid, "name": name, "created": iso(created), **_finite(json.loads(meta)["info"])}
 
     def get_map(self, mid: str) -> Map | None:
         if mid not in self._maps:
@@ -131,16 +139,31 @@ class Store:
         if not rows:
             return None
         i, created, finished, map_id, state, req, res = rows[0]
-        return {"id": i, "created": created, "finished": finished, "map_id": map_id, "state": state,
+        return {"id": i, "created": iso(created), "finished": iso(finished), "map_id": map_id, "state": state,
                 "request": json.loads(req), "result": None if res is None else json.loads(res)}
 
-    def list_plans(self, limit: int = 50) -> list[dict]:
-        rows = self._q("SELECT id, created, finished, map_id, state FROM plans ORDER BY created DESC LIMIT ?", (limit,))
-        return [{"id": i, "created": c, "finished": f, "map_id": m, "state": s} for i, c, f, m, s in rows]
+    def list_plans(self, limit: int = 50, offset: int = 0, state: str | None = None,
+                   map_id: str | None = None) -> tuple[list[dict], int]:
+        """The plans, newest first, ``offset`` of them skipped, at most ``limit``; only those in ``state`` and on
+        ``map_id`` when given; and how many match in all.  Each with its outcome (``status``, ``error_code``) once
+        it has one, and its times in ISO 8601 (UTC)."""
+        where, args = [], []
+        for col, v in (("state", state), ("map_id", map_id)):
+            if v is not None:
+                where.append(f"{col} = ?")
+                args.append(v)
+        cond = f" WHERE {' AND '.join(where)}" if where else ""
+        total = self._q(f"SELECT COUNT(*) FROM plans{cond}", args)[0][0]
+        rows = self._q(f"SELECT id, created, finished, map_id, state, json_extract(result, '$.status'), "
+                       f"json_extract(result, '$.error_code'), json_extract(request, '$.planner') FROM plans{cond} "
+                       f"ORDER BY created DESC, id LIMIT ? OFFSET ?", (*args, limit, offset))
+        return [{"id": i, "created": iso(c), "finished": iso(f), "map_id": m, "state": st, "status": status,
+                 "error_code": code, "planner": planner}
+                for i, c, f, m, st, status, code, planner in rows], total
 
     def fail_unfinished(self, reason: str) -> int:
         """Mark plans left queued or running by a stopped service as failed, with ``reason``."""
-        rows = self._q("SELECT id FROM plans WHERE state IN ('queued', 'running')")
+        rows = self._q("SELECT id FROM plans WHERE state IN ('queued', 'starting', 'running')")
         for (pid,) in rows:
             self.set_plan(pid, "failed", failed_document(reason))
         return len(rows)

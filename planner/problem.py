@@ -40,7 +40,7 @@ class Problem:
     primitives: str | None = None
     headings: int = 16
     non_straight_penalty: float = 1.0
-    heuristic_weight: float = 1.0  # lattice: weighted A*, a plan within this factor of the lattice optimum
+    heuristic_weight: float = 1.0  # lattice: stop once the plan is proven within this factor of the lattice optimum
     max_iterations: int | None = None
     max_states: int | None = None
 

@@ -17,7 +17,7 @@ from wheelplan.planner import PlannerError, Problem, Robot, solve
 from wheelplan.planner.lattice import primitive_cache
 from wheelplan.planner.lattice import search as LS
 from wheelplan.planner.lattice.formats import load_primitives, read_nav2, read_sbpl, write_nav2
-from wheelplan.planner.lattice.primitives import PRUNE_CELLS, PRUNE_COST, cached_primitives, generate, lattice_headings, placed
+from wheelplan.planner.lattice.primitives import PRUNE_CELLS, PRUNE_COST, cached_primitives, generate, lattice_headings
 from wheelplan.planner.lattice.swept import swept_cells
 from wheelplan.planner.context import Context
 from wheelplan.planner.outcome import NAV2_CODE, Outcome

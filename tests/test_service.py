@@ -261,6 +261,12 @@ def test_token(tmp_path):
             for wrong in ("Bearer s3cre", "Bearer s3cret2", "Basic s3cret", "s3cret", "Bearer"):
                 assert c.get("/v1/maps", headers={"Authorization": wrong}).status_code == 401, wrong
             assert c.get("/metrics").status_code == 401
+            # the API's description stays readable (a browser loads it before it can send a token) and names the scheme
+            spec = c.get("/openapi.json").json()
+            assert spec["components"]["securitySchemes"]["HTTPBearer"] == {
+                "type": "http", "scheme": "bearer", "description": "the token the service was started with (--token)"}
+            assert {"HTTPBearer": []} in spec["paths"]["/v1/plans"]["post"]["security"]
+            assert "security" not in spec["paths"]["/livez"]["get"]
     finally:
         srv.stop()
 
@@ -291,6 +297,50 @@ def test_restart_keeps_maps_and_plans(tmp_path):
         srv.stop()
 
 
+def test_the_plan_list_names_outcomes_filters_and_pages(tmp_path):
+    import datetime
+
+    srv = Server(db=str(tmp_path / "l.db"))
+    try:
+        with srv.client() as c:
+            mid = upload_lot(c).json()["id"]
+            quick = dict(start=(2.0, 8.0, 0.0), goal=(6.0, 8.0, 0.0))  # the direct path is free
+            ids = [c.post("/v1/plans", json=plan_request(mid, "omni", {}, **quick)).json()["id"] for _ in range(2)]
+            off = c.post("/v1/plans", json=plan_request(mid, "omni", {}, start=(2.0, 8.0, 0.0), goal=(99.0, 8.0, 0.0)))
+            assert off.json()["status"] == "goal_outside_map"
+            listing = c.get("/v1/plans").json()
+            assert listing["total"] == 3 and listing["next"] is None
+            rows = {p["id"]: p for p in listing["plans"]}
+            assert rows[off.json()["id"]]["status"] == "goal_outside_map" and rows[off.json()["id"]]["error_code"] == 204
+            assert all(rows[i]["status"] == "exact" and rows[i]["error_code"] == 0 for i in ids)
+            for p in listing["plans"]:
+                assert p["created"].endswith("Z") and p["state"] == "done" and p["map_id"] == mid
+                created = datetime.datetime.fromisoformat(p["created"])
+                assert created.tzinfo is not None and created <= datetime.datetime.fromisoformat(p["finished"])
+                assert abs((datetime.datetime.now(datetime.timezone.utc) - created).total_seconds()) < 600
+            # newest first, a page at a time
+            page = c.get("/v1/plans", params={"limit": 2}).json()
+            assert [p["id"] for p in page["plans"]] == [off.json()["id"], ids[1]] and page["total"] == 3
+            rest = c.get(page["next"]).json()
+            assert [p["id"] for p in rest["plans"]] == [ids[0]] and rest["next"] is None
+            assert c.get("/v1/plans", params={"state": "failed"}).json()["total"] == 0
+            assert c.get("/v1/plans", params={"map_id": "nosuchmap"}).json()["plans"] == []
+            assert c.get("/v1/plans", params={"state": "nonsense"}).status_code == 422
+    finally:
+        srv.stop()
+
+
+def test_unknown_upload_form_fields_are_refused(server):
+    with server.client() as c:
+        r = c.post("/v1/maps", files=[("file", ("m.map", b"type octile\nheight 2\nwidth 2\nmap\n..\n..\n"))],
+                   data={"cell_size": "0.5", "cellsize": "0.5"})
+        assert r.status_code == 422 and r.json()["field"] == "cellsize" and "unknown form field" in r.json()["detail"]
+        assert "cell_size" in r.json()["detail"]
+        r = c.post("/v1/maps", files=[("file", ("m.map", b"type octile\nheight 2\nwidth 2\nmap\n..\n..\n"))],
+                   data={"cell_size": "0.5"})
+        assert r.status_code == 201
+
+
 def test_planners_robots_and_openapi(server):
     with server.client() as c:
         assert "RRTConnect" in c.get("/v1/planners").json()["planners"]
@@ -298,6 +348,14 @@ def test_planners_robots_and_openapi(server):
         assert models["reeds-shepp"]["parameters"]["turning_radius"]["unit"] == "m"
         spec = c.get("/openapi.json").json()
         assert "/v1/plans" in spec["paths"] and "/v1/maps" in spec["paths"]
+        post = spec["paths"]["/v1/plans"]["post"]
+        assert any(p["name"] == "prefer" and p["in"] == "header" for p in post["parameters"])
+        example = spec["components"]["schemas"]["PlanRequest"]["examples"][0]
+        assert example["robot"]["model"] == "reeds-shepp" and example["planner"] == "lattice"
+        assert "413" in spec["paths"]["/v1/maps"]["post"]["responses"]
+        assert spec["paths"]["/v1/maps"]["post"]["requestBody"]["content"]["multipart/form-data"]["schema"][
+            "required"] == ["file"]
+        assert "securitySchemes" not in spec.get("components", {})  # no token, no scheme
         assert c.get("/docs").status_code == 200
 
 
