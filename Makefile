@@ -12,10 +12,11 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test]'
 	touch $(STAMP)
 
-# numba's on-disk cache misses changes in another file a kernel calls: start afresh when any source changed
+# numba's on-disk cache misses changes in another file a kernel calls: drop the caches of the modules whose
+# source, or the source of a module they import, changed (tools/numba_cache.py)
 NUMBA_STAMP := $(VENV)/.numba-sources
-$(NUMBA_STAMP): $(shell find steering maps planner -name '*.py' 2>/dev/null) | $(STAMP)
-	find steering maps planner \( -name '*.nbi' -o -name '*.nbc' \) -delete
+$(NUMBA_STAMP): $(shell find steering maps planner -name '*.py' 2>/dev/null) tools/numba_cache.py | $(STAMP)
+	$(PY) tools/numba_cache.py $(NUMBA_STAMP).json
 	touch $(NUMBA_STAMP)
 
 # the main job: the planning service, with the example lot the project ships already stored (make run PORT=8080)
