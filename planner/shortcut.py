@@ -27,8 +27,8 @@ def shortcut(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, wo
     pose whose direct steering path is collision-free and cheaper than the way
     through the poses between, in one pass (its result is a fixed point); then,
     as OMPL's shortcutPath joins points inside its path's motions, again over
-    poses taken along the legs (DENSE_POSES of them along the path, again
-    while that gains, up to ROUNDS times).
+    poses taken along the legs (DENSE_POSES[k] of them along the path in
+    round k, while the rounds gain, up to ROUNDS of them).
     With an rng: random pairs instead, as many as time allows.  Stops at
     ``deadline`` (time.perf_counter seconds).  ``legs``: the path between each
     pair of consecutive poses (the steering function's own, or a lattice
@@ -63,10 +63,12 @@ def shortcut(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, wo
     return states, legs, checks
 
 
-#: poses along the path each refining round takes, and the rounds at most (48 poses, up to 8 rounds: at or below
-#: OMPL's PathSimplifier on 56 of 59 raw RRTConnect paths, median 0.96 - 0.99 of its cost, in 25 - 45 ms a path;
-#: doubling the poses each round cost ten times the time for less; bench/ompl_plan.py --simplify)
-DENSE_POSES, ROUNDS = 48, 8
+#: poses along the path a refining round takes, round after round in turn (other spacings give other joins), and
+#: the rounds at most; it stops when a round of each spacing in a row has gained nothing.  On the same 59 raw
+#: RRTConnect paths as OMPL's PathSimplifier it is at or below it on 56, median 0.95 - 0.98 of its cost, in 100 -
+#: 170 ms a path to OMPL's 21 - 42 ms (bench/ompl_plan.py --simplify; one spacing and 8 rounds: 0.96 - 0.99 in
+#: 25 - 45 ms, and up to 18 % dearer plans of the anytime lattice on tb3_sandbox)
+DENSE_POSES, ROUNDS = (48, 67, 96), 30
 
 
 def _refined(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, world: CollisionWorld,
@@ -74,21 +76,21 @@ def _refined(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, wo
     """Farthest joins over the waypoints, then over poses along the legs while that gains and time is left."""
     states, legs, checks = _farthest_joins(states, legs, sf, world, sampled, deadline)
     cost = sum(leg_costs(legs))
-    poses = DENSE_POSES
-    for _ in range(ROUNDS):
-        if time.perf_counter() >= deadline or cost <= 0:
+    stale = 0
+    for k in range(ROUNDS):
+        if time.perf_counter() >= deadline or cost <= 0 or stale == len(DENSE_POSES):
             break
         length = sum(p.length for p in legs)
-        dense, dense_legs, made = _densified(states, legs, sf, world, max(length / poses, 1e-3), deadline)
+        dense, dense_legs, made = _densified(states, legs, sf, world, max(length / DENSE_POSES[k % len(DENSE_POSES)],
+                                                                          1e-3), deadline)
         checks += made
-        if len(dense) == len(states):
-            break
         joined, joined_legs, made = _farthest_joins(dense, dense_legs, sf, world, sampled, deadline)
         checks += made
         new = sum(leg_costs(joined_legs))
         if new > cost - 1e-9 * max(1.0, cost):
-            break
-        states, legs, cost = joined, joined_legs, new
+            stale += 1
+            continue
+        states, legs, cost, stale = joined, joined_legs, new, 0
     return states, list(legs), checks
 
 
