@@ -41,14 +41,21 @@ def wrap_angles(theta: np.ndarray) -> np.ndarray:
     return np.where(inside, theta, np.mod(theta + math.pi, TWO_PI) - math.pi)
 
 
+#: the range of a physical parameter (SI units): a length of a micrometre to a thousand kilometres, a speed of a
+#: micrometre a second to a thousand kilometres a second.  Beyond it no robot is meant, and the arithmetic of the
+#: paths (a denormal speed, a radius of 1e-300 m) overflows or divides by almost nothing
+PHYSICAL_RANGE = (1e-6, 1e6)
+
+
 def positive(value: float, name: str) -> float:
-    """``value`` as a float, or SteeringError unless it is finite and > 0."""
+    """``value`` as a float, or SteeringError unless it is a number in PHYSICAL_RANGE."""
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise SteeringError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise SteeringError(f"{name} must be finite and > 0, got {value!r}")
+    lo, hi = PHYSICAL_RANGE
+    if not (lo <= v <= hi):  # also NaN
+        raise SteeringError(f"{name} must be between {lo:g} and {hi:g} (SI units), got {value!r}")
     return v
 
 

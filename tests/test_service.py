@@ -187,6 +187,19 @@ def test_bad_plan_requests_are_problem_json(server, kind, body, status, needle):
     assert needle in doc["detail"] and "Traceback" not in r.text
 
 
+@pytest.mark.parametrize("model,params,name", [
+    ("reeds-shepp", {"turning_radius": 1e-300}, "turning_radius"), ("reeds-shepp", {"speed": 1e-310}, "speed"),
+    ("dubins", {"turning_radius": 1e300}, "turning_radius"), ("diff-drive", {"v_max": 5e-324}, "v_max"),
+    ("diff-drive", {"omega_max": 0.0}, "omega_max")])
+def test_physical_parameters_outside_their_range_are_refused_by_name(server, lot_id, model, params, name):
+    # a denormal speed once reached native code and crashed the worker; now it is refused before any work
+    with server.client() as c:
+        r = c.post("/v1/plans", json=plan_request(lot_id, model, params))
+        assert r.status_code == 422, r.text
+        assert name in r.json()["detail"] and "between 1e-06 and 1e+06" in r.json()["detail"]
+        assert c.get("/livez").status_code == 200
+
+
 def test_bad_map_uploads(server):
     with server.client() as c:
         r = c.post("/v1/maps", files=[("file", ("m.yaml", b"image: missing.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n"))])
