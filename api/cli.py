@@ -436,7 +436,12 @@ def cmd_serve(args) -> int:
     own.setLevel(args.log_level.upper())
     own.propagate = False
     url = f"http://{args.host}:{args.port}"
-    app = create_app(db=args.db, workers=args.workers, token=args.token, limits=Limits(queue=args.queue))
+    import sqlite3
+
+    try:
+        app = create_app(db=args.db, workers=args.workers, token=args.token, limits=Limits(queue=args.queue))
+    except sqlite3.Error as e:  # a folder, a file that is not a database, a database another process broke
+        raise UsageError(f"--db {args.db}: cannot use it as the service's database ({e})") from None
     if args.example:
         from wheelplan import maps
 

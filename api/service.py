@@ -30,6 +30,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, PlainTextResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
 from wheelplan import maps
 from wheelplan.api.documents import failed_document, plan_document, stats_of
@@ -393,7 +394,18 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     @app.exception_handler(StarletteHTTPException)
     async def _h(request, e: StarletteHTTPException):
-        return problem_response(e.status_code, "Not found" if e.status_code == 404 else "HTTP error", str(e.detail))
+        title = {404: "Not found", 405: "Method not allowed"}.get(e.status_code, "HTTP error")
+        headers = getattr(e, "headers", None)
+        if e.status_code == 405:  # every method of every route at this path (Starlette names the first route's)
+            allowed = set()
+            for route in app.routes:
+                match, _ = route.matches({**request.scope, "method": "GET"})
+                if match != Match.NONE and getattr(route, "methods", None):
+                    allowed |= route.methods
+            headers = {"Allow": ", ".join(sorted(allowed))}
+            detail = f"{request.method} is not a method of {request.url.path[:200]}; it has {headers['Allow']}"
+            return problem_response(405, title, detail, headers=headers)
+        return problem_response(e.status_code, title, str(e.detail), headers=headers)
 
     @app.middleware("http")
     async def count(request: Request, call_next):

@@ -231,3 +231,22 @@ def test_solve_bad_lattice_flags_exit_2(tmp_path, args, needle):
     r = wheelplan("solve", LOT, "--robot", "diff-drive", "--start", "1.8,8.0,0", "--goal", "15.85,2.5,0",
                   "--planner", "lattice", *args)
     assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_serve_with_a_database_it_cannot_use_is_one_line_and_exit_2(tmp_path):
+    r = wheelplan("serve", "--db", str(tmp_path), "--port", "1")  # a folder
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.count("\n") == 1 and f"--db {tmp_path}" in r.stderr
+    bad = tmp_path / "not.db"
+    bad.write_bytes(b"this is not a database" * 100)
+    r = wheelplan("serve", "--db", str(bad), "--port", "1")
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "not.db" in r.stderr
+
+
+def test_solve_help_shows_defaults_and_what_is_required():
+    r = wheelplan("solve", "--help")
+    assert r.returncode == 0
+    text = " ".join(r.stdout.split())
+    assert "(default: lattice)" in text and "(default: 1.0)" in text  # the planner and the time limit
+    assert "required unless --scen gives it" in text and "reeds-shepp; default 1)" in text
+

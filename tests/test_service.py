@@ -200,6 +200,15 @@ def test_physical_parameters_outside_their_range_are_refused_by_name(server, lot
         assert c.get("/livez").status_code == 200
 
 
+def test_a_wrong_method_answers_405_with_every_allowed_method(server):
+    with server.client() as c:
+        r = c.request("TRACE", "/v1/maps")
+        assert r.status_code == 405 and r.headers["allow"] == "GET, POST"
+        assert r.headers["content-type"].startswith("application/problem+json") and "TRACE" in r.json()["detail"]
+        r = c.put("/v1/plans/abc")
+        assert r.status_code == 405 and r.headers["allow"] == "DELETE, GET"
+
+
 def test_bad_map_uploads(server):
     with server.client() as c:
         r = c.post("/v1/maps", files=[("file", ("m.yaml", b"image: missing.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n"))])
