@@ -13,14 +13,16 @@ plan's time (as a worker does for a new map); OMPL's RRTConnect with our
 shortcutting and BITstar with `--bit-limit` s through planner.solve.  Printed per map and robot:
 problems solved, median planning time of the first plan (the lattice's first
 improvement) and of the whole plan, the largest overrun of the time limit,
-the lattice's cost over BITstar's on the problems both solved (median, and how
-many at or below 1), and the map process's peak resident memory.  Every
+the lattice's cost over BITstar's on the problems both solved whose direct
+steering path is not free (every planner returns that one where it is; median,
+and how many at or below 1), and the map process's peak resident memory.  Every
 returned path is checked by the exact continuous check ('colliding').
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import resource
@@ -113,17 +115,21 @@ def one_map(name: str, args) -> None:
     world = CollisionWorld(m, FOOTPRINT)
     problems = pairs(m, world, args.pairs, np.random.default_rng(42))
     made = time.perf_counter() - t0
+    dump = {}
     for rname in args.robots.split(","):
         robot = ROBOTS[rname]
+        # a problem whose direct steering path is free needs no search: every planner returns that path
+        direct = [world.path_free(robot.steering.path(a, b)) for a, b in problems]
         rows = {"lattice": lattice_runs(m, robot, problems, args.limit),
                 "lattice w=1.5": lattice_runs(m, robot, problems, args.limit, heuristic_weight=1.5),
                 "RRTConnect+sc": solve_runs(m, world, robot, problems, "RRTConnect", args.limit)}
         if args.bit_limit > 0:
             rows["BITstar"] = solve_runs(m, world, robot, problems, "BITstar", args.bit_limit)
         bit = [r["cost"] for r in rows.get("BITstar", [{"cost": math.nan}] * len(problems))]
+        dump[rname] = {"direct": direct, **rows}
         for planner, res in rows.items():
             ok = [r for r in res if r["ok"]]
-            ratios = [r["cost"] / b for r, b in zip(res, bit) if r["ok"] and b == b]
+            ratios = [r["cost"] / b for r, b, d in zip(res, bit, direct) if r["ok"] and b == b and not d]
             mine = planner != "BITstar" and ratios
             bounds = [r["bound"] for r in ok if r["bound"] is not None]
             print(f"{name:13s} {rname:12s} {planner:14s} {len(ok):3d}/{len(res):<3d} "
@@ -134,9 +140,13 @@ def one_map(name: str, args) -> None:
                      if mine else f"{'':8s} {'':7s}")
                   + (f" {statistics.median(bounds):7.3f}" if bounds else f" {'':7s}")
                   + f" {sum(r['colliding'] for r in res):5d}", flush=True)
+    if args.json:
+        with open(f"{args.json}.{name}.json", "w") as f:
+            json.dump(dump, f)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"{name:13s} {m.occupied.shape[1]} x {m.occupied.shape[0]} cells at {m.resolution:g} m; map, world and "
-          f"problems made in {made:.1f} s; peak RSS of the lattice's process {peak:.0f} MiB", flush=True)
+          f"problems made in {made:.1f} s; peak RSS of the lattice's process {peak:.0f} MiB; direct path free on "
+          + ", ".join(f"{sum(d['direct'])} ({r})" for r, d in dump.items()), flush=True)
 
 
 def main():
@@ -146,6 +156,7 @@ def main():
     ap.add_argument("--robots", default=",".join(ROBOTS))
     ap.add_argument("--limit", type=float, default=5.0)
     ap.add_argument("--bit-limit", type=float, default=10.0, help="0: no BITstar")
+    ap.add_argument("--json", help="also write each map's rows to JSON.MAP.json")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # a map's own process
     args = ap.parse_args()
     if args.one:
