@@ -11,6 +11,7 @@ import asyncio
 import urllib.parse
 import contextlib
 import hmac
+import json
 import logging
 import math
 import os
@@ -27,8 +28,9 @@ import shapely
 from fastapi import Depends, FastAPI, Header, Query, Request, Security
 from fastapi.security import HTTPBearer
 from fastapi.exceptions import RequestValidationError
+from fastapi.routing import APIRoute
 from fastapi.responses import JSONResponse, PlainTextResponse, Response
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
@@ -308,6 +310,107 @@ class Metrics:
         return "\n".join(lines) + "\n"
 
 
+class BodyTooLarge(Exception):
+    """A request body went past its cap while it was read."""
+
+    def __init__(self, cap: int):
+        self.cap = cap
+
+
+class BodyLimit:
+    """ASGI middleware: every request body capped while it streams in (chunked bodies too, which declare no
+    length): a declared Content-Length over the cap is answered 413 before a byte is read; a body that grows past
+    it stops being read at once (BodyTooLarge, answered 413 by the application)."""
+
+    def __init__(self, app, cap: int):
+        self.app, self.cap = app, cap
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        declared = dict(scope.get("headers") or ()).get(b"content-length", b"")
+        if declared.isdigit() and int(declared) > self.cap:
+            response = problem_response(413, "Request too large", f"{int(declared)} bytes is over the limit of "
+                                        f"{self.cap}")
+            return await response(scope, receive, send)
+        seen = 0
+
+        async def limited():
+            nonlocal seen
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > self.cap:
+                    raise BodyTooLarge(self.cap)
+            return message
+
+        return await self.app(scope, limited, send)
+
+
+class OffLoopJSON(Request):
+    """A request whose JSON body is decoded in a thread: a large body (an inline map) does not hold up the event
+    loop, and /livez answers meanwhile."""
+
+    async def json(self):
+        if not hasattr(self, "_json"):
+            body = await self.body()
+            self._json = await asyncio.to_thread(json.loads, body) if len(body) > OFF_LOOP_BYTES else json.loads(body)
+        return self._json
+
+
+#: JSON bodies larger than this are decoded in a thread
+OFF_LOOP_BYTES = 256 * 1024
+
+
+class OffLoopRoute(APIRoute):
+    """The routes' requests are OffLoopJSON."""
+
+    def get_route_handler(self):
+        handler = super().get_route_handler()
+
+        async def route(request: Request):
+            return await handler(OffLoopJSON(request.scope, request.receive))
+
+        return route
+
+
+async def validated_body(request: Request, model: type[BaseModel]) -> BaseModel:
+    """The request's JSON body as ``model``, decoded and validated in a thread when it is large (an inline map);
+    what is wrong raised as FastAPI's RequestValidationError, as FastAPI's own validation raises it."""
+    raw = await request.body()
+    if not raw:
+        raise RequestValidationError([{"type": "missing", "loc": ("body",), "msg": "Field required"}])
+    try:
+        body = await request.json()
+    except json.JSONDecodeError as e:
+        raise RequestValidationError([{"type": "json_invalid", "loc": ("body", e.pos), "msg": "JSON decode error",
+                                       "ctx": {"error": e.msg}}]) from None
+    try:
+        if len(raw) > OFF_LOOP_BYTES:
+            return await asyncio.to_thread(model.model_validate, body)
+        return model.model_validate(body)
+    except ValidationError as e:
+        raise RequestValidationError([{**err, "loc": ("body", *err["loc"])} for err in e.errors()]) from None
+
+
+def with_schemas(app: FastAPI, *models: type[BaseModel]) -> None:
+    """Put ``models`` (and the models they use) in the app's OpenAPI components, for the routes that read their
+    bodies themselves (validated_body) and name them by $ref."""
+    make = app.openapi
+
+    def openapi():
+        if app.openapi_schema is None:
+            spec = make()
+            schemas = spec.setdefault("components", {}).setdefault("schemas", {})
+            for m in models:
+                js = m.model_json_schema(ref_template="#/components/schemas/{model}")
+                schemas.update(js.pop("$defs", {}))
+                schemas[m.__name__] = js
+        return app.openapi_schema
+
+    app.openapi = openapi
+
+
 def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = None, limits: Limits | None = None,
                fault_hook: bool = False) -> FastAPI:
     """The service.  ``fault_hook`` (tests only): a plan request with header 'X-Wheelplan-Fault: segfault' crashes its worker."""
@@ -340,6 +443,13 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     app = FastAPI(title="wheelplan", version="1.0", lifespan=lifespan, responses=ERRORS,
                   description="Motion planning for wheeled robots. Units are SI; poses are [x m, y m, theta rad] in the map frame.")
+    app.router.route_class = OffLoopRoute
+    with_schemas(app, PlanRequest)
+    app.add_middleware(BodyLimit, cap=limits.upload_bytes)
+
+    @app.exception_handler(BodyTooLarge)
+    async def _big(request, e: BodyTooLarge):
+        return problem_response(413, "Request too large", f"the body went past the limit of {e.cap} bytes")
 
     def check_token(request: Request) -> None:
         scheme, _, given = request.headers.get("authorization", "").partition(" ")
@@ -394,6 +504,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     @app.exception_handler(StarletteHTTPException)
     async def _h(request, e: StarletteHTTPException):
+        if isinstance(e.__cause__, BodyTooLarge):  # FastAPI wraps what stops its reading of a body in a 400
+            return await _big(request, e.__cause__)
         title = {404: "Not found", 405: "Method not allowed"}.get(e.status_code, "HTTP error")
         headers = getattr(e, "headers", None)
         if e.status_code == 405:  # every method of every route at this path (Starlette names the first route's)
@@ -488,14 +600,14 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         ctype = request.headers.get("content-type", "")
         if ctype.startswith("application/json"):
             try:
-                grid = OccupancyGrid.model_validate(await request.json())
+                grid = await asyncio.to_thread(OccupancyGrid.model_validate, await request.json())
             except ValueError as e:
                 if isinstance(e, Exception) and hasattr(e, "errors"):
                     err = e.errors()[0]
                     loc = ".".join(str(x) for x in err["loc"])
                     raise Problem9457(422, "Invalid map", f"{loc}: {err['msg']}", loc) from None
                 raise Problem9457(400, "Invalid JSON", str(e)) from None
-            m = grid_from_msg(grid, limits.map_cells)
+            m = await asyncio.to_thread(grid_from_msg, grid, limits.map_cells)
             return _store_map(m, grid.name or "occupancy grid")
         if not ctype.startswith("multipart/form-data"):
             raise Problem9457(415, "Unsupported media type", "send multipart/form-data files or an application/json OccupancyGrid")
@@ -622,14 +734,18 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                 state["pending"] -= 1
                 cancels.pop(pid, None)
 
-    @app.post("/v1/plans", dependencies=[Depends(auth)],
+    plan_body = {"requestBody": {"required": True, "content": {
+        "application/json": {"schema": {"$ref": "#/components/schemas/PlanRequest"}}}}}
+
+    @app.post("/v1/plans", dependencies=[Depends(auth)], openapi_extra=plan_body,
               responses={200: {"model": PlanDocument, "description": "the plan (or nav_msgs/Path with ?format=nav_msgs)"},
                          202: {"description": "accepted, poll Location"}})
-    async def create_plan(req: PlanRequest, request: Request, format: Literal["plan", "nav_msgs"] = "plan",
+    async def create_plan(request: Request, format: Literal["plan", "nav_msgs"] = "plan",
                           prefer: str | None = Header(None, description="'respond-async': answer 202 at once, with "
                                                       "Location: /v1/plans/{id} to poll (RFC 7240)")):
         """Plan; with 'Prefer: respond-async' answers 202 at once with Location: /v1/plans/{id}."""
-        problem, map_id = _problem(req)
+        req = await validated_body(request, PlanRequest)
+        problem, map_id = await asyncio.to_thread(_problem, req)  # an inline map becomes a grid off the loop
         fault = request.headers.get("x-wheelplan-fault") if fault_hook else None
         with lock:
             if state["pending"] >= limits.queue:

@@ -73,6 +73,47 @@ def requests_for(n, mid):
     return out
 
 
+def livez_during_big_bodies(url: str) -> None:
+    """/livez latency while the service takes a large inline-map plan (about 12 MB of JSON, 4 million cells) and a
+    60 MB chunked body (refused at the cap while it streams), beside /livez alone."""
+    import threading
+
+    def probe(stop, out):
+        with httpx.Client(base_url=url, timeout=30) as c:
+            while not stop.is_set():
+                t0 = time.perf_counter()
+                c.get("/livez")
+                out.append(time.perf_counter() - t0)
+
+    grid = {"info": {"resolution": 0.05, "width": 2000, "height": 2000}, "data": [0] * 4_000_000}
+    big = {"map": grid, "robot": {"model": "omni"}, "start": [1, 1, 0], "goal": [90, 90, 0], "time_limit": 1.0}
+
+    def chunked():
+        for _ in range(60):
+            yield b" " * (1 << 20)
+
+    def inline(c):
+        return c.post("/v1/plans", json=big).status_code
+
+    def stream(c):
+        return c.post("/v1/plans", content=chunked(), headers={"content-type": "application/json"}).status_code
+
+    for label, send in (("alone", None), ("4M-cell inline map", inline), ("60 MB chunked body", stream)):
+        stop, lat = threading.Event(), []
+        t = threading.Thread(target=probe, args=(stop, lat))
+        t.start()
+        status = "-"
+        with httpx.Client(base_url=url, timeout=120) as c:
+            if send is None:
+                time.sleep(1.0)
+            else:
+                status = send(c)
+        stop.set()
+        t.join()
+        print(f"/livez while {label:20s} (answer {status}): max {max(lat) * 1e3:6.1f} ms, p50 "
+              f"{statistics.median(lat) * 1e3:5.1f} ms over {len(lat)} probes", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--requests", type=int, default=64)
@@ -129,6 +170,7 @@ def main():
             print(f"{clients:7d} {len(reqs) / wall:8.1f} {p50 * 1e3:8.1f} {p99 * 1e3:8.1f} {errors:7d} "
                   f"{cpu / len(reqs) * 1e3:19.1f}", flush=True)
         print(f"overhead per request at 1 client (HTTP p50 - in-process median): {(p50_one - inproc_med) * 1e3:.1f} ms")
+        livez_during_big_bodies(url)
         server.terminate()
         server.wait(10)
 

@@ -120,3 +120,31 @@ def test_a_stored_row_with_non_finite_numbers_does_not_break_the_listing(tmp_pat
             assert row["occupancy"] is None and c.get(f"/v1/maps/{mid}").status_code == 200
     finally:
         srv.stop()
+
+
+def test_every_body_is_capped_while_it_streams_and_nothing_of_it_is_stored(tmp_path):
+    from wheelplan.api.service import Limits
+
+    srv = Server(db=str(tmp_path / "cap.db"), limits=Limits(upload_bytes=1 << 20))
+    try:
+        with srv.client() as c:
+            def chunks(n):  # a chunked body declares no length
+                for _ in range(n):
+                    yield b"x" * (1 << 16)
+
+            for path in ("/v1/maps", "/v1/plans"):
+                r = c.post(path, content=chunks(64), headers={"content-type": "application/json"})
+                assert r.status_code == 413 and "limit of 1048576 bytes" in r.json()["detail"], r.text
+                r = c.post(path, content=b" " * (2 << 20), headers={"content-type": "application/json"})
+                assert r.status_code == 413 and "2097152 bytes is over the limit" in r.json()["detail"], r.text
+            files = [("file", ("big.map", b"type octile\nheight 2\nwidth 2\nmap\n" + b"." * (2 << 20)))]
+            assert c.post("/v1/maps", files=files).status_code == 413
+            assert c.get("/v1/maps").json()["maps"] == [] and c.get("/v1/plans").json()["total"] == 0
+            # under the cap, an inline map plans as before (decoded and validated off the event loop)
+            grid = {"info": {"resolution": 0.1, "width": 300, "height": 300}, "data": [0] * 90_000}
+            r = c.post("/v1/plans", json={"map": grid, "robot": {"model": "omni"}, "start": [1, 1, 0],
+                                          "goal": [20, 20, 0], "time_limit": 1})
+            assert r.status_code == 200 and r.json()["status"] == "exact"
+            assert c.get("/livez").status_code == 200
+    finally:
+        srv.stop()
