@@ -438,8 +438,14 @@ def cmd_serve(args) -> int:
     url = f"http://{args.host}:{args.port}"
     import sqlite3
 
+    for flag, value in (("--max-cells", args.max_cells), ("--max-body-mb", args.max_body_mb), ("--queue", args.queue),
+                        ("--workers", args.workers)):
+        if not value > 0:
+            raise UsageError(f"{flag} must be > 0, got {value}")
     try:
-        app = create_app(db=args.db, workers=args.workers, token=args.token, limits=Limits(queue=args.queue))
+        app = create_app(db=args.db, workers=args.workers, token=args.token,
+                         limits=Limits(queue=args.queue, map_cells=args.max_cells,
+                                       upload_bytes=int(args.max_body_mb * 1024 * 1024)))
     except sqlite3.Error as e:  # a folder, a file that is not a database, a database another process broke
         raise UsageError(f"--db {args.db}: cannot use it as the service's database ({e})") from None
     if args.example:
@@ -522,6 +528,8 @@ def make_parser() -> argparse.ArgumentParser:
     sv.add_argument("--db", default="wheelplan.db", help="SQLite file of stored maps and plans")
     sv.add_argument("--workers", type=int, default=2, help="plans at once")
     sv.add_argument("--queue", type=int, default=64, help="plans queued or running before 429")
+    sv.add_argument("--max-cells", type=int, default=16_000_000, help="cells a map may have (413 beyond)")
+    sv.add_argument("--max-body-mb", type=float, default=64.0, help="MiB a request body may have (413 beyond)")
     sv.add_argument("--token", help="require 'Authorization: Bearer TOKEN' (all but /livez and /readyz)")
     sv.add_argument("--example", help="a map file to store at start-up if it is not stored yet")
     sv.add_argument("--log-level", choices=("critical", "error", "warning", "info", "debug"), default="info",

@@ -59,6 +59,21 @@ def save_map_picture(m: Map, out: str, title: str | None = None) -> None:
         plt.close(fig)
 
 
+#: the colour of turning in place (start and goal are green and purple)
+SPIN = "tab:orange"
+
+
+def cusp_poses(path) -> list[tuple]:
+    """The poses where the path changes gear: between consecutive translating segments of opposite directions."""
+    out, last = [], None
+    for seg in path.segments:
+        if seg.length > 0:
+            if last is not None and last.direction != seg.direction:
+                out.append(seg.start)
+            last = seg
+    return out
+
+
 def _arrow(ax, pose, color, label):
     import math
 
@@ -69,15 +84,16 @@ def _arrow(ax, pose, color, label):
 
 
 def save_plan_picture(problem, result, out: str, step: float = 0.02) -> None:
-    """The map, the path coloured by gear (forward blue, reverse red, turning in place green), footprint
-    outlines along it, start and goal arrows, and the numbers in a caption; to ``out`` (.png or .svg)."""
+    """The map, the path coloured by gear (forward blue, reverse red, turning in place orange), cusps marked,
+    footprint outlines along it, start and goal arrows (and the end of a path that stops short), a legend beside
+    the map, and the numbers in a caption; to ``out`` (.png or .svg)."""
     ext = os.path.splitext(out)[1].lower()
     if ext not in FORMATS:
         raise ValueError(f"the picture must be .png or .svg, got {out!r}")
     m = problem.map
     xmin, ymin, xmax, ymax = m.bounds
     aspect = (ymax - ymin) / (xmax - xmin)
-    fig, ax = plt.subplots(figsize=(9, max(3.5, min(12.0, 9 * aspect + 1.2))))
+    fig, ax = plt.subplots(figsize=(10.5, max(3.5, min(12.0, 9 * aspect + 1.2))))  # the legend beside the map
     try:
         draw_map(ax, m)
         fp = problem.robot.footprint
@@ -91,7 +107,7 @@ def save_plan_picture(problem, result, out: str, step: float = 0.02) -> None:
 
                 n = max(2, int(np.ceil(max(seg.length, abs(seg.angle) * fp.circumscribed_radius) / step)) + 1)
                 q = twist_poses(*seg.start, *seg.twist, np.linspace(0, seg.duration, n))
-                color = "tab:green" if seg.length == 0 else ("tab:blue" if seg.direction > 0 else "tab:red")
+                color = SPIN if seg.length == 0 else ("tab:blue" if seg.direction > 0 else "tab:red")
                 ax.plot(q[:, 0], q[:, 1], color=color, linewidth=1.6)
                 # footprint outlines every `spacing` metres of travel (and at each turn in place)
                 s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(q[:, :2], axis=0).T))]) + total
@@ -100,9 +116,10 @@ def save_plan_picture(problem, result, out: str, step: float = 0.02) -> None:
                         x, y = fp.at(q[i]).exterior.xy
                         ax.plot(x, y, color=color, linewidth=0.5, alpha=0.6)
                         next_outline = s[i] + spacing
-                if seg.length == 0:
+                if seg.length == 0:  # a turn in place: its outline, and a spot to see it by
                     x, y = fp.at(q[-1]).exterior.xy
                     ax.plot(x, y, color=color, linewidth=0.5, alpha=0.6)
+                    ax.plot([q[-1][0]], [q[-1][1]], "o", color=SPIN, markersize=4)
                 total = s[-1]
         for pose, color, label in ((problem.start, "tab:green", "start"), (problem.goal, "tab:purple", "goal")):
             x, y = fp.at(pose).exterior.xy
@@ -110,13 +127,22 @@ def save_plan_picture(problem, result, out: str, step: float = 0.02) -> None:
             _arrow(ax, pose, color, label)
         ax.plot([], [], color="tab:blue", label="forward")
         ax.plot([], [], color="tab:red", label="reverse")
-        ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+        if path is not None and path.segments:
+            if any(seg.length == 0 for seg in path.segments):
+                ax.plot([], [], color=SPIN, label="turn in place")
+            cusps = cusp_poses(path)
+            if cusps:
+                ax.plot([c[0] for c in cusps], [c[1] for c in cusps], "X", color="black", markersize=7,
+                        label=f"cusp{'s' if len(cusps) > 1 else ''} (gear change)")
+            if str(result.status) == "approximate":
+                ax.plot([path.end[0]], [path.end[1]], "s", color="black", markersize=6, label="end (short of the goal)")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, framealpha=0.8, borderaxespad=0.0)
         if path is not None:
             st = result.stats
             wall = f", {st.wall_time * 1000:.0f} ms in all" if st.wall_time > st.planning_time else ""
             caption = (f"{result.status} | {problem.robot.model}, {result.planner or problem.planner} | cost {path.cost:.2f}, "
                        f"length {path.length:.2f} m, {path.duration:.2f} s, {path.cusps} cusp"
-                       f"{'' if path.cusps == 1 else 's'} | planned in {st.planning_time * 1000:.0f} ms{wall}"
+                       f"{'' if path.cusps == 1 else 's'}\nplanned in {st.planning_time * 1000:.0f} ms{wall}"
                        f"{anytime_summary(st, ' | ')}")
         else:
             caption = f"{result.status}: {result.reason}"

@@ -57,8 +57,12 @@ PLAN_STATE = {Outcome.CANCELLED: "cancelled", Outcome.CRASHED: "failed", Outcome
 
 @dataclass
 class Limits:
+    """What one request may ask of the service: ``upload_bytes`` any request body (bytes), ``map_cells`` a map's
+    cells (16 million: 4,000 x 4,000, the largest maps the planners are benchmarked on), ``time_limit`` a plan's
+    seconds, ``poses`` an answer's poses, ``queue`` the plans queued or running."""
+
     upload_bytes: int = 64 * 1024 * 1024
-    map_cells: int = 50_000_000
+    map_cells: int = 16_000_000
     time_limit: float = 60.0
     poses: int = 200_000
     queue: int = 64

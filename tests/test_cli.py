@@ -250,3 +250,15 @@ def test_solve_help_shows_defaults_and_what_is_required():
     assert "(default: lattice)" in text and "(default: 1.0)" in text  # the planner and the time limit
     assert "required unless --scen gives it" in text and "reeds-shepp; default 1)" in text
 
+
+def test_the_picture_marks_each_cusp_where_the_gear_changes():
+    from wheelplan.api.render import cusp_poses
+    from wheelplan.steering import ReedsShepp
+
+    for goal in ((0.0, 1.0, 0.0), (0.0, 0.3, 3.0), (-1.0, 0.2, 0.5), (2.0, 0.0, 0.0)):
+        p = ReedsShepp(1.0).path((0.0, 0.0, 0.0), goal)
+        marks = cusp_poses(p)
+        moving = [s for s in p.segments if s.length > 0]
+        flips = [b.start for a, b in zip(moving, moving[1:]) if a.direction != b.direction]
+        assert marks == flips and len(marks) == p.cusps
+
