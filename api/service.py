@@ -649,7 +649,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             try:
                 m = await asyncio.to_thread(maps.load, os.path.join(d, main), **options)
             except ValueError as e:  # MapFormatError and the readers' others: named by the upload, not our path
-                raise Problem9457(422, "Invalid map", str(e).replace(os.path.join(d, ""), "").replace(d, ""),
+                status, title = (413, "Map too large") if isinstance(e, maps.MapTooLarge) else (422, "Invalid map")
+                raise Problem9457(status, title, str(e).replace(os.path.join(d, ""), "").replace(d, ""),
                                   "file") from None
         return _store_map(m, main)
 

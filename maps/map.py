@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wheelplan.maps.errors import MapFormatError
+from wheelplan.maps.errors import MapFormatError, MapTooLarge
 
 #: default largest grid a loader accepts (cells)
 MAX_CELLS = 50_000_000
@@ -83,4 +83,4 @@ def check_cells(h: int, w: int, source: str, max_cells: int) -> None:
     if h <= 0 or w <= 0:
         raise MapFormatError(f"{source}: the map is empty ({w} x {h} cells)")
     if h * w > max_cells:
-        raise MapFormatError(f"{source}: {w} x {h} = {w * h} cells is over the limit of {max_cells} (max_cells=)")
+        raise MapTooLarge(f"{source}: {w} x {h} = {w * h} cells is over the limit of {max_cells} (the max_cells option)")

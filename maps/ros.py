@@ -9,7 +9,7 @@ import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
 
-from wheelplan.maps.errors import MapFormatError
+from wheelplan.maps.errors import MapFormatError, MapTooLarge
 from wheelplan.maps.files import read_text
 from wheelplan.maps.map import MAX_CELLS, Map, check_cells
 
@@ -42,7 +42,9 @@ def read_image(path: str, max_cells: int = MAX_CELLS) -> np.ndarray:
                 rgb = np.asarray(im.convert("RGB"), dtype=np.float64)
                 a = np.round(rgb.mean(axis=2)).astype(np.uint8)
     except Image.DecompressionBombError:
-        raise MapFormatError(f"{path}: the image claims more pixels than the limit of {max_cells} cells") from None
+        raise MapTooLarge(f"{path}: the image claims more pixels than the limit of {max_cells} cells") from None
+    except MapFormatError:
+        raise
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as e:
         raise MapFormatError(f"{path}: not a readable image ({e})") from None
     return a

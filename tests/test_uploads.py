@@ -148,3 +148,80 @@ def test_every_body_is_capped_while_it_streams_and_nothing_of_it_is_stored(tmp_p
             assert c.get("/livez").status_code == 200
     finally:
         srv.stop()
+
+
+def _png(width: int, height: int) -> bytes:
+    """A PNG whose header claims width x height pixels, with one small zlib stream: a decompression bomb's shape."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    rows = zlib.compress(b"\x00" + b"\xff" * 64, 9)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", rows) + chunk(b"IEND", b"")
+
+
+def _corpus(secret: str) -> list:
+    """(label, multipart files) of hostile uploads: each must be refused with a 4xx problem document."""
+    secret_name = os.path.basename(secret)
+    nested = b"[" * 100_000 + b"]" * 100_000
+    laughs = (b'<?xml version="1.0"?><!DOCTYPE s [<!ENTITY a "aaaaaaaaaa">' +
+              b"".join(b'<!ENTITY %s "%s">' % (chr(98 + i).encode(), (b"&" + chr(97 + i).encode() + b";") * 10)
+                       for i in range(8)) + b']><svg xmlns="http://www.w3.org/2000/svg"><text>&i;</text></svg>')
+    return [
+        ("absolute image path", [("file", ("m.yaml", YAML % secret.encode()))]),
+        ("traversal image path", [("file", ("m.yaml", YAML % (b"../../../../../../" + secret.lstrip("/").encode())))]),
+        ("a server file by its name", [("file", ("m.yaml", YAML % secret_name.encode()))]),
+        ("a traversal file name", [("file", ("../../../../etc/m.yaml", YAML % b"/etc/passwd"))]),
+        ("YAML python tag", [("file", ("m.yaml", b"image: !!python/object/apply:os.system ['true']\nresolution: 0.1\n"
+                                       b"origin: [0, 0, 0]\n"))]),
+        ("YAML non-finite resolution", [("file", ("m.yaml", b"image: m.pgm\nresolution: .nan\norigin: [0, 0, 0]\n")),
+                                        ("file", ("m.pgm", b"P5\n2 2\n255\n" + b"\xff" * 4))]),
+        ("XXE", [("file", ("m.svg", b'<?xml version="1.0"?><!DOCTYPE s [<!ENTITY x SYSTEM "file://' + secret.encode()
+                           + b'">]><svg xmlns="http://www.w3.org/2000/svg"><text>&x;</text></svg>'))]),
+        ("external DTD", [("file", ("m.svg", b'<?xml version="1.0"?><!DOCTYPE svg SYSTEM "file:///etc/passwd">'
+                                    b'<svg xmlns="http://www.w3.org/2000/svg"/>'))]),
+        ("entity bomb", [("file", ("m.svg", laughs))]),
+        ("SVG scale inf", [("file", ("m.svg", b'<svg xmlns="http://www.w3.org/2000/svg"><g transform="scale(1e308)">'
+                                     b'<rect x="0" y="0" width="1e308" height="1e308"/></g></svg>'))]),
+        ("GeoJSON 1e308", [("file", ("m.geojson", json.dumps({"type": "Polygon", "coordinates": [
+            [[0, 0], [1e308, 0], [1e308, 1e308], [0, 0]]]}).encode()))]),
+        ("WKT nan", [("file", ("m.wkt", b"POLYGON ((0 0, nan 0, 1 1, 0 0))"))]),
+        ("deep nesting", [("file", ("m.geojson", nested))]),
+        ("PNG bomb header", [("file", ("m.png", _png(100_000, 100_000)))]),
+        ("PNG over the cell cap", [("file", ("m.png", _png(6_000, 6_000)))]),
+        ("PGM bomb header", [("file", ("m.pgm", b"P5\n100000 100000\n255\n" + b"\x00" * 64))]),
+        ("MovingAI vast", [("file", ("m.map", b"type octile\nheight 1000000000\nwidth 1000000000\nmap\n..\n"))]),
+        ("garbage", [("file", ("m.yaml", os.urandom(4096)))]),
+    ]
+
+
+def test_hostile_uploads_are_refused_read_no_server_file_and_store_nothing(tmp_path, secret):
+    import resource
+
+    srv = Server(db=str(tmp_path / "fuzz.db"), workers=1)
+    marker = open(secret, "rb").read()[-64:]  # bytes of the server's file that no answer may carry
+    try:
+        with srv.client() as c:
+            peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+            for label, files in _corpus(secret):
+                r = c.post("/v1/maps", files=files)
+                assert 400 <= r.status_code < 500, (label, r.status_code, r.text[:300])
+                too_large = label in ("PNG bomb header", "PNG over the cell cap", "PGM bomb header", "MovingAI vast",
+                                      "GeoJSON 1e308")
+                assert (r.status_code == 413) == too_large, (label, r.status_code)  # over a limit, or unreadable
+                assert r.headers["content-type"].startswith("application/problem+json"), label
+                doc = r.json()
+                assert doc["status"] == r.status_code and doc["detail"], label
+                for server_path in (tempfile.gettempdir(), "/work", "/root", os.path.dirname(secret), "/etc/passwd"):
+                    assert server_path not in r.text, (label, r.text[:300])
+                assert marker not in r.content and b"root:x:" not in r.content, label
+            # memory: bounded (the bombs are refused from their headers, before they are decoded)
+            grown = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - peak) / 1024
+            assert grown < 512, f"the process's peak memory grew by {grown:.0f} MiB"
+            assert c.get("/v1/maps").json()["maps"] == []  # nothing stored from a refused upload
+            assert c.get("/livez").status_code == 200
+    finally:
+        srv.stop()
