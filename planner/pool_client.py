@@ -14,6 +14,7 @@ use (or by :func:`start`) and restarted if it dies.
 from __future__ import annotations
 
 import atexit
+import glob
 import os
 import pickle
 import select
@@ -46,7 +47,32 @@ class Cancelled(Exception):
     """The caller cancelled the plan."""
 
 
+def _sweep_stale_dirs() -> None:
+    """Remove the socket folders of zygotes that are gone (a service killed with SIGKILL leaves its folder): a
+    folder of ours whose socket refuses connections, or that has had no socket for longer than a start-up."""
+    for d in glob.glob(os.path.join(tempfile.gettempdir(), "wheelplan-*")):
+        try:
+            info = os.stat(d)
+            if info.st_uid != os.getuid():
+                continue
+            if not os.path.exists(os.path.join(d, "zygote.sock")):
+                stale = time.time() - info.st_mtime > STARTUP  # else a zygote still starting
+            else:
+                with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+                    s.settimeout(0.5)
+                    try:
+                        s.connect(os.path.join(d, "zygote.sock"))
+                        stale = False  # a live zygote (another service's)
+                    except ConnectionRefusedError:
+                        stale = True
+        except OSError:  # gone meanwhile, unreadable, or a zygote too busy to answer: leave it
+            continue
+        if stale:
+            shutil.rmtree(d, ignore_errors=True)
+
+
 def _start_zygote() -> dict:
+    _sweep_stale_dirs()
     env = dict(os.environ)
     env["NUMBA_THREADING_LAYER"] = "workqueue"  # fork-safe, unlike GNU OpenMP
     tmp = tempfile.mkdtemp(prefix="wheelplan-")

@@ -201,9 +201,24 @@ def _fork_worker(listener: socket.socket, conn: socket.socket, workers: dict) ->
 
 def _close_inherited(listener: socket.socket, workers: dict, *more: socket.socket) -> None:
     """In a fresh fork: close the zygote's listener, its ends of the workers' lines (held open here, a
-    line would not close when the zygote leaves) and ``more``."""
+    line would not close when the zygote leaves) and ``more``; and die with the zygote (a plan whose service and
+    zygote were killed has nobody to answer: it must not run on to its limit)."""
     for f in (listener, *(w["ctl"] for w in workers.values()), *more):
         f.close()
+    _die_with_parent()
+
+
+def _die_with_parent() -> None:
+    """Ask Linux to send this process SIGKILL when its parent (the zygote's main thread, which forks) ends."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+        if os.getppid() == 1:  # the zygote ended before the call: nobody to plan for
+            os._exit(0)
+    except (OSError, AttributeError):  # not Linux: the zygote's closing of the lines still ends idle workers
+        pass
 
 
 def _hand_over(w: dict, conn: socket.socket, raw: bytes) -> bool:

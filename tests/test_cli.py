@@ -5,6 +5,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -262,3 +263,89 @@ def test_the_picture_marks_each_cusp_where_the_gear_changes():
         flips = [b.start for a, b in zip(moving, moving[1:]) if a.direction != b.direction]
         assert marks == flips and len(marks) == p.cusps
 
+
+
+def _descendants(pid: int) -> list[int]:
+    out = []
+    for p in os.listdir("/proc"):
+        if p.isdigit():
+            try:
+                if int(open(f"/proc/{p}/stat").read().rsplit(")", 1)[1].split()[1]) == pid:
+                    out += [int(p), *_descendants(int(p))]
+            except (OSError, ValueError, IndexError):
+                pass
+    return out
+
+
+def _running(pid: int) -> bool:
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_a_service_killed_with_sigkill_leaves_no_planning_process(tmp_path):
+    import signal
+    import socket
+
+    import httpx
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    proc = subprocess.Popen(_command() + ["serve", "--port", str(port), "--db", str(tmp_path / "k.db"), "--example", LOT,
+                                          "--log-level", "warning"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(1200):
+            try:
+                if httpx.get(url + "/readyz").json()["planning"] == "ready":
+                    break
+            except (httpx.HTTPError, ValueError):
+                pass
+            time.sleep(0.1)
+        mid = httpx.get(url + "/v1/maps").json()["maps"][0]["id"]
+        body = {"map_id": mid, "robot": {"model": "reeds-shepp", "turning_radius": 2.5}, "start": [1.8, 8, 0],
+                "goal": [15.85, 1.5, 1.57], "time_limit": 30, "planner": "BITstar"}  # runs its whole limit
+        assert httpx.post(url + "/v1/plans", json=body, headers={"Prefer": "respond-async"}).status_code == 202
+        for _ in range(100):  # the zygote and the plan's fork
+            kids = _descendants(proc.pid)
+            if len(kids) >= 2:
+                break
+            time.sleep(0.1)
+        assert len(kids) >= 2, kids
+    finally:
+        proc.kill()
+        proc.wait()
+    for _ in range(50):
+        alive = [k for k in kids if _running(k)]
+        if not alive:
+            break
+        time.sleep(0.1)
+    for k in alive:
+        os.kill(k, signal.SIGKILL)
+    assert not alive, f"planning processes ran on after the service was killed: {alive}"
+
+
+def test_socket_folders_of_dead_zygotes_are_swept(tmp_path, monkeypatch):
+    import socket
+    import tempfile
+
+    from wheelplan.planner import pool_client
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    dead, live, starting = (tmp_path / f"wheelplan-{n}" for n in ("dead", "live", "starting"))
+    for d in (dead, live, starting):
+        d.mkdir()
+    gone = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    gone.bind(str(dead / "zygote.sock"))
+    gone.close()  # bound, then its process went: connections are refused
+    listening = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    listening.bind(str(live / "zygote.sock"))
+    listening.listen(1)
+    try:
+        pool_client._sweep_stale_dirs()
+        assert not dead.exists() and live.exists() and starting.exists()
+    finally:
+        listening.close()
