@@ -51,12 +51,15 @@ class Context:
 class Found:
     """A search's answer: ``states``, the waypoints from the start (None when it found none); ``legs``, the exact
     path of each leg between them when that is not the steering function's own (lattice primitives); else
-    ``outcome`` (TIMEOUT, NO_VALID_PATH, CANCELLED or FAILED) and ``reason``, a sentence for people."""
+    ``outcome`` (TIMEOUT, NO_VALID_PATH, CANCELLED or FAILED) and ``reason``, a sentence for people;
+    ``alternatives``, other plans the search found (the pipeline polishes them too and keeps the cheapest)."""
 
     states: list | None
     legs: list | None = None
     outcome: Outcome | None = None
     reason: str = ""
+    #: other plans found on the way, (states, legs) each, most recent first (the anytime lattice's earlier plans)
+    alternatives: list = field(default_factory=list)
 
     @classmethod
     def none(cls, outcome: Outcome, reason: str) -> "Found":

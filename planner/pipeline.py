@@ -96,9 +96,40 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
         return done(Outcome.EXACT, path=direct)
 
     found: Found = search_of(problem.planner)(problem, ctx)
-    states, legs = found.states, found.legs
-    if not states:
+    if not found.states:
         return done(found.outcome or Outcome.FAILED, found.reason)
+    exact, path, before = _polished(found.states, found.legs, problem, sf, world, stats, ctx.deadline)
+    # other plans the search found on the way (the anytime lattice's earlier ones) can shortcut to a cheaper path
+    # than its best: each is polished the same way while time is left, and the cheapest kept
+    for states, legs in found.alternatives[:ALTERNATIVES]:
+        if time.perf_counter() >= ctx.deadline:
+            break
+        other = _polished(states, legs, problem, sf, world, stats, ctx.deadline)
+        if other[0] >= exact and other[1].cost < path.cost - 1e-9 * max(1.0, path.cost):
+            exact, path = other[0], other[1]
+    stats.shortcut_gain = max(0.0, before - path.cost)
+    contact = world.first_collision(path)
+    if contact is not None:
+        return done(Outcome.FAILED, f"the solution failed certification at segment {contact.segment} ({contact.pose})")
+    if exact:
+        return done(Outcome.EXACT, path=path)
+    return done(Outcome.APPROXIMATE, f"{problem.planner} reached {tuple(round(v, 3) for v in path.end)}, "
+                                     f"not the goal, in {problem.time_limit:g} s", path)
+
+
+#: the search's other plans polished besides its best, most recent first (all of the anytime lattice's, as a rule: on
+#: tb3_sandbox they brought the plans at or below BITstar's from 6 to 11 of 18 for the diff drive and from 10 to 11
+#: of 13 for the car, median 0.9986 and 0.9998 of its cost, in about three times the time; bench/lattice.py)
+ALTERNATIVES = 8
+
+
+def _polished(states: list, legs, problem: Problem, sf, world: CollisionWorld, stats: Stats,
+              deadline: float) -> tuple[bool, "Path", float]:
+    """A search's waypoints (and legs) made one path: joined to the goal if they end short of it, optionally
+    smoothed, shortcut, and through the last subdivision pass; (whether it reaches the goal, the path, the cost
+    before shortcutting)."""
+    states = list(states)
+    legs = list(legs) if legs is not None and not hasattr(legs, "place") else legs
     exact = goal_reached(states[-1], problem.goal, problem.goal_tolerance)
     if not exact:
         stats.motion_checks += 1
@@ -109,27 +140,20 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
                 legs.append(join)
             exact = True
     if problem.smooth == "subdivision" and problem.planner != "subdivision":
-        sub = subdivide(np.array(states), sf, world, deadline=ctx.deadline)
+        sub = subdivide(np.array(states), sf, world, deadline=deadline)
         stats.motion_checks += sub.checks
         if sub.ok:
             states, legs = sub.states, None
     if legs is None:
         legs = [sf.path(a, b) for a, b in zip(states, states[1:])]
     before = float(sum(leg_costs(legs)))
-    states, legs, checks = shortcut(states, legs, sf, world, ctx.deadline,
+    states, legs, checks = shortcut(states, legs, sf, world, deadline,
                                     rng=np.random.default_rng(problem.seed) if problem.shortcut == "random" else None)
     stats.motion_checks += checks
     path = concatenate(legs) if legs else sf.path(states[0], states[0])
     if LAST_SUBDIVISION and problem.smooth is None and problem.planner != "subdivision":
-        path = _subdivided_if_cheaper(path, sf, world, stats, ctx.deadline)
-    stats.shortcut_gain = max(0.0, before - path.cost)
-    contact = world.first_collision(path)
-    if contact is not None:
-        return done(Outcome.FAILED, f"the solution failed certification at segment {contact.segment} ({contact.pose})")
-    if exact:
-        return done(Outcome.EXACT, path=path)
-    return done(Outcome.APPROXIMATE, f"{problem.planner} reached {tuple(round(v, 3) for v in path.end)}, "
-                                     f"not the goal, in {problem.time_limit:g} s", path)
+        path = _subdivided_if_cheaper(path, sf, world, stats, deadline)
+    return exact, path, before
 
 
 #: poses every SUBDIVISION_STEP m along the shortcut path are the last pass's reference

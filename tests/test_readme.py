@@ -16,4 +16,4 @@ def test_the_readme_python_blocks_run_and_plan_as_they_say(monkeypatch):
         exec(compile(block, "README.md", "exec"), scope)
     result = scope["result"]
     assert result.status == "exact", result.reason
-    assert round(result.path.cost, 2) == 20.44 and result.path.cusps == 1  # as the README's comment says
+    assert round(result.path.cost, 2) == 20.31 and result.path.cusps == 1  # as the README's comment says

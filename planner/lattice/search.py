@@ -534,11 +534,14 @@ def _searched(s: _Search, problem, ctx: Context, readied: float, first: bool = F
     term = dataclasses.replace(ctx.term, deadline=time.perf_counter() + ctx.search_budget())
     target = problem.heuristic_weight  # 1: until proven optimal; w > 1: until proven within w
     best: list = []  # [cost, plan] once the search holds a plan whose start edge passed the exact check
+    earlier: list = []  # the plans it replaced, oldest first
     profile = ctx.stats.improvements
 
     def on_plan() -> bool:
         while s.state["goal_cost"][0] < (best[0] if best else math.inf) - 1e-12:
             if s.first_leg_free():
+                if best:
+                    earlier.append(best[1])
                 best[:] = [float(s.state["goal_cost"][0]), s.plan()]
                 profile.append({"time": time.perf_counter() - ctx.started, "cost": best[0], "bound": s.bound()})
                 return first
@@ -571,7 +574,7 @@ def _searched(s: _Search, problem, ctx: Context, readied: float, first: bool = F
         return Found.none(*stopped)
     ctx.stats.suboptimality_bound = 1.0 if s.open_states() == 0 else s.bound()
     states, legs = s.legs(best[1])
-    return Found(states, legs)
+    return Found(states, legs, alternatives=[s.legs(p) for p in earlier[::-1]])
 
 
 def preload(problem, world) -> None:
