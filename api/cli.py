@@ -348,6 +348,10 @@ def cmd_solve(args) -> int:
                       goal_tolerance=tuple(tol), smooth=args.smooth, shortcut=args.shortcut,
                       primitives=args.primitives, headings=args.headings, heuristic_weight=args.heuristic_weight,
                       non_straight_penalty=args.non_straight_penalty, max_iterations=args.max_iterations)
+    if m.is_grid:  # a footprint too large for the map's cells is the user's error (exit 2), found before the work
+        from wheelplan.maps.gridcheck import check_footprint
+
+        check_footprint(robot.footprint, m.resolution)
     if args.primitives:  # a bad file is the user's error (exit 2), found here rather than in the worker
         from wheelplan.planner.lattice.formats import load_primitives
 

@@ -39,6 +39,7 @@ from wheelplan.api.documents import failed_document, plan_document, stats_of
 from wheelplan.api.store import Store
 from wheelplan.maps import Map
 from wheelplan.planner import PLANNERS, Outcome, Problem, Robot, solve
+from wheelplan.maps.gridcheck import check_footprint
 from wheelplan.planner.pool_client import is_ready
 from wheelplan.planner.pool_client import start as start_workers
 from wheelplan.planner.robot import footprint_from
@@ -699,8 +700,11 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                               "time_limit")
         try:
             robot = robot_from_request(req.robot)
+            if m.is_grid:  # a footprint whose masks would not fit: refused before the world is built
+                check_footprint(robot.footprint, m.resolution)
         except ValueError as e:
-            raise Problem9457(422, "Invalid robot", str(e), "robot") from None
+            raise Problem9457(422, "Invalid robot", str(e), "robot.footprint" if isinstance(
+                e, maps.FootprintTooLarge) else "robot") from None
         try:
             p = Problem(m, robot, tuple(req.start), tuple(req.goal), planner=req.planner, time_limit=req.time_limit,
                         seed=req.seed, goal_tolerance=tuple(req.goal_tolerance), smooth=req.smooth, shortcut=req.shortcut,

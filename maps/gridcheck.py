@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from wheelplan.maps.errors import FootprintTooLarge
 from wheelplan.steering.twist import twist_pose
 
 
@@ -55,13 +56,31 @@ PROOF_STEPS = 256
 _MASKS: dict = {}
 
 
+#: the most cell offsets a footprint's masks may hold, over all heading bins (16 bytes each: 256 MB; a footprint
+#: up to about 12 m across at 0.025 m cells, 50 m at 0.1 m); a larger one is FootprintTooLarge, refused before
+#: any of the work
+MAX_MASK_ENTRIES = 16_000_000
+
+
+def check_footprint(footprint, resolution: float, bins: int = HEADING_BINS) -> None:
+    """FootprintTooLarge unless the footprint's masks at ``resolution`` stay within MAX_MASK_ENTRIES."""
+    reach = math.ceil(footprint.circumscribed_radius / resolution) + 2
+    n = (1 if footprint.radius is not None else bins) * (2 * reach + 1) ** 2
+    if n > MAX_MASK_ENTRIES:
+        most = resolution * (math.sqrt(MAX_MASK_ENTRIES / (1 if footprint.radius is not None else bins)) - 5)
+        raise FootprintTooLarge(f"a footprint {2 * footprint.circumscribed_radius:.3g} m across is too large for "
+                                f"{resolution:g} m cells: at most {most:.3g} m across at this resolution "
+                                f"(use a coarser map for a larger robot)")
+
+
 def build_masks(footprint, resolution: float, bins: int = HEADING_BINS,
                 margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(bins, M, 2) int cell offsets (d_row, d_col) per heading bin, padded, and (bins,) counts: the cells
-    within ``margin`` (m) of the footprint (see the module text).
+    within ``margin`` (m) of the footprint (see the module text); FootprintTooLarge (check_footprint) first.
 
     Cached per footprint shape, resolution and margin: a process builds them once.
     """
+    check_footprint(footprint, resolution, bins)
     key = (footprint.radius, footprint.shape.wkb, float(resolution), bins, float(margin))
     if key not in _MASKS:
         _MASKS[key] = _build_masks(footprint, resolution, bins, margin)

@@ -349,3 +349,11 @@ def test_socket_folders_of_dead_zygotes_are_swept(tmp_path, monkeypatch):
         assert not dead.exists() and live.exists() and starting.exists()
     finally:
         listening.close()
+
+
+@pytest.mark.parametrize("planner", ["lattice", "rrtconnect"])
+def test_a_footprint_too_large_for_the_cells_is_one_line_and_exit_2(planner):
+    r = wheelplan("solve", LOT, "--robot", "reeds-shepp", "--footprint", "box:60x60", "--start", "1.8,8.0,0",
+                  "--goal", "15.85,1.5,90", "--degrees", "--planner", planner)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "too large for 0.1 m cells" in r.stderr
+

@@ -209,6 +209,16 @@ def test_a_wrong_method_answers_405_with_every_allowed_method(server):
         assert r.status_code == 405 and r.headers["allow"] == "DELETE, GET"
 
 
+def test_a_footprint_too_large_for_the_cells_is_refused_at_once(server, lot_id):
+    # a 60 m box on 0.1 m cells: its masks would take gigabytes and seconds to make, inside nobody's limit
+    body = plan_request(lot_id, "reeds-shepp", {})
+    body["robot"]["footprint"] = {"type": "box", "length": 60.0, "width": 60.0}
+    with server.client() as c:
+        r = c.post("/v1/plans", json=body)
+        assert r.status_code == 422 and r.json()["field"] == "robot.footprint", r.text
+        assert "too large for 0.1 m cells" in r.json()["detail"] and "at most 49.5 m across" in r.json()["detail"]
+
+
 def test_bad_map_uploads(server):
     with server.client() as c:
         r = c.post("/v1/maps", files=[("file", ("m.yaml", b"image: missing.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n"))])
