@@ -75,13 +75,23 @@ def problems(name: str, n: int):
     return m, world, pairs(m, world, n, np.random.default_rng(42))
 
 
+def rs_space(m):
+    """OMPL's ReedsSheppStateSpace (0.5 m radius) bounded by the map."""
+    from ompl import base as ob
+
+    space = ob.ReedsSheppStateSpace(0.5)
+    b = ob.RealVectorBounds(2)
+    b.setLow(0, m.bounds[0]); b.setHigh(0, m.bounds[2]); b.setLow(1, m.bounds[1]); b.setHigh(1, m.bounds[3])
+    space.setBounds(b)
+    return space
+
+
 def native_rs(m, exact_world, start, goal, planner, time_limit, seed):
     """OMPL alone: ReedsSheppStateSpace, its discrete motion validator, its path length objective.
 
     Its pose check is the map's CollisionWorld, built before the timing as ours is (the planning zygote keeps
     it between plans on one map).
     """
-    from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
 
@@ -89,10 +99,7 @@ def native_rs(m, exact_world, start, goal, planner, time_limit, seed):
     ou.RNG.setSeed(seed)
     world = exact_world
     t0 = time.perf_counter()
-    space = ob.ReedsSheppStateSpace(0.5)
-    b = ob.RealVectorBounds(2)
-    b.setLow(0, m.bounds[0]); b.setHigh(0, m.bounds[2]); b.setLow(1, m.bounds[1]); b.setHigh(1, m.bounds[3])
-    space.setBounds(b)
+    space = rs_space(m)
     ss = og.SimpleSetup(space)
     ss.setStateValidityChecker(lambda s: world.is_free((s.getX(), s.getY(), s.getYaw())))
     si = ss.getSpaceInformation()
@@ -149,10 +156,7 @@ def simplify_side_by_side(name: str, n: int, limit: float = 1.0) -> None:
                                       time.perf_counter() + limit)
             out[label] = (sum(q.cost for q in legs), time.perf_counter() - t0, all(world.path_free(q) for q in legs))
             SC.ROUNDS = keep
-        space = ob.ReedsSheppStateSpace(0.5)
-        bounds = ob.RealVectorBounds(2)
-        bounds.setLow(0, m.bounds[0]); bounds.setHigh(0, m.bounds[2]); bounds.setLow(1, m.bounds[1]); bounds.setHigh(1, m.bounds[3])
-        space.setBounds(bounds)
+        space = rs_space(m)
         si = ob.SpaceInformation(space)
         si.setStateValidityChecker(lambda s: world.is_free((s.getX(), s.getY(), s.getYaw())))
         si.setMotionValidator(_MotionValidator(si, sf, world, _Counters()))
