@@ -9,9 +9,10 @@ OMPL_PLANNERS = ("RRTConnect", "RRT", "RRTstar", "InformedRRTstar", "BITstar", "
 #: the project's own planners
 OWN_PLANNERS = ("subdivision", "lattice")
 PLANNERS = OMPL_PLANNERS + OWN_PLANNERS
-#: the planner a problem gets when it names none: the anytime lattice planner applies to every map and model,
-#: and in bench/lattice.py its first plan came 10 - 50 times sooner than RRTConnect's (with our shortcut) and its
-#: plan at the limit was about a third cheaper (docs/benchmarks.md)
+#: the planner a problem gets when it names none: the anytime lattice planner applies to every map and model, and
+#: in bench/lattice.py (five maps, two robots) it solved all RRTConnect solved and more, its first plan came 17 -
+#: 300 times sooner than RRTConnect's (with our shortcut), and its plan at the limit was as cheap or cheaper
+#: (docs/benchmarks.md)
 DEFAULT_PLANNER = "lattice"
 #: other names a planner answers to (``lattice-anytime``: the lattice planner is anytime itself)
 ALIASES = {"lattice-anytime": "lattice"}
