@@ -161,6 +161,25 @@ class SteeringFunction(ABC):
         Motion-primitive files are checked against it."""
         return math.inf
 
+    def twist_usage(self, twists) -> np.ndarray:
+        """(N,) the share of the speed limits each body twist (N, 3) uses (v_x, v_y, omega in m/s and rad/s): 1 on
+        the boundary of the control set, below 1 inside.  Scaling a twist scales its usage.  A car's turning
+        limit is the path's curvature, which no speed changes: :meth:`saturate` holds it."""
+        raise SteeringError(f"the {self.name or type(self).__name__} model states no control set")
+
+    def saturate(self, twists) -> np.ndarray:
+        """(N, 3) the body twists brought into the control set: what the model cannot drive (a nonholonomic
+        robot's v_y) dropped, then each twist over the speed limits scaled down along itself."""
+        t = np.array(twists, dtype=np.float64, ndmin=2)
+        if not self.holonomic:
+            t[:, 1] = 0.0
+        return t / np.maximum(1.0, self.twist_usage(t))[:, None]
+
+    def actuators(self) -> tuple[np.ndarray, tuple[str, ...], str]:
+        """(M, names, unit): the matrix M (k, 3) taking a body twist to the k actuator speeds the robot's
+        encoders read (wheel speeds), their names, and their unit.  Odometry inverts it (13.33)."""
+        raise SteeringError(f"the {self.name or type(self).__name__} model states no actuators")
+
     def wheel_commands(self, path: "Path") -> dict | None:
         """What the motors take, per segment of ``path``, as a JSON-ready dict; None when the model lacks the
         geometry (wheel radius, wheelbase)."""

@@ -99,6 +99,21 @@ class CarSteering(SteeringFunction):
     def step_scale(self, q0, q1) -> float:
         return math.hypot(q1[0] - q0[0], q1[1] - q0[1])
 
+    def twist_usage(self, twists) -> np.ndarray:
+        return np.abs(np.array(twists, dtype=np.float64, ndmin=2)[:, 0]) / self.speed
+
+    def saturate(self, twists) -> np.ndarray:
+        """Speed clipped to the limit (and to forward for a car without reverse), turn rate to the turning radius
+        at that speed (the bowtie of Figure 13.11); no sideways motion."""
+        t = np.array(twists, dtype=np.float64, ndmin=2)
+        v = np.clip(t[:, 0], -self.speed if self.reverses else 0.0, self.speed)
+        w = np.clip(t[:, 2], -np.abs(v) / self.turning_radius, np.abs(v) / self.turning_radius)
+        return np.stack([v, np.zeros_like(v), w], axis=-1)
+
+    def actuators(self) -> tuple[np.ndarray, tuple[str, ...], str]:
+        """The car's encoders: its rear-axle speed (m/s) and its yaw rate (rad/s, from the steering angle)."""
+        return np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), ("speed", "yaw_rate"), "m/s, rad/s"
+
     def wheel_commands(self, path: Path) -> dict | None:
         """(speed m/s, steering angle rad) per segment, when the wheelbase is known."""
         return None if self.wheelbase is None or not path.segments else {

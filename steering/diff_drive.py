@@ -214,6 +214,17 @@ class DiffDrive(SteeringFunction):
         turn = abs((q1[2] - q0[2] + math.pi) % (2 * math.pi) - math.pi)
         return math.hypot(q1[0] - q0[0], q1[1] - q0[1]) / self.v_max + turn / self.omega_max
 
+    def twist_usage(self, twists) -> np.ndarray:
+        """|v| / v_max + |omega| / omega_max: the diamond of Figure 13.11."""
+        t = np.array(twists, dtype=np.float64, ndmin=2)
+        return np.abs(t[:, 0]) / self.v_max + np.abs(t[:, 2]) / self.omega_max
+
+    def actuators(self) -> tuple[np.ndarray, tuple[str, ...], str]:
+        """(u_L, u_R) of (13.15): rad/s with the wheel radius, the wheels' rim speeds (m/s) without it."""
+        r, d = (self.wheel_radius or 1.0), self.half_track
+        unit = "rad/s" if self.wheel_radius else "m/s (rim speed: no wheel radius given)"
+        return np.array([[1.0 / r, 0.0, -d / r], [1.0 / r, 0.0, d / r]]), ("u_left", "u_right"), unit
+
     def wheel_commands(self, path: Path) -> dict | None:
         """(u_L, u_R) rad/s per segment, when the wheel radius is known."""
         return None if self.wheel_radius is None or not path.segments else {

@@ -102,6 +102,13 @@ class Omni(SteeringFunction):
 
         return omni_bound
 
+    def twist_usage(self, twists) -> np.ndarray:
+        return np.atleast_1d(self.polyhedron.usage(np.array(twists, dtype=np.float64, ndmin=2)))
+
+    def actuators(self) -> tuple[np.ndarray, tuple[str, ...], str]:
+        """The wheels' driving speeds u = H(0) V_b (13.8), rad/s."""
+        return self.polyhedron.wheel_speeds(np.eye(3)).T, tuple(f"u{i + 1}" for i in range(len(self.wheels))), "rad/s"
+
     def wheel_commands(self, path: Path) -> dict | None:
         """u_i rad/s per wheel and segment."""
         return {"wheel_speeds": self.wheel_speeds(path).tolist()} if path.segments else None
