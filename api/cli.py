@@ -344,6 +344,9 @@ def cmd_solve(args) -> int:
             writable(path, flag)
     if not (args.step > 0):
         raise UsageError(f"--step must be > 0, got {args.step}")
+    scaling = time_scaling_from(args)
+    if args.trajectory_rate is not None and not (1e-3 <= args.trajectory_rate <= 1e4):
+        raise UsageError(f"--trajectory-rate must be between 0.001 and 10000 Hz, got {args.trajectory_rate:g}")
     problem = Problem(m, robot, start, goal, planner=args.planner, time_limit=args.time_limit, seed=args.seed,
                       goal_tolerance=tuple(tol), smooth=args.smooth, shortcut=args.shortcut,
                       primitives=args.primitives, headings=args.headings, heuristic_weight=args.heuristic_weight,
@@ -370,7 +373,8 @@ def cmd_solve(args) -> int:
         from wheelplan.api.documents import plan_document
 
         with open(args.out, "w") as f:
-            json.dump(plan_document(problem, result, args.step), f, indent=1)
+            json.dump(plan_document(problem, result, args.step, trajectory_rate=args.trajectory_rate,
+                                    scaling=scaling), f, indent=1)
     if args.picture:
         from wheelplan.api.render import save_plan_picture
 
@@ -384,6 +388,118 @@ def cmd_solve(args) -> int:
         return 0
     print(f"wheelplan: {result.status}: {result.reason}", file=sys.stderr)
     return exit_status(result.status)
+
+
+def add_time_scaling_flags(c: argparse.ArgumentParser) -> None:
+    from wheelplan.execution.trajectory import DEFAULT_MARGIN
+
+    c.add_argument("--margin", type=float, default=DEFAULT_MARGIN,
+                   help="trajectory: share of the speed limits kept free for the controller, in [0, 1)")
+    c.add_argument("--max-accel", type=float, help="trajectory: linear acceleration limit (m/s^2; default none)")
+    c.add_argument("--max-angular-accel", type=float, help="trajectory: angular acceleration limit (rad/s^2; default none)")
+
+
+def time_scaling_from(args):
+    from wheelplan.execution import TimeScaling
+
+    return TimeScaling(args.margin, args.max_accel, args.max_angular_accel)
+
+
+def parse_numbers(text: str, flag: str, n: int | None = None) -> tuple[float, ...]:
+    """'a,b,c' as floats (``n`` of them when given); UsageError naming the flag."""
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        vals = ()
+    if not vals or (n is not None and len(vals) != n) or not all(math.isfinite(v) for v in vals):
+        want = f"{n} numbers" if n else "numbers"
+        raise UsageError(f"{flag} takes {want} separated by commas, got {text!r}")
+    return vals
+
+
+def parse_noise(text: str):
+    """'wheel=0.02,slip=0.01' (either may be left out) as an execution.Noise."""
+    from wheelplan.execution import Noise
+
+    given = {}
+    for part in filter(None, text.split(",")):
+        key, eq, val = part.partition("=")
+        if key.strip() not in ("wheel", "slip") or not eq:
+            raise UsageError(f"--noise is wheel=S,slip=S (relative standard deviations), got {text!r}")
+        try:
+            given[key.strip()] = float(val)
+        except ValueError:
+            raise UsageError(f"--noise {key.strip()} must be a number, got {val!r}") from None
+    return Noise(**given)
+
+
+def read_plan_json(path: str) -> dict:
+    from wheelplan.maps.files import read_text
+
+    try:
+        doc = json.loads(read_text(path))
+    except json.JSONDecodeError as e:
+        raise UsageError(f"{path}: not JSON ({e.msg} at line {e.lineno} column {e.colno})") from None
+    if not isinstance(doc, dict):
+        raise UsageError(f"{path}: expected a plan document (a JSON object)")
+    return doc
+
+
+def cmd_simulate(args) -> int:
+    from wheelplan.api.documents import DocumentError, path_of, robot_of
+    from wheelplan.execution import controller, simulate, time_scale
+    from wheelplan.execution.control import ReferencePoint, default_controller
+
+    doc = read_plan_json(args.plan)
+    try:
+        robot, path = robot_of(doc), path_of(doc)
+    except DocumentError as e:
+        raise UsageError(f"{args.plan}: {e}") from None
+    if path is None:
+        raise UsageError(f"{args.plan}: the plan has no path to follow (status {doc.get('status')!r})")
+    if args.picture and os.path.splitext(args.picture)[1].lower() not in (".png", ".svg"):
+        raise UsageError(f"--picture must end in .png or .svg, got {args.picture!r}")
+    for flag, out in (("--out", args.out), ("--picture", args.picture)):
+        if out:
+            writable(out, flag)
+    traj = time_scale(path, robot.steering, time_scaling_from(args))
+    name = args.controller or default_controller(traj)
+    options = {}
+    if args.reference_point:
+        if name != ReferencePoint.name:
+            raise UsageError("--reference-point is for --controller reference-point")
+        pt = parse_numbers(args.reference_point, "--reference-point")
+        if len(pt) > 2:
+            raise UsageError(f"--reference-point is x_r[,y_r] (m), got {args.reference_point!r}")
+        options["point"] = (pt[0], pt[1] if len(pt) > 1 else 0.0)
+    gains = parse_numbers(args.gains, "--gains") if args.gains else None
+    ctrl = controller(name, traj, gains, **options)
+    world, m = None, None
+    if args.map:
+        from wheelplan import maps
+        from wheelplan.maps.collision import CollisionWorld
+
+        m = maps.load(args.map, **map_options(args))
+        world = CollisionWorld(m, robot.footprint)
+    noise, offset = parse_noise(args.noise), parse_numbers(args.initial_offset, "--initial-offset", 3)
+    sim = simulate(ctrl, args.rate, offset, noise, args.seed, args.feedback, world)
+    out = {"plan": os.path.basename(args.plan), "robot": robot.describe(), "rate": args.rate,
+           "margin": args.margin, "gains": list(ctrl.gains), "initial_offset": list(offset),
+           "noise": {"wheel": noise.wheel, "slip": noise.slip}, "seed": args.seed,
+           "feedback": args.feedback, "trajectory_duration": traj.duration, **sim.document()}
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(out, f, indent=1)
+    if args.picture:
+        from wheelplan.api.render import save_simulation_picture
+
+        save_simulation_picture(sim, robot.footprint, args.picture, m)
+    e, d = sim.tracking_error(), sim.odometry_drift()
+    free = {None: "", True: ", the true motion collision-free", False: ", THE TRUE MOTION COLLIDES"}[sim.collision_free]
+    print(f"{name}: tracking error {e['position']['max']:.3f} m max, {e['position']['final']:.3f} m final, heading "
+          f"{e['heading']['max']:.3f} rad max; odometry drift {d['final']:.3f} m final over {traj.duration:.2f} s{free}"
+          + (f"; wrote {args.out}" if args.out else "") + (f", {args.picture}" if args.picture else ""))
+    return 0 if sim.collision_free is not False else 1
 
 
 def cmd_primitives(args) -> int:
@@ -516,6 +632,30 @@ def make_parser() -> argparse.ArgumentParser:
     v.add_argument("--max-iterations", type=int, help="lattice: stop after this many expansions")
     v.add_argument("--out", help="write the plan as JSON here")
     v.add_argument("--picture", help="draw the plan here (.png or .svg)")
+    v.add_argument("--trajectory-rate", type=float,
+                   help="add the path's trajectory to --out, sampled at this rate (Hz; see --margin)")
+    add_time_scaling_flags(v)
+    sm = sub.add_parser("simulate", help="simulate the robot following a plan: controller, wheel noise, odometry")
+    sm.add_argument("plan", help="a plan document (wheelplan solve --out)")
+    from wheelplan.execution.control import CONTROLLERS
+
+    sm.add_argument("--controller", choices=list(CONTROLLERS),
+                    help="the tracking law (default: nonlinear, or feedforward-pi for an omni robot)")
+    sm.add_argument("--gains", help="the law's gains, comma-separated: nonlinear k1,k2,k3 (1,1,1); "
+                                    "reference-point k_p (1); feedforward-pi k_p,k_i (1,0.1)")
+    sm.add_argument("--reference-point", help="reference-point: x_r[,y_r] of P in the chassis frame (m; 0.3,0)")
+    sm.add_argument("--rate", type=float, default=50.0, help="control rate (Hz)")
+    sm.add_argument("--initial-offset", default="0,0,0", help="dx,dy,dtheta of the true start from the plan's "
+                                                               "(m, m, rad, in the start's frame)")
+    sm.add_argument("--noise", default="", help="wheel=S,slip=S: relative standard deviations per wheel and period")
+    sm.add_argument("--seed", type=int, default=1, help="the noise's seed")
+    sm.add_argument("--feedback", choices=("estimate", "truth"), default="estimate",
+                    help="what the controller sees: the odometry estimate or the true pose")
+    add_time_scaling_flags(sm)
+    sm.add_argument("--map", help="check the true motion's swept footprint on this map (any map file)")
+    add_map_flags(sm)
+    sm.add_argument("--out", help="write the simulation as JSON here")
+    sm.add_argument("--picture", help="draw the simulation here (.png or .svg)")
     pr = sub.add_parser("primitives", help="lattice motion primitives")
     psub = pr.add_subparsers(dest="action", required=True, parser_class=_Parser)
     g = psub.add_parser("generate", help="generate a set for a robot and write it as nav2 lattice JSON")
@@ -556,7 +696,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = make_parser().parse_args(join_negative_values(argv))
         status = {"demo": cmd_demo, "steer": cmd_steer, "map": cmd_map, "solve": cmd_solve,
-                  "primitives": cmd_primitives, "serve": cmd_serve}[args.command](args)
+                  "primitives": cmd_primitives, "serve": cmd_serve, "simulate": cmd_simulate}[args.command](args)
         sys.stdout.flush()  # here, so that a closed pipe is caught below and not at exit
         return status
     except (UsageError, ValueError) as e:  # SteeringError and MapFormatError are ValueErrors

@@ -11,10 +11,12 @@ from wheelplan.planner import NAV2_CODE, Outcome, Problem, Result, Stats
 SCHEMA_VERSION = 1
 
 
-def plan_document(problem: Problem, result: Result, step: float = 0.05, max_poses: int | None = None) -> dict:
+def plan_document(problem: Problem, result: Result, step: float = 0.05, max_poses: int | None = None,
+                  trajectory_rate: float | None = None, scaling=None) -> dict:
     """JSON-ready description of a planning result; units SI, poses [x, y, theta] in the map frame, every
     ``step`` m (and rad), the step made coarser where that would give more than ``max_poses`` poses (the
-    document's ``step`` says which was used)."""
+    document's ``step`` says which was used).  With ``trajectory_rate`` (Hz), the path's trajectory
+    (``execution.time_scale`` with ``scaling``) sampled at that rate is its ``trajectory``."""
     path = result.path
     if path is not None and max_poses is not None:
         floor = len(path.segments) + 1  # every segment's ends are poses, whatever the step
@@ -57,6 +59,10 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05, max_pose
                    # JSON has no infinity: a path that turns in place has no maximum curvature (null)
                    metrics={k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in result.metrics.items()})
         doc["segments"] = segments_document(path)
+        if trajectory_rate is not None:
+            from wheelplan.execution import time_scale
+
+            doc["trajectory"] = time_scale(path, problem.robot.steering, scaling).document(trajectory_rate)
     return doc
 
 
@@ -93,3 +99,72 @@ def anytime_summary(stats: Stats, lead: str = "; ") -> str:
         return f"{lead}one plan after {first['time'] * 1000:.0f} ms{proven}"
     return (f"{lead}first plan after {first['time'] * 1000:.0f} ms, best of {len(stats.improvements)} after "
             f"{best['time'] * 1000:.0f} ms{proven}")
+
+
+class DocumentError(ValueError):
+    """A plan document that cannot be read back, naming the member and what is wrong with it."""
+
+
+#: the most segments a plan document read back may have (a bound on the work it causes)
+MAX_SEGMENTS = 100_000
+
+
+def _numbers(value, n: int, where: str) -> tuple[float, ...]:
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        raise DocumentError(f"{where} must be a list of {n} numbers, got {str(value)[:80]}")
+    out = []
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise DocumentError(f"{where} must be {n} finite numbers, got {str(value)[:80]}")
+        out.append(float(v))
+    return tuple(out)
+
+
+def robot_of(doc: dict):
+    """The planner.Robot of a plan document's ``robot`` member."""
+    from wheelplan.planner import PlannerError, Robot
+    from wheelplan.planner.robot import footprint_from
+
+    r = doc.get("robot") if isinstance(doc, dict) else None
+    if not isinstance(r, dict) or not isinstance(r.get("model"), str):
+        raise DocumentError("the plan document's robot must be an object with a model")
+    params = {k: v for k, v in r.items() if k not in ("model", "footprint") and v is not None}
+    try:
+        fp = footprint_from(r["footprint"]) if isinstance(r.get("footprint"), dict) else None
+        return Robot(r["model"], params, fp)
+    except (PlannerError, KeyError, TypeError, ValueError) as e:
+        raise DocumentError(f"the plan document's robot: {e}") from None
+
+
+def path_of(doc: dict):
+    """The steering Path of a plan document's ``segments`` (None when the plan has no path)."""
+    from wheelplan.steering import Path
+    from wheelplan.steering.path import Segment
+
+    segs = doc.get("segments") if isinstance(doc, dict) else None
+    if not isinstance(segs, list):
+        raise DocumentError("the plan document's segments must be a list")
+    if len(segs) > MAX_SEGMENTS:
+        raise DocumentError(f"the plan document has {len(segs)} segments, more than {MAX_SEGMENTS}")
+    if not segs:
+        return None
+    out = []
+    for i, s in enumerate(segs):
+        where = f"segments[{i}]"
+        if not isinstance(s, dict) or not isinstance(s.get("controls"), dict):
+            raise DocumentError(f"{where} must be an object with kind, direction, length, angle, duration, start, "
+                                "end and controls")
+        length, angle, duration = (_numbers([s.get(k)], 1, f"{where}.{k}")[0] for k in ("length", "angle", "duration"))
+        if length < 0 or duration < 0:
+            raise DocumentError(f"{where}: length and duration must be >= 0, got {length:g} and {duration:g}")
+        c = s["controls"]
+        twist = _numbers([c.get("v_x"), c.get("v_y"), c.get("omega")], 3, f"{where}.controls")
+        direction = s.get("direction")
+        if direction not in (1, -1):
+            raise DocumentError(f"{where}.direction must be 1 or -1, got {direction!r}")
+        out.append(Segment(str(s.get("kind")), direction, length, angle, duration,
+                           _numbers(s.get("start"), 3, f"{where}.start"), _numbers(s.get("end"), 3, f"{where}.end"),
+                           twist))
+    cost = doc.get("cost")
+    cost = float(cost) if isinstance(cost, (int, float)) and not isinstance(cost, bool) else math.nan
+    return Path(tuple(out), cost, "", out[0].start, out[-1].end)

@@ -152,3 +152,64 @@ def save_plan_picture(problem, result, out: str, step: float = 0.02) -> None:
     finally:
         plt.close(fig)
 
+
+
+def save_simulation_picture(sim, footprint, out: str, m: Map | None = None) -> None:
+    """A simulation (execution.Simulation): above, the desired path, the true motion with footprint outlines
+    and the odometry estimate (on the map when given); below, the tracking error and the odometry drift over
+    time; to ``out`` (.png or .svg)."""
+    ext = os.path.splitext(out)[1].lower()
+    if ext not in FORMATS:
+        raise ValueError(f"the picture must be .png or .svg, got {out!r}")
+    fig, (ax, ex) = plt.subplots(2, 1, figsize=(9, 10), gridspec_kw={"height_ratios": [2.2, 1]})
+    try:
+        if m is not None:
+            draw_map(ax, m)
+        else:
+            ax.set_aspect("equal")
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel("y (m)")
+            ax.grid(True, linewidth=0.3)
+        ax.plot(sim.desired[:, 0], sim.desired[:, 1], "--", color="black", linewidth=1.0, label="planned")
+        ax.plot(sim.true[:, 0], sim.true[:, 1], color="tab:blue", linewidth=1.4, label="true motion")
+        ax.plot(sim.estimate[:, 0], sim.estimate[:, 1], ":", color="tab:orange", linewidth=1.4, label="odometry")
+        travelled = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(sim.true[:, :2], axis=0).T))])
+        spacing, nxt = max(0.5, 2.0 * footprint.circumscribed_radius), 0.0
+        for i in range(len(travelled)):
+            if travelled[i] >= nxt or i == len(travelled) - 1:
+                x, y = footprint.at(sim.true[i]).exterior.xy
+                ax.plot(x, y, color="tab:blue", linewidth=0.4, alpha=0.5)
+                nxt = travelled[i] + spacing
+        if sim.first_contact is not None:
+            x, y = footprint.at(sim.first_contact[1]).exterior.xy
+            ax.plot(x, y, color="tab:red", linewidth=1.2, label=f"first contact, t = {sim.first_contact[0]:.2f} s")
+        if m is None:
+            pts = np.vstack([sim.desired[:, :2], sim.true[:, :2]])
+            pad = footprint.circumscribed_radius + 0.2
+            ax.set_xlim(pts[:, 0].min() - pad, pts[:, 0].max() + pad)
+            ax.set_ylim(pts[:, 1].min() - pad, pts[:, 1].max() + pad)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0.0)
+        e, d = sim.tracking_error(), sim.odometry_drift()
+        free = {None: "", True: " | true motion collision-free", False: " | true motion COLLIDES"}[sim.collision_free]
+        ax.set_title(f"{sim.controller}: position error {e['position']['max']:.3f} m max, {e['position']['final']:.3f}"
+                     f" m final; odometry drift {d['final']:.3f} m final{free}", fontsize=8)
+        pos = np.hypot(*(sim.true[:, :2] - sim.desired[:, :2]).T)
+        from wheelplan.steering.base import wrap_angles
+
+        head = np.abs(wrap_angles(sim.true[:, 2] - sim.desired[:, 2]))
+        drift = np.hypot(*(sim.estimate[:, :2] - sim.true[:, :2]).T)
+        ex.plot(sim.t, pos, color="tab:blue", label="position error (m)")
+        ex.plot(sim.t, drift, color="tab:orange", label="odometry drift (m)")
+        hx = ex.twinx()
+        hx.plot(sim.t, head, color="tab:red", linewidth=0.8, label="heading error (rad)")
+        hx.set_ylabel("heading error (rad)")
+        ex.set_xlabel("t (s)")
+        ex.set_ylabel("m")
+        ex.grid(True, linewidth=0.3)
+        lines = ex.get_legend_handles_labels()
+        more = hx.get_legend_handles_labels()
+        ex.legend(lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="upper right")
+        fig.tight_layout()
+        fig.savefig(out, dpi=130)
+    finally:
+        plt.close(fig)

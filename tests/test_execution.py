@@ -380,3 +380,37 @@ def test_solve_with_a_trajectory_then_simulate_on_the_map(tmp_path):
     (tmp_path / "notjson.json").write_text("{")
     r = run_cli("simulate", "notjson.json", cwd=tmp_path)
     assert r.returncode == 2 and "not JSON" in r.stderr
+
+
+def test_optimal_segments_lie_on_the_control_set_boundary_measured_at_the_wheels():
+    """twist_usage against the wheels: a diff drive built from its wheels (r 0.1 m, d 0.25 m, 5 rad/s) and the
+    mecanum robot use their fastest wheel at its limit on every segment of an optimal path; a car its speed."""
+    from wheelplan.steering import DiffDrive
+    from wheelplan.steering.kinematics import diff_drive_wheel_speeds
+
+    dd = DiffDrive.from_wheels(0.1, 0.25, 5.0)
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        q = rng.uniform(-2, 2, 3)
+        for seg in dd.path((0, 0, 0), q).segments:
+            u = diff_drive_wheel_speeds(seg.twist[0], seg.twist[2], 0.1, 0.25)
+            assert np.abs(u).max() / 5.0 == pytest.approx(1.0)
+            assert dd.twist_usage(np.array([seg.twist]))[0] == pytest.approx(1.0)
+        for seg in OMNI.path((0, 0, 0), q).segments:
+            u = np.array([w.u_max for w in OMNI.wheels])
+            speeds = OMNI.actuators()[0] @ np.array(seg.twist)
+            assert np.max(np.abs(speeds) / u) == pytest.approx(1.0)
+            assert OMNI.twist_usage(np.array([seg.twist]))[0] == pytest.approx(1.0)
+        for seg in CAR.path((0, 0, 0), q).segments:
+            assert CAR.twist_usage(np.array([seg.twist]))[0] == pytest.approx(1.0)
+    # a car's saturation keeps it in the bowtie of Figure 13.11 (and forward for a Dubins car)
+    sat = CAR.saturate(np.array([[2.0, 0.3, 5.0], [-0.5, 0.0, -3.0], [0.0, 0.0, 1.0]]))
+    np.testing.assert_allclose(sat, [[1.0, 0.0, 2.0], [-0.5, 0.0, -1.0], [0.0, 0.0, 0.0]])
+    dubins = steering("dubins", turning_radius=0.5)
+    np.testing.assert_allclose(dubins.saturate(np.array([[-0.5, 0.0, 1.0]])), [[0.0, 0.0, 0.0]])
+    # a diff drive's and an omni robot's: scaled along the twist onto the boundary
+    np.testing.assert_allclose(DD.saturate(np.array([[1.0, 0.5, 1.0]])), [[1 / 3, 0.0, 1 / 3]])
+    big = np.array([[3.0, -2.0, 4.0]])
+    sat = OMNI.saturate(big)
+    assert OMNI.twist_usage(sat)[0] == pytest.approx(1.0)
+    np.testing.assert_allclose(np.cross(sat[0], big[0]), 0.0, atol=1e-12)
