@@ -16,7 +16,8 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05, max_pose
     """JSON-ready description of a planning result; units SI, poses [x, y, theta] in the map frame, every
     ``step`` m (and rad), the step made coarser where that would give more than ``max_poses`` poses (the
     document's ``step`` says which was used).  With ``trajectory_rate`` (Hz), the path's trajectory
-    (``execution.time_scale`` with ``scaling``) sampled at that rate is its ``trajectory``."""
+    (``execution.time_scale`` with ``scaling``) sampled at that rate is its ``trajectory``, the rate lowered where
+    it would give more than ``max_poses`` samples (its ``rate`` says which was used)."""
     path = result.path
     if path is not None and max_poses is not None:
         floor = len(path.segments) + 1  # every segment's ends are poses, whatever the step
@@ -62,7 +63,11 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05, max_pose
         if trajectory_rate is not None:
             from wheelplan.execution import time_scale
 
-            doc["trajectory"] = time_scale(path, problem.robot.steering, scaling).document(trajectory_rate)
+            traj = time_scale(path, problem.robot.steering, scaling)
+            rate = trajectory_rate
+            if max_poses is not None and traj.duration * rate + 2 > max_poses:
+                rate = max(1e-3, (max_poses - 2) / max(traj.duration, 1e-9))
+            doc["trajectory"] = traj.document(rate)
     return doc
 
 

@@ -35,7 +35,8 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
 from wheelplan import maps
-from wheelplan.api.documents import failed_document, plan_document, stats_of
+from wheelplan.api.documents import failed_document, path_of, plan_document, robot_of, stats_of
+from wheelplan.execution import DEFAULT_MARGIN, Noise, TimeScaling
 from wheelplan.api.store import Store
 from wheelplan.maps import Map
 from wheelplan.planner import PLANNERS, Outcome, Problem, Robot, solve
@@ -60,13 +61,15 @@ PLAN_STATE = {Outcome.CANCELLED: "cancelled", Outcome.CRASHED: "failed", Outcome
 class Limits:
     """What one request may ask of the service: ``upload_bytes`` any request body (bytes), ``map_cells`` a map's
     cells (16 million: 4,000 x 4,000, the largest maps the planners are benchmarked on), ``time_limit`` a plan's
-    seconds, ``poses`` an answer's poses, ``queue`` the plans queued or running."""
+    seconds, ``poses`` an answer's poses (and a trajectory's samples), ``queue`` the plans queued or running,
+    ``sim_periods`` the control periods of one simulation (60,000: 20 minutes at 50 Hz, about 5 s of work)."""
 
     upload_bytes: int = 64 * 1024 * 1024
     map_cells: int = 16_000_000
     time_limit: float = 60.0
     poses: int = 200_000
     queue: int = 64
+    sim_periods: int = 60_000
 
 
 class ProblemDetails(BaseModel):
@@ -184,6 +187,54 @@ class PlanRequest(BaseModel):
                                     "of the lattice optimum (1: improve it until proven optimal or the time limit)")
     non_straight_penalty: float = Field(1.0, ge=1.0, description="lattice: cost factor on turning primitives")
     max_iterations: int | None = Field(None, ge=1, description="lattice: stop after this many expansions")
+    trajectory: "TrajectoryIn | None" = Field(None, description="add the path's trajectory to the answer")
+
+
+class TimeScalingIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    margin: float = Field(DEFAULT_MARGIN, ge=0.0, lt=1.0, description="share of the speed limits kept free for "
+                          "the controller (13.3.4)")
+    max_accel: float | None = Field(None, ge=1e-6, le=1e6, description="m/s^2 (none: speed changes at once)")
+    max_angular_accel: float | None = Field(None, ge=1e-6, le=1e6, description="rad/s^2")
+
+    def scaling(self) -> TimeScaling:
+        return TimeScaling(self.margin, self.max_accel, self.max_angular_accel)
+
+
+class TrajectoryIn(TimeScalingIn):
+    rate: float = Field(10.0, ge=1e-3, le=1e4, description="Hz; made lower where it would give more samples than "
+                        "the server's pose limit (the answer's `rate` is the one used)")
+
+
+class NoiseIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    wheel: float = Field(0.0, ge=0.0, le=1.0, description="relative standard deviation of each wheel's speed per "
+                         "control period (the encoders see it)")
+    slip: float = Field(0.0, ge=0.0, le=1.0, description="relative standard deviation of the ground's motion "
+                        "against each wheel's (the encoders do not see it)")
+
+
+SIMULATE_EXAMPLE = {"controller": "nonlinear", "gains": [1.0, 1.0, 1.0], "rate": 50.0,
+                    "initial_offset": [0.2, 0.1, 0.1], "noise": {"wheel": 0.02, "slip": 0.01}, "seed": 1}
+
+
+class SimulateRequest(TimeScalingIn):
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [SIMULATE_EXAMPLE]})
+    controller: Literal["nonlinear", "reference-point", "feedforward-pi"] | None = Field(
+        None, description="the tracking law (default: nonlinear, feedforward-pi for an omni robot)")
+    gains: list[float] | None = Field(None, min_length=1, max_length=3, description="nonlinear k1, k2, k3; "
+                                      "reference-point k_p; feedforward-pi k_p, k_i (the defaults when left out)")
+    reference_point: list[float] | None = Field(None, min_length=2, max_length=2,
+                                                description="reference-point: [x_r, y_r] m in the chassis frame")
+    rate: float = Field(50.0, ge=1.0, le=1000.0, description="control rate, Hz")
+    initial_offset: list[float] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3,
+                                        description="[dx m, dy m, dtheta rad] of the true start, in the start's frame")
+    noise: NoiseIn = NoiseIn()
+    seed: int = Field(1, ge=0, le=2**63 - 1)
+    feedback: Literal["estimate", "truth"] = "estimate"
+
+
+PlanRequest.model_rebuild()
 
 
 class MapInfo(BaseModel):
@@ -449,7 +500,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     app = FastAPI(title="wheelplan", version="1.0", lifespan=lifespan, responses=ERRORS,
                   description="Motion planning for wheeled robots. Units are SI; poses are [x m, y m, theta rad] in the map frame.")
     app.router.route_class = OffLoopRoute
-    with_schemas(app, PlanRequest)
+    with_schemas(app, PlanRequest, SimulateRequest)
     app.add_middleware(BodyLimit, cap=limits.upload_bytes)
 
     @app.exception_handler(BodyTooLarge)
@@ -718,7 +769,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             raise Problem9457(422, "Invalid request", msg, field, **extra) from None
         return p, req.map_id
 
-    def _run(pid: str, problem: Problem, step: float, fault: str | None):
+    def _run(pid: str, problem: Problem, step: float, fault: str | None, trajectory: TrajectoryIn | None = None):
         try:
             if not is_ready():  # the first plans after start-up wait for the planning workers, visibly
                 store.set_plan(pid, "starting")
@@ -726,7 +777,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                 start_workers()
             store.set_plan(pid, "running")
             r = solve(problem, cancel=cancels[pid], _fault=fault)
-            doc = plan_document(problem, r, step, max_poses=limits.poses)
+            doc = plan_document(problem, r, step, max_poses=limits.poses,
+                                trajectory_rate=None if trajectory is None else trajectory.rate,
+                                scaling=None if trajectory is None else trajectory.scaling())
             doc["id"] = pid
             with metrics.lock:
                 metrics.plans[(problem.planner, r.status.value)] += 1
@@ -763,7 +816,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             state["pending"] += 1
         pid = store.add_plan(map_id, req.model_dump(exclude={"map"}))
         cancels[pid] = threading.Event()
-        fut = pool.submit(_run, pid, problem, req.step, fault)
+        fut = pool.submit(_run, pid, problem, req.step, fault, req.trajectory)
         if "respond-async" in (prefer or ""):
             return JSONResponse({"id": pid, "state": "queued"}, status_code=202, headers={"Location": f"/v1/plans/{pid}"})
         doc = await asyncio.wrap_future(fut)
@@ -818,7 +871,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             raise Problem9457(410, "Map gone", "the plan's map was deleted or was inline")
         problem, _ = _problem(req)
         doc = p["result"] or {}
-        path = _path_from_doc(doc)
+        path = path_of(doc) if doc.get("segments") else None
         with tempfile.TemporaryDirectory() as d:
             out = os.path.join(d, f"plan.{ext}")
             r = Result(doc.get("status", "failed"), doc.get("reason", ""), path, doc.get("planner", ""), stats_of(doc))
@@ -826,16 +879,58 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             data = open(out, "rb").read()
         return Response(data, media_type="image/png" if ext == "png" else "image/svg+xml")
 
+    sim_body = {"requestBody": {"required": False, "content": {
+        "application/json": {"schema": {"$ref": "#/components/schemas/SimulateRequest"}}}}}
+
+    @app.post("/v1/plans/{pid}/simulate", dependencies=[Depends(auth)], openapi_extra=sim_body)
+    async def simulate_plan(pid: str, request: Request):
+        """Simulate the robot following the plan's path: its trajectory (with the margin and acceleration limits
+        asked), a tracking law, wheel noise and slip, odometry (13.3.4, 13.4); the true motion is checked on the
+        plan's stored map (collision_free null for an inline map).  Answers sim.json's document."""
+        from wheelplan.execution import ExecutionError, controller, simulate, time_scale
+        from wheelplan.execution.control import default_controller
+
+        body = await request.body()
+        req = SimulateRequest() if not body.strip() else await validated_body(request, SimulateRequest)
+        p = _plan_or_404(pid)
+        if p["state"] in ("queued", "starting", "running"):
+            raise Problem9457(409, "Not finished", f"plan {pid} is {p['state']}")
+        doc = p["result"] or {}
+        if not doc.get("segments"):
+            raise Problem9457(409, "No path", f"plan {pid} has no path to follow ({doc.get('status')})")
+        robot, path = robot_of(doc), path_of(doc)
+        try:
+            traj = time_scale(path, robot.steering, req.scaling())
+            if traj.duration * req.rate > limits.sim_periods:
+                raise Problem9457(422, "Invalid request", f"{traj.duration:.1f} s at {req.rate:g} Hz is more than "
+                                  f"{limits.sim_periods} control periods: lower the rate", "rate")
+            name = req.controller or default_controller(traj)
+            options = {"point": tuple(req.reference_point)} if req.reference_point else {}
+            if options and name != "reference-point":
+                raise Problem9457(422, "Invalid request", "reference_point is for the reference-point controller",
+                                  "reference_point")
+            ctrl = controller(name, traj, req.gains, **options)
+        except ExecutionError as e:
+            msg = str(e)
+            field = next((f for f in ("gains", "controller", "margin", "rate") if f.rstrip("s") in msg
+                          or f in msg), "controller")
+            raise Problem9457(422, "Invalid request", msg, field) from None
+        m = store.get_map(p["map_id"]) if p["map_id"] else None
+
+        def run():
+            world = None
+            if m is not None:
+                from wheelplan.maps.collision import CollisionWorld
+
+                world = CollisionWorld(m, robot.footprint)
+            return simulate(ctrl, req.rate, tuple(req.initial_offset), Noise(req.noise.wheel, req.noise.slip),
+                            req.seed, req.feedback, world)
+
+        sim = await asyncio.to_thread(run)
+        return {"plan_id": pid, "controller": name, "gains": list(ctrl.gains), "rate": req.rate,
+                "margin": req.margin, "initial_offset": req.initial_offset, "noise": req.noise.model_dump(),
+                "seed": req.seed, "feedback": req.feedback, "trajectory_duration": traj.duration, **sim.document()}
+
     app.state.store = store
     return app
 
-
-def _path_from_doc(doc: dict):
-    """A steering Path rebuilt from a plan document's segments (for pictures)."""
-    from wheelplan.steering import Path, Segment
-
-    segs = tuple(Segment(s["kind"], s["direction"], s["length"], s["angle"], s["duration"], tuple(s["start"]), tuple(s["end"]),
-                         (s["controls"]["v_x"], s["controls"]["v_y"], s["controls"]["omega"])) for s in doc.get("segments") or [])
-    if not segs:
-        return None
-    return Path(segs, doc.get("cost") or 0.0, "", segs[0].start, segs[-1].end)

@@ -423,3 +423,37 @@ def test_a_step_too_fine_for_the_pose_limit_is_coarsened_after_the_outcome_is_kn
     gaps = np.hypot(*np.diff(poses[:, :2], axis=0).T)
     assert gaps.max() <= doc["step"] + 1e-9  # the step the answer states is the one its poses keep
     assert np.allclose(poses[-1][:2], doc["goal"][:2], atol=0.011)
+
+
+def test_a_plan_with_its_trajectory_then_simulated_on_the_server(server, lot_id):
+    with server.client() as c:
+        req = plan_request(lot_id, "diff-drive", {"v_max": 0.5, "omega_max": 1.0, "wheel_radius": 0.05},
+                           trajectory={"rate": 20, "margin": 0.2, "max_accel": 0.5})
+        r = c.post("/v1/plans", json=req)
+        assert r.status_code == 200, r.text
+        doc = r.json()
+        tr = doc["trajectory"]
+        assert tr["rate"] == 20 and tr["margin"] == 0.2 and tr["commands"]["names"] == ["u_left", "u_right"]
+        assert tr["t"][-1] > doc["duration"] / 0.8  # slower than the path at the limits: margin and ramps
+        assert max(abs(u) for row in tr["commands"]["values"] for u in row) <= 0.8 * 0.5 / 0.05 + 1e-9
+        pid = doc["id"]
+        r = c.post(f"/v1/plans/{pid}/simulate")  # no body: the defaults, no noise, no offset
+        assert r.status_code == 200, r.text
+        sim = r.json()
+        assert sim["controller"] == "nonlinear" and sim["collision_free"] is True
+        assert sim["tracking_error"]["position"]["max"] < 1e-6
+        r = c.post(f"/v1/plans/{pid}/simulate", json={"initial_offset": [0.05, 0.02, 0.05], "seed": 4,
+                                                        "noise": {"wheel": 0.02, "slip": 0.01}, "gains": [2, 2, 2]})
+        assert r.status_code == 200, r.text
+        noisy = r.json()
+        assert noisy["gains"] == [2, 2, 2] and 0 < noisy["odometry_drift"]["final"] < 0.5
+        assert len(noisy["t"]) == len(noisy["true"]) == len(noisy["estimate"]) == len(noisy["controls"]) + 1
+        for body, field in (({"gains": [1, 2]}, "gains"), ({"controller": "feedforward-pi"}, "controller"),
+                            ({"rate": 0.5}, "rate"), ({"noise": {"slip": 2}}, "slip"), ({"wind": 1}, "wind"),
+                            ({"reference_point": [0.3, 0.0]}, "reference_point"), ({"margin": 1.0}, "margin")):
+            r = c.post(f"/v1/plans/{pid}/simulate", json=body)
+            assert r.status_code == 422 and field in r.text, (body, r.text)
+        assert c.post("/v1/plans/nosuchplan/simulate").status_code == 404
+        # a long trajectory at a high rate is refused before the work, naming the rate
+        r = c.post(f"/v1/plans/{pid}/simulate", json={"rate": 1000, "margin": 0.99})
+        assert r.status_code == 422 and "control periods" in r.text and "rate" in r.text
