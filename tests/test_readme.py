@@ -17,3 +17,9 @@ def test_the_readme_python_blocks_run_and_plan_as_they_say(monkeypatch):
     result = scope["result"]
     assert result.status == "exact", result.reason
     assert round(result.path.cost, 2) == 20.31 and result.path.cusps == 1  # as the README's comment says
+    sim = scope["sim"]  # the "Following a plan" block
+    assert round(scope["traj"].duration, 2) == 26.17
+    err = sim.tracking_error()["position"]
+    assert round(err["max"], 3) == 0.224 and round(err["final"] * 1000) == 3
+    assert round(sim.odometry_drift()["final"] * 1000) == 3
+    assert sim.collision_free is False and round(sim.first_contact[0], 1) == 6.8
