@@ -16,6 +16,8 @@ set (``SteeringFunction.saturate``).
   tracks its desired trajectory, p_dot_P = p_dot_Pd + k_p (p_Pd - p_P),
   converted to (v, omega) by 13.21.  Gains (k_p 1/s).  Nothing in the law
   keeps the chassis' heading: it may end up reversed (Figure 13.19, right).
+  While the trajectory backs up, P is mirrored behind the axle: a point
+  ahead of the axle is unstable in reverse.
 - ``nonlinear`` (13.30, 13.31), nonholonomic robots: gains (k1 1/m, k2 1/m^2,
   k3 1/m).  As the book states, the law needs v_d != 0 and |phi_e| < pi/2:
   while v_d = 0 (a diff drive's spin in place) the heading is held by
@@ -139,19 +141,23 @@ class ReferencePoint(_Nonholonomic):
             raise ExecutionError(f"the reference point's x_r must be finite and not 0 (on the axle 13.21 is "
                                  f"singular), got {point!r}")
 
-    def point(self, q) -> np.ndarray:
-        """P's position in the map frame (m) for the chassis pose q."""
+    def point(self, q, reverse: bool = False) -> np.ndarray:
+        """P's position in the map frame (m) for the chassis pose q (mirrored behind the axle in reverse)."""
+        xr = -self.x_r if reverse else self.x_r
         c, s = math.cos(q[2]), math.sin(q[2])
-        return np.array([q[0] + c * self.x_r - s * self.y_r, q[1] + s * self.x_r + c * self.y_r])
+        return np.array([q[0] + c * xr - s * self.y_r, q[1] + s * xr + c * self.y_r])
 
     def law(self, dt, q_d, ff, q):
         (kp,) = self.gains
         v_d, w_d = ff[0], ff[2]
+        # P leads in the direction of travel: a point ahead of the axle is unstable while backing up (the
+        # heading's own dynamics diverge), so in reverse it is mirrored behind the axle
+        reverse = v_d < 0.0
+        xr, yr = (-self.x_r if reverse else self.x_r), self.y_r
         cd, sd = math.cos(q_d[2]), math.sin(q_d[2])
-        bx, by = v_d - w_d * self.y_r, w_d * self.x_r  # P's velocity in {d}
-        pdot = np.array([cd * bx - sd * by, sd * bx + cd * by]) + kp * (self.point(q_d) - self.point(q))
+        bx, by = v_d - w_d * yr, w_d * xr  # P's velocity in {d}
+        pdot = np.array([cd * bx - sd * by, sd * bx + cd * by]) + kp * (self.point(q_d, reverse) - self.point(q, reverse))
         c, s = math.cos(q[2]), math.sin(q[2])
-        xr, yr = self.x_r, self.y_r
         v = ((xr * c - yr * s) * pdot[0] + (xr * s + yr * c) * pdot[1]) / xr
         w = (-s * pdot[0] + c * pdot[1]) / xr
         return np.array([v, 0.0, w])
