@@ -83,6 +83,15 @@ def writable(path: str, flag: str) -> str:
     return path
 
 
+def check_outputs(args) -> None:
+    """--out and --picture (.png or .svg) writable, checked before the work whose results they will hold."""
+    if args.picture and os.path.splitext(args.picture)[1].lower() not in (".png", ".svg"):
+        raise UsageError(f"--picture must end in .png or .svg, got {args.picture!r}")
+    for flag, path in (("--out", args.out), ("--picture", args.picture)):
+        if path:
+            writable(path, flag)
+
+
 def join_negative_values(argv: Sequence[str]) -> list[str]:
     """Let ``--start -3.5,2,0`` through: argparse would take the value for an unknown flag."""
     out: list[str] = []
@@ -337,11 +346,7 @@ def cmd_solve(args) -> int:
         tol = []
     if len(tol) != 2:
         raise UsageError(f"--goal-tolerance is 'metres,radians', got {args.goal_tolerance!r}")
-    if args.picture and os.path.splitext(args.picture)[1].lower() not in (".png", ".svg"):
-        raise UsageError(f"--picture must end in .png or .svg, got {args.picture!r}")
-    for flag, path in (("--out", args.out), ("--picture", args.picture)):
-        if path:
-            writable(path, flag)
+    check_outputs(args)
     if not (args.step > 0):
         raise UsageError(f"--step must be > 0, got {args.step}")
     scaling = time_scaling_from(args)
@@ -457,11 +462,7 @@ def cmd_simulate(args) -> int:
         raise UsageError(f"{args.plan}: {e}") from None
     if path is None:
         raise UsageError(f"{args.plan}: the plan has no path to follow (status {doc.get('status')!r})")
-    if args.picture and os.path.splitext(args.picture)[1].lower() not in (".png", ".svg"):
-        raise UsageError(f"--picture must end in .png or .svg, got {args.picture!r}")
-    for flag, out in (("--out", args.out), ("--picture", args.picture)):
-        if out:
-            writable(out, flag)
+    check_outputs(args)
     traj = time_scale(path, robot.steering, time_scaling_from(args))
     name = args.controller or default_controller(traj)
     options = {}
