@@ -580,7 +580,8 @@ def cmd_serve(args) -> int:
             store.add_map(m, os.path.basename(args.example), map_summary(m))
         mid = next(m["id"] for m in store.list_maps() if m["name"] == os.path.basename(args.example))
         auth = f' -H "Authorization: Bearer {args.token}"' if args.token else ""
-        print(f"wheelplan serving on {url} (docs: {url}/docs); example map {os.path.basename(args.example)} is {mid}")
+        print(f"wheelplan serving on {url}: open {url}/ in a browser to plan on a map (API docs: {url}/docs); "
+              f"example map {os.path.basename(args.example)} is {mid}")
         print(f"  curl -s{auth} -X POST {url}/v1/plans -H 'Content-Type: application/json' -d "
               f"'{{\"map_id\": \"{mid}\", \"robot\": {{\"model\": \"reeds-shepp\", \"turning_radius\": 2.5, "
               f"\"footprint\": {{\"type\": \"box\", \"length\": 3.6, \"width\": 1.6, \"rear\": 0.7}}}}, "
@@ -588,7 +589,8 @@ def cmd_serve(args) -> int:
         sys.stdout.flush()
         _ready_example_lattice(store.get_map(mid))
     else:
-        print(f"wheelplan serving on {url} (docs: {url}/docs)", flush=True)
+        print(f"wheelplan serving on {url}: open {url}/ in a browser to plan on a map (API docs: {url}/docs)",
+              flush=True)
     uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, access_log=False)
     return 0
 

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
-import dataclasses
+import numpy as np
 
 from wheelplan.planner import NAV2_CODE, Outcome, Problem, Result, Stats
 
@@ -60,6 +61,11 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05, max_pose
                    # JSON has no infinity: a path that turns in place has no maximum curvature (null)
                    metrics={k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in result.metrics.items()})
         doc["segments"] = segments_document(path)
+        if result.clearance is not None and len(result.clearance):
+            c = result.clearance
+            if max_poses is not None and len(c) > max_poses:
+                c = c[np.linspace(0, len(c) - 1, max_poses).round().astype(int)]
+            doc["clearance"] = {"s": c[:, 0].tolist(), "values": c[:, 1].tolist()}
         if trajectory_rate is not None:
             from wheelplan.execution import time_scale
 

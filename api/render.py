@@ -213,3 +213,35 @@ def save_simulation_picture(sim, footprint, out: str, m: Map | None = None) -> N
         fig.savefig(out, dpi=130)
     finally:
         plt.close(fig)
+
+
+#: the longest side of a map's cell image (larger grids are shown at a coarser cell, an obstacle kept visible)
+CELLS_MAX_SIDE = 4096
+
+
+def cells_png(m: Map) -> bytes:
+    """The map as a PNG covering exactly its bounds, north up: occupied cells dark, unknown grey, free white, one
+    pixel a cell (a block of cells on grids over CELLS_MAX_SIDE, occupied if any cell is; polygon maps
+    rasterised to at most that many pixels a side)."""
+    import io
+    import math
+
+    from PIL import Image
+
+    if not m.is_grid:
+        from wheelplan.maps.convert import rasterize
+
+        xmin, ymin, xmax, ymax = m.bounds
+        m = rasterize(m, max(xmax - xmin, ymax - ymin) / min(CELLS_MAX_SIDE, 2048))
+    occ = m.occupied
+    unk = m.unknown if m.unknown is not None else np.zeros_like(occ)
+    k = max(1, math.ceil(max(occ.shape) / CELLS_MAX_SIDE))
+    if k > 1:  # max-pool k x k blocks
+        h, w = (occ.shape[0] + k - 1) // k * k, (occ.shape[1] + k - 1) // k * k
+        pad = lambda a: np.pad(a, ((0, h - a.shape[0]), (0, w - a.shape[1])))  # noqa: E731
+        occ = pad(occ).reshape(h // k, k, w // k, k).any(axis=(1, 3))
+        unk = pad(unk).reshape(h // k, k, w // k, k).any(axis=(1, 3))
+    img = np.where(occ, np.where(unk, 150, 40), 255).astype(np.uint8)[::-1]  # row 0 is the lowest y
+    out = io.BytesIO()
+    Image.fromarray(img, mode="L").save(out, format="PNG", optimize=False)
+    return out.getvalue()

@@ -25,11 +25,14 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 import shapely
+import swagger_ui_bundle
 from fastapi import Depends, FastAPI, Header, Query, Request, Security
 from fastapi.security import HTTPBearer
 from fastapi.exceptions import RequestValidationError
 from fastapi.routing import APIRoute
-from fastapi.responses import JSONResponse, PlainTextResponse, Response
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import FileResponse, JSONResponse, PlainTextResponse, Response
+from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
@@ -55,6 +58,10 @@ access = logging.getLogger("wheelplan.access")
 
 #: a finished plan's state in the store and in GET /v1/plans, from its outcome (every other outcome: "done")
 PLAN_STATE = {Outcome.CANCELLED: "cancelled", Outcome.CRASHED: "failed", Outcome.FAILED: "failed"}
+
+
+#: the web page's files (index.html, app.js, style.css)
+STATIC = os.path.join(os.path.dirname(os.path.abspath(__file__)), "static")
 
 
 @dataclass
@@ -139,6 +146,12 @@ class OccupancyGrid(BaseModel):
     name: str | None = None
     unknown: Literal["blocked", "free"] = "blocked"
     occupied_thresh: float = Field(0.65, ge=0, le=1)
+
+
+#: a 4 x 3 grid at 0.5 m with one wall cell: the upload's JSON example
+GRID_EXAMPLE = {"name": "tiny", "info": {"resolution": 0.5, "width": 4, "height": 3,
+                                         "origin": {"position": {"x": 0.0, "y": 0.0, "z": 0.0}}},
+                "data": [0, 0, 0, 0, 0, 100, 0, 0, 0, 0, 0, 0]}
 
 
 class FootprintIn(BaseModel):
@@ -497,8 +510,24 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             ev.set()
         pool.shutdown(wait=False, cancel_futures=True)
 
-    app = FastAPI(title="wheelplan", version="1.0", lifespan=lifespan, responses=ERRORS,
+    app = FastAPI(title="wheelplan", version="1.0", lifespan=lifespan, responses=ERRORS, docs_url=None,
+                  redoc_url=None,
                   description="Motion planning for wheeled robots. Units are SI; poses are [x m, y m, theta rad] in the map frame.")
+    # the page and the API's documentation, with every asset served from here: the service runs where there is
+    # no internet
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    app.mount("/docs-assets", StaticFiles(directory=swagger_ui_bundle.swagger_ui_path), name="docs-assets")
+
+    @app.get("/", include_in_schema=False)
+    def page():
+        return FileResponse(os.path.join(STATIC, "index.html"), headers={"Cache-Control": "no-cache"})
+
+    @app.get("/docs", include_in_schema=False)
+    def docs():
+        return get_swagger_ui_html(openapi_url="/openapi.json", title="wheelplan API",
+                                   swagger_js_url="/docs-assets/swagger-ui-bundle.js",
+                                   swagger_css_url="/docs-assets/swagger-ui.css",
+                                   swagger_favicon_url="/docs-assets/favicon-32x32.png")
     app.router.route_class = OffLoopRoute
     with_schemas(app, PlanRequest, SimulateRequest)
     app.add_middleware(BodyLimit, cap=limits.upload_bytes)
@@ -598,7 +627,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     @app.get("/readyz")
     def readyz():
         return {"status": "ok", "workers": workers, "queue": state["pending"],
-                "planning": "ready" if is_ready() else "starting"}
+                "planning": "ready" if is_ready() else "starting", "token_required": bool(token)}
 
     @app.get("/metrics", response_class=PlainTextResponse, dependencies=[Depends(auth)])
     def prometheus():
@@ -643,7 +672,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                      "description": "the map file(s): a ROS YAML with its image, or one file maps.load reads"},
             "unknown": {"type": "string", "enum": ["blocked", "free"]}, "cell_size": {"type": "number"},
             "scale": {"type": "number"}, "resolution": {"type": "number"}, "threshold": {"type": "number"}}}},
-        "application/json": {"schema": OccupancyGrid.model_json_schema(ref_template="#/components/schemas/{model}")}}}}
+        "application/json": {"schema": OccupancyGrid.model_json_schema(ref_template="#/components/schemas/{model}"),
+                             "example": GRID_EXAMPLE}}}}
 
     @app.post("/v1/maps", status_code=201, dependencies=[Depends(auth)], openapi_extra=upload_body,
               responses={201: {"model": MapInfo, "description": "stored; Location names it"}})
@@ -733,6 +763,17 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             await asyncio.to_thread(save_map_picture, m, out, store.map_info(mid)["name"])
             data = open(out, "rb").read()
         return Response(data, media_type="image/png" if ext == "png" else "image/svg+xml")
+
+    @app.get("/v1/maps/{mid}/cells.png", dependencies=[Depends(auth)],
+             responses={200: {"content": {"image/png": {}}, "description": "the cells, north up"}})
+    async def map_cells(mid: str):
+        """The map as an image covering exactly its `bounds`, north up, for drawing it to scale: occupied cells
+        dark, unknown grey, free white; a pixel a cell (a block of cells beyond 4,096 a side; polygon maps
+        rasterised)."""
+        from wheelplan.api.render import cells_png
+
+        data = await asyncio.to_thread(cells_png, _map_or_404(mid))
+        return Response(data, media_type="image/png", headers={"Cache-Control": "private, max-age=3600"})
 
     @app.delete("/v1/maps/{mid}", status_code=204, dependencies=[Depends(auth)])
     def delete_map(mid: str):

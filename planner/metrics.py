@@ -62,15 +62,24 @@ def smoothness(points: np.ndarray) -> float:
     return float(np.sum(k * k))
 
 
-def path_metrics(path: Path, world=None) -> dict:
-    """Every figure of this module for ``path``; clearances only with a CollisionWorld."""
+def clearance_profile(path: Path, world) -> np.ndarray:
+    """(N, 2): distance along the path (m, of the reference point) and the footprint's clearance (m) at poses
+    every CLEARANCE_STEP m (and rad) along it."""
+    poses = path.sample(CLEARANCE_STEP)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))])
+    return np.column_stack([s, world.clearances(poses)])
+
+
+def path_metrics(path: Path, world=None, profile: np.ndarray | None = None) -> dict:
+    """Every figure of this module for ``path``; clearances only with a CollisionWorld (from ``profile``, the
+    path's clearance_profile, when it is given)."""
     out = curvature_figures(path)
     moving = [p for p in path.sample(SMOOTHNESS_STEP)]
     pts = np.array(moving)[:, :2]
     # drop repeated positions (spins), which have no turning angle in OMPL's definition
     keep = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-12]) if len(pts) else np.zeros(0, bool)
     out["smoothness"] = smoothness(pts[keep])
-    if world is not None:
-        c = world.clearances(path.sample(CLEARANCE_STEP))
+    if world is not None or profile is not None:
+        c = (clearance_profile(path, world) if profile is None else profile)[:, 1]
         out["min_clearance"], out["mean_clearance"] = float(c.min()), float(c.mean())
     return out

@@ -21,14 +21,14 @@ import numpy as np
 
 from wheelplan.maps.collision import CollisionWorld
 from wheelplan.planner.context import Context, Found
-from wheelplan.planner.metrics import path_metrics
+from wheelplan.planner.metrics import clearance_profile, path_metrics
 from wheelplan.planner.outcome import Outcome
 from wheelplan.planner.problem import Problem, Result, Stats, goal_reached
 from wheelplan.planner.registry import OMPL_PLANNERS
 from wheelplan.planner.shortcut import leg_costs, shortcut
 from wheelplan.planner.subdivision import subdivide
 from wheelplan.planner.termination import Termination
-from wheelplan.steering.path import concatenate
+from wheelplan.steering.path import Path, concatenate
 
 #: the module holding each planner's ``search`` (imported when first asked for: OMPL loads in a second)
 SEARCH_MODULE = {"subdivision": "wheelplan.planner.subdivision", "lattice": "wheelplan.planner.lattice.search",
@@ -77,7 +77,9 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
         stats.planning_time = time.perf_counter() - t0 + setup_time
         r = Result(status, reason, path, problem.planner, stats)
         if path is not None:
-            r.metrics = path_metrics(path, world)
+            if world is not None:
+                r.clearance = clearance_profile(path, world)
+            r.metrics = path_metrics(path, world, r.clearance)
         return r
 
     outside = outside_map(problem)  # before the world is built: an end off the map needs none
@@ -124,7 +126,7 @@ ALTERNATIVES = 8
 
 
 def _polished(states: list, legs, problem: Problem, sf, world: CollisionWorld, stats: Stats,
-              deadline: float) -> tuple[bool, "Path", float]:
+              deadline: float) -> tuple[bool, Path, float]:
     """A search's waypoints (and legs) made one path: joined to the goal if they end short of it, optionally
     smoothed, shortcut, and through the last subdivision pass; (whether it reaches the goal, the path, the cost
     before shortcutting)."""

@@ -115,6 +115,8 @@ class Result:
     planner: str = ""
     stats: Stats = field(default_factory=Stats)
     metrics: dict = field(default_factory=dict)  # planner.metrics.path_metrics of the path
+    #: (N, 2) distance along the path (m) and the footprint's clearance there (m): planner.metrics.clearance_profile
+    clearance: np.ndarray | None = None
 
     def __post_init__(self):
         self.status = Outcome(self.status)  # a plan document's status string reads back as the same Outcome

@@ -457,3 +457,23 @@ def test_a_plan_with_its_trajectory_then_simulated_on_the_server(server, lot_id)
         # a long trajectory at a high rate is refused before the work, naming the rate
         r = c.post(f"/v1/plans/{pid}/simulate", json={"rate": 1000, "margin": 0.99})
         assert r.status_code == 422 and "control periods" in r.text and "rate" in r.text
+
+
+def test_the_map_cells_image_is_the_grid_north_up(server, lot_id):
+    import io
+
+    from PIL import Image
+
+    with server.client() as c:
+        r = c.get(f"/v1/maps/{lot_id}/cells.png")
+        assert r.status_code == 200 and r.headers["content-type"] == "image/png"
+        img = np.asarray(Image.open(io.BytesIO(r.content)))
+        occ = maps.load(LOT).occupied
+        assert img.shape == occ.shape
+        np.testing.assert_array_equal(img[::-1] < 128, occ)  # row 0 of the image is the top (largest y)
+        assert c.get("/v1/maps/nosuchmap/cells.png").status_code == 404
+        page = c.get("/")
+        assert page.status_code == 200 and "data-testid=\"map-canvas\"" in page.text
+        assert c.get("/static/app.js").status_code == 200
+        assert "swagger-ui" in c.get("/docs").text and c.get("/docs-assets/swagger-ui-bundle.js").status_code == 200
+        assert c.get("/readyz").json()["token_required"] is False
