@@ -239,3 +239,36 @@ def test_with_a_token_the_page_asks_once_and_the_docs_work_offline(tmp_path, bro
     finally:
         pg.close()
         srv.stop()
+
+
+def test_the_form_is_remembered_and_a_running_plan_can_be_cancelled(service, browser):
+    pg = Page(browser, service.url)
+    try:
+        pg.page.goto(service.url + "/")
+        pg.page.wait_for_selector("[data-testid=map-list] li")
+        pg.pick_map("parking_lot")
+        set_car(pg)
+        for k, v in (("start-x", "1.8"), ("start-y", "8.0"), ("start-theta", "0"), ("goal-x", "15.85"),
+                     ("goal-y", "1.5"), ("goal-theta", "90")):
+            pg.set(k, v)
+        pg.page.select_option("[data-testid=planner]", "BITstar")
+        pg.set("time-limit", "30")
+        pg.page.reload()
+        pg.page.wait_for_function("() => wheelplan.mapShown()")
+        assert pg.page.input_value("[data-testid=robot-model]") == "reeds-shepp"
+        assert pg.page.input_value("[data-testid=param-turning_radius]") == "2.5"
+        assert pg.page.input_value("[data-testid=fp-length]") == "3.6"
+        assert pg.page.input_value("[data-testid=planner]") == "BITstar"
+        assert pg.page.input_value("[data-testid=goal-x]") == "15.850"
+        pg.page.click("[data-testid=plan-button]")
+        pg.page.wait_for_function("() => document.querySelector('[data-testid=plan-status]').dataset.state === "
+                                  "'running' && wheelplan.planId()")
+        pg.page.wait_for_timeout(500)
+        pg.page.click("[data-testid=cancel-button]")
+        pg.page.wait_for_function("() => document.querySelector('[data-testid=plan-status]').dataset.outcome",
+                                  timeout=30_000)
+        assert pg.page.get_attribute("[data-testid=plan-status]", "data-outcome") == "cancelled"
+        assert "Cancelled" in pg.page.text_content("[data-testid=plan-status]")
+        pg.check_clean()
+    finally:
+        pg.close()

@@ -527,6 +527,11 @@ function showPlan(doc) {
                 ["cusps", doc.cusps, ""], ["planning time", doc.stats ? doc.stats.planning_time : null, "s"],
                 ["planner", doc.planner, ""]];
   if (doc.stats && doc.stats.suboptimality_bound) rows.push(["bound", doc.stats.suboptimality_bound, "x"]);
+  const imp = (doc.stats && doc.stats.improvements) || [];
+  if (imp.length) {  // the anytime planner's plans on the way: when the first came, how many better ones followed
+    rows.push(["first plan", imp[0].time, "s"]);
+    rows.push(["improvements", imp.length, ""]);
+  }
   if (traj) rows.push(["trajectory", traj.duration, "s"]);
   for (const [k, v, u, testid] of rows) {
     if (v === null || v === undefined) continue;
