@@ -868,7 +868,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     @app.get("/v1/plans", dependencies=[Depends(auth)])
     def list_plans(request: Request, limit: int = Query(50, ge=1, le=1000, description="plans a page"),
-                   offset: int = Query(0, ge=0, description="plans skipped, newest first"),
+                   offset: int = Query(0, ge=0, le=10**12, description="plans skipped, newest first"),
                    state: Literal["queued", "starting", "running", "done", "failed", "cancelled"] | None = Query(
                        None, description="only plans in this state"),
                    map_id: str | None = Query(None, max_length=64, description="only plans on this stored map")):

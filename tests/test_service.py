@@ -477,3 +477,9 @@ def test_the_map_cells_image_is_the_grid_north_up(server, lot_id):
         assert c.get("/static/app.js").status_code == 200
         assert "swagger-ui" in c.get("/docs").text and c.get("/docs-assets/swagger-ui-bundle.js").status_code == 200
         assert c.get("/readyz").json()["token_required"] is False
+
+
+def test_a_plan_list_offset_beyond_any_database_is_a_422_not_a_500(server):
+    with server.client() as c:
+        r = c.get("/v1/plans", params={"state": "done", "limit": 93, "offset": 645226243385813499904})
+        assert r.status_code == 422 and "offset" in r.text
