@@ -503,6 +503,31 @@ def cmd_simulate(args) -> int:
     return 0 if sim.collision_free is not False else 1
 
 
+def cmd_bench(args) -> int:
+    import json as _json
+
+    from wheelplan.batch import ExperimentError, load_experiment, run_experiment
+    from wheelplan.batch.outputs import print_summary
+
+    try:
+        exp = load_experiment(args.experiment)
+        if os.path.exists(args.out) and not os.path.isdir(args.out):
+            raise UsageError(f"--out {args.out!r} is a file: give a folder")
+        frame = run_experiment(exp, args.out, args.executor, args.workers, args.keep_paths, progress=sys.stderr.isatty())
+    except ExperimentError as e:
+        raise UsageError(str(e)) from None
+    except OSError as e:  # a scheduler that does not answer, a folder that cannot be written
+        raise UsageError(f"{args.executor if 'connect' in str(e).lower() else args.out}: {e}") from None
+    from rich.console import Console
+
+    with open(os.path.join(args.out, "runs.jsonl")) as f:
+        rows = [_json.loads(line) for line in f if line.strip()]
+    print_summary(rows, Console(width=max(120, Console().width)))
+    print(f"{len(frame)} runs; wrote {args.out}/results.db (OMPL's benchmark database), the .log files, runs.jsonl "
+          f"and plots/")
+    return 0
+
+
 def cmd_primitives(args) -> int:
     from wheelplan.planner.lattice.formats import load_primitives, write_nav2
     from wheelplan.planner.lattice.primitive_cache import robot_lattice
@@ -669,6 +694,14 @@ def make_parser() -> argparse.ArgumentParser:
     sh = psub.add_parser("show", help="list a primitive file's moves as the robot would drive them")
     add_robot_flags(sh)
     sh.add_argument("file", help="nav2 .json or SBPL .mprim")
+    bn = sub.add_parser("bench", help="run an experiment: maps x robots x planners x seeds, into OMPL's benchmark "
+                                      "database")
+    bn.add_argument("experiment", help="the experiment's YAML file")
+    bn.add_argument("--out", required=True, help="the results' folder (the same folder resumes an experiment)")
+    bn.add_argument("--executor", default="local", help="local (this machine's planning workers), dask-local "
+                                                        "(a Dask LocalCluster) or tcp://HOST:PORT (a Dask scheduler)")
+    bn.add_argument("--workers", type=int, default=2, help="runs at once (local), or the LocalCluster's workers")
+    bn.add_argument("--keep-paths", action="store_true", help="keep each run's plan document in runs.jsonl")
     sv = sub.add_parser("serve", help="the planning service over HTTP")
     sv.add_argument("--host", default="127.0.0.1")
     sv.add_argument("--port", type=int, default=8000)
@@ -699,7 +732,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = make_parser().parse_args(join_negative_values(argv))
         status = {"demo": cmd_demo, "steer": cmd_steer, "map": cmd_map, "solve": cmd_solve,
-                  "primitives": cmd_primitives, "serve": cmd_serve, "simulate": cmd_simulate}[args.command](args)
+                  "primitives": cmd_primitives, "serve": cmd_serve, "simulate": cmd_simulate, "bench": cmd_bench}[args.command](args)
         sys.stdout.flush()  # here, so that a closed pipe is caught below and not at exit
         return status
     except (UsageError, ValueError) as e:  # SteeringError and MapFormatError are ValueErrors

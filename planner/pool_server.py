@@ -88,7 +88,7 @@ def _job(conn: socket.socket):
         return None
 
 
-def _world(problem):
+def world_for(problem):
     """(the collision world of the problem's map and footprint, with what its search keeps for them
     (wheelplan.planner.pipeline.preload); seconds spent making them now); (None, 0) when the world cannot be built here
     (the child then builds it, and reports what is wrong)."""
@@ -169,7 +169,7 @@ def _worker(ctl: socket.socket) -> None:
             except Exception:
                 problem = None
             if problem is not None:
-                _serve(conn, problem, fault, *_world(problem))
+                _serve(conn, problem, fault, *world_for(problem))
             # DONE before the client's connection closes: a client that sends its next job on seeing the
             # answer end finds this worker idle (the zygote reads its line before new connections)
             try:
@@ -240,7 +240,7 @@ def _warm(problem, conn: socket.socket, raw: bytes, listener: socket.socket, wor
         if w["idle"] and _hand_over(w, conn, raw):
             return True
     if len(workers) < MAX_WORKERS:
-        _world(problem)  # made here first, so that the new worker inherits it with the rest
+        world_for(problem)  # made here first, so that the new worker inherits it with the rest
         w = _fork_worker(listener, conn, workers)
         return w is not None and _hand_over(w, conn, raw)
     return False
@@ -303,7 +303,7 @@ def main() -> None:
             if got is not None:
                 job, raw = got
                 if not _warm(job[0], conn, raw, listener, workers):
-                    world, built = _world(job[0])
+                    world, built = world_for(job[0])
                     if os.fork() == 0:
                         _close_inherited(listener, workers)
                         _child(conn, *job, world, built)

@@ -1,0 +1,306 @@
+"""Running an experiment on an executor, resumably, into runs.jsonl; then OMPL's log and database, and plots.
+
+Executors:
+
+- ``local`` (the default): the runs go through ``planner.solve``, the worker
+  pool every plan of this project uses (an OMPL plan in a fork of its own, the
+  others in warm workers; a crash is that run's CRASHED outcome, an overrun is
+  killed), ``workers`` at a time.
+- ``dask-local``: a ``dask.distributed`` LocalCluster of ``workers`` processes,
+  one thread each (OMPL holds the GIL).
+- ``tcp://HOST:PORT``: an existing Dask scheduler.  Each map travels to
+  the workers once, with the experiment, in a worker plugin (a worker that
+  joins later, or that its nanny starts again after a crash, gets it too);
+  a task plans in its worker process (``pipeline.plan``).  A
+  worker that dies takes its task with it: Dask runs it again, and when the
+  scheduler gives up (``distributed.scheduler.allowed-failures``: 1 on our
+  LocalCluster, so one retry; Dask's default is 3) the run is recorded as
+  CRASHED.  Our LocalCluster also sets ``worker-saturation`` to 1.0, so that a
+  worker holds one run at a time and a crash takes no queued run with it; set
+  both on a cluster's scheduler for the same behaviour
+  (``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=1``,
+  ``DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION=1.0``).
+
+A run that crashed is tried once more on the local executor too.  Each finished
+run is one line of ``runs.jsonl``, written and flushed as it finishes; the same
+command on the same folder skips the runs already there, so after Ctrl-C, a
+kill or a crash it completes only what is missing.  The tasks, their problems
+and seeds are the same everywhere (experiment.py).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from typing import Callable
+
+from wheelplan.batch.experiment import Experiment, ExperimentError, load_experiment
+from wheelplan.planner import Outcome, Result
+
+RUNS_FILE = "runs.jsonl"
+EXPERIMENT_FILE = "experiment.json"
+
+
+def record(exp: Experiment, task: dict, result: Result, attempts: int, keep_path: bool) -> dict:
+    """One run's line of runs.jsonl: the task, its outcome and figures (SI units)."""
+    m, st, path = result.metrics or {}, result.stats, result.path
+
+    def num(v):
+        return None if v is None or (isinstance(v, float) and (v != v or v in (float("inf"), float("-inf")))) else v
+
+    row = {**task, "experiment": exp.name, "outcome": result.status.value, "reason": result.reason,
+           "solved": result.status == Outcome.EXACT, "approximate": result.status == Outcome.APPROXIMATE,
+           "time": st.planning_time, "wall_time": st.wall_time,
+           "cost": None if path is None else path.cost, "length": None if path is None else path.length,
+           "duration": None if path is None else path.duration, "cusps": None if path is None else path.cusps,
+           "clearance": num(m.get("min_clearance")), "mean_clearance": num(m.get("mean_clearance")),
+           "smoothness": num(m.get("smoothness")), "max_curvature": num(m.get("max_curvature")),
+           "normalized_curvature": num(m.get("normalized_curvature")), "aol": num(m.get("aol")),
+           "states": st.states, "collision_checks": st.collision_checks, "expansions": st.expansions,
+           "suboptimality_bound": st.suboptimality_bound, "improvements": [dict(p) for p in st.improvements],
+           "attempts": attempts}
+    if keep_path:
+        from wheelplan.api.documents import plan_document
+
+        row["plan"] = plan_document(exp.problem(task), result)
+    return row
+
+
+def _crashed(reason: str) -> Result:
+    return Result(Outcome.CRASHED, reason)
+
+
+class Journal:
+    """runs.jsonl: the finished runs, one JSON line each, appended and flushed as they come; read back on a
+    resume (a line cut short by a kill is dropped, and its run done again)."""
+
+    def __init__(self, folder: str, exp: Experiment):
+        os.makedirs(folder, exist_ok=True)
+        self.path = os.path.join(folder, RUNS_FILE)
+        ident = json.loads(json.dumps({"name": exp.name, "tasks": [t["key"] for t in exp.tasks()],
+                                       "problems": [m.problems for m in exp.maps]}))
+        stamp = os.path.join(folder, EXPERIMENT_FILE)
+        if os.path.exists(stamp):
+            with open(stamp) as f:
+                old = json.load(f)
+            if old.get("name") != ident["name"] or old.get("problems") != ident["problems"]:
+                raise ExperimentError(f"{folder} holds the results of another experiment ({old.get('name')!r}, or "
+                                      "other problems): give another --out")
+        with open(stamp, "w") as f:
+            json.dump(ident, f)
+        self.rows: dict[str, dict] = {}
+        if os.path.exists(self.path):
+            with open(self.path) as f:
+                for line in f:
+                    try:
+                        row = json.loads(line)
+                    except json.JSONDecodeError:
+                        continue  # the last line of a killed run
+                    self.rows[row["key"]] = row
+            with open(self.path, "w") as f:  # rewritten without a broken tail
+                for row in self.rows.values():
+                    f.write(json.dumps(row) + "\n")
+        self._f = open(self.path, "a")
+        self._lock = threading.Lock()
+
+    def add(self, row: dict) -> None:
+        with self._lock:
+            if row["key"] in self.rows:
+                return
+            self.rows[row["key"]] = row
+            self._f.write(json.dumps(row) + "\n")
+            self._f.flush()
+            os.fsync(self._f.fileno())
+
+    def close(self) -> None:
+        self._f.close()
+
+
+# -- executors -------------------------------------------------------------------------------------------
+
+def _run_local(exp: Experiment, todo: list[dict], workers: int, done: Callable, fault: str | None,
+               keep_path: bool) -> None:
+    from wheelplan.planner import solve
+
+    def one(task):
+        attempts, r = 0, None
+        for attempts in (1, 2):
+            hit = fault and task["planner"] == fault_of(fault)
+            r = solve(exp.problem(task), _fault=fault.partition(":")[0] if hit else None)
+            if r.status != Outcome.CRASHED:
+                break
+        return record(exp, task, r, attempts, keep_path)
+
+    with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="bench") as pool:
+        pending = set()
+        it = iter(todo)
+        for task in it:  # a bounded window: a Ctrl-C leaves at most `workers` runs unfinished
+            pending.add(pool.submit(one, task))
+            if len(pending) >= 2 * workers:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    done(f.result())
+        for f in pending:
+            done(f.result())
+
+
+def fault_of(fault: str) -> str:
+    """The planner configuration a test's fault applies to ("segfault:CONFIG")."""
+    return fault.partition(":")[2]
+
+
+def _experiment_plugin(exp: Experiment):
+    """A Dask worker plugin that carries the experiment, its maps with it, to every worker once (those that join
+    later, and those a nanny starts again after a crash, get it too), and loads every compiled kernel a plan uses
+    before the worker's first timed run, as the planning workers do."""
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class ExperimentOnWorker(WorkerPlugin):
+        name = f"wheelplan-experiment-{exp.name}"
+
+        def __init__(self, experiment):
+            self.experiment = experiment
+
+        def setup(self, worker):
+            from wheelplan.planner.warm_up import warm_up
+
+            warm_up()
+
+    return ExperimentOnWorker(exp)
+
+
+def _dask_task(plugin: str, task: dict, fault: str | None, keep_path: bool) -> dict:
+    """A run in a Dask worker process, on the experiment (and map) the worker plugin brought there."""
+    import time as _time
+
+    from distributed import get_worker
+
+    from wheelplan.planner.pipeline import plan
+    from wheelplan.planner.pool_server import world_for
+
+    exp = get_worker().plugins[plugin].experiment
+    if fault and fault.startswith("segfault:") and task["planner"] == fault_of(fault):
+        import ctypes
+
+        ctypes.string_at(0)  # the crash a bug in a planner's C++ would be
+    t0 = _time.perf_counter()
+    problem = exp.problem(task)
+    world, built = world_for(problem)  # kept for the next runs on this map and robot, as the planning workers keep it
+    r = plan(problem, world, built)
+    r.stats.wall_time = _time.perf_counter() - t0
+    return record(exp, task, r, 1, keep_path)
+
+
+def _run_dask(exp: Experiment, todo: list[dict], executor: str, workers: int, done: Callable, fault: str | None,
+              keep_path: bool) -> None:
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if executor == "dask-local":
+        import dask
+
+        # a run whose worker dies is tried once more, then recorded as a crash (Dask's default tries it 3 times
+        # more); and a worker holds one run at a time, so that a crash takes no queued run with it
+        dask.config.set({"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0})
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                               host="127.0.0.1")
+        client = Client(cluster)
+    else:
+        client = Client(executor, timeout=30)
+    plugin = _experiment_plugin(exp)
+    try:
+        client.register_plugin(plugin, name=plugin.name)
+        futures = {}
+        for task in todo:
+            f = client.submit(_dask_task, plugin.name, task, fault, keep_path, pure=False,
+                              key=f"run-{exp.name}-{task['key']}-{time.time_ns()}")
+            futures[f] = task
+        for f in as_completed(futures):
+            task = futures[f]
+            try:
+                row = f.result()
+            except Exception as e:  # the worker died again (KilledWorker), or the task raised
+                row = record(exp, task, _crashed(f"the run's worker died: {type(e).__name__}: {e}"), 2, False)
+            done(row)
+    finally:
+        try:
+            client.unregister_worker_plugin(plugin.name)
+        except Exception:
+            pass
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+# -- the experiment --------------------------------------------------------------------------------------
+
+def run_experiment(experiment, out: str | None = None, executor: str = "local", workers: int = 2,
+                   keep_paths: bool = False, progress: bool = False, _fault: str | None = None):
+    """Run ``experiment`` (a YAML file's path, the same structure as a dict, or an Experiment) on ``executor``
+    (local, dask-local or tcp://HOST:PORT) with ``workers`` at a time; with ``out``, resumably into that folder
+    with OMPL's log and database and the plots.  Returns the runs as a pandas DataFrame, one row a run.
+    ``_fault`` (tests only): "segfault:CONFIG" crashes every run of that planner configuration."""
+    import pandas as pd
+
+    exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment)
+    if executor not in ("local", "dask-local") and not executor.startswith("tcp://"):
+        raise ExperimentError(f"executor must be local, dask-local or tcp://HOST:PORT, got {executor!r}")
+    if not (isinstance(workers, int) and 1 <= workers <= 256):
+        raise ExperimentError(f"workers must be from 1 to 256, got {workers!r}")
+    tasks = exp.tasks()
+    journal = Journal(out, exp) if out else None
+    rows: dict[str, dict] = dict(journal.rows) if journal else {}
+    todo = [t for t in tasks if t["key"] not in rows]
+    t0 = time.perf_counter()
+    bar = _Progress(len(tasks), len(tasks) - len(todo), exp.name) if progress else None
+
+    def done(row):
+        rows[row["key"]] = row
+        if journal:
+            journal.add(row)
+        if bar:
+            bar.advance(row)
+
+    try:
+        if todo:
+            if executor == "local":
+                _run_local(exp, todo, workers, done, _fault, keep_paths)
+            else:
+                _run_dask(exp, todo, executor, workers, done, _fault, keep_paths)
+    finally:
+        if bar:
+            bar.stop()
+        if journal:
+            journal.close()
+    ordered = [rows[t["key"]] for t in tasks if t["key"] in rows]
+    if out:
+        from wheelplan.batch.outputs import write_outputs
+
+        write_outputs(exp, ordered, out, time.perf_counter() - t0)
+    frame = pd.DataFrame([{k: v for k, v in r.items() if k not in ("improvements", "plan", "start", "goal")}
+                          for r in ordered])
+    frame.attrs["experiment"] = exp.name
+    return frame
+
+
+class _Progress:
+    """A rich progress bar: runs done, failures, time left."""
+
+    def __init__(self, total: int, done: int, name: str):
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self.failed = 0
+        self.p = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                          TextColumn("{task.fields[failed]} not solved"), TimeRemainingColumn(), transient=False)
+        self.p.start()
+        self.task = self.p.add_task(name, total=total, completed=done, failed=0)
+
+    def advance(self, row: dict) -> None:
+        self.failed += not row["solved"]
+        self.p.update(self.task, advance=1, failed=self.failed)
+
+    def stop(self) -> None:
+        self.p.stop()
