@@ -101,6 +101,27 @@ class Page:
         self.context.close()
 
 
+@pytest.fixture
+def lot_page(service, browser):
+    """The page with the example lot shown and the README's car in the robot form."""
+    pg = Page(browser, service.url)
+    try:
+        pg.page.goto(service.url + "/")
+        pg.page.wait_for_selector("[data-testid=map-list] li")
+        pg.pick_map("parking_lot")
+        set_car(pg)
+        yield pg
+    finally:
+        pg.close()
+
+
+def set_poses(pg: Page, start, goal) -> None:
+    """Start and goal typed in (x m, y m, theta deg)."""
+    for name, pose in (("start", start), ("goal", goal)):
+        for k, v in zip(("x", "y", "theta"), pose):
+            pg.set(f"{name}-{k}", str(v))
+
+
 def set_car(pg: Page) -> None:
     pg.page.select_option("[data-testid=robot-model]", CAR["model"])
     pg.set("param-turning_radius", CAR["turning_radius"])
@@ -109,84 +130,67 @@ def set_car(pg: Page) -> None:
         pg.set("fp-" + k, CAR[k])
 
 
-def test_plan_on_the_example_map_by_mouse_with_rrtconnect_and_the_lattice_then_drive_it(service, browser):
-    pg = Page(browser, service.url)
-    try:
-        pg.page.goto(service.url + "/")
-        pg.page.wait_for_selector("[data-testid=map-list] li")
-        pg.pick_map("parking_lot")
-        # the robot form is the registry's: every model, each parameter an input with its default
-        models = pg.page.eval_on_selector_all("[data-testid=robot-model] option", "os => os.map(o => o.value)")
-        assert set(models) >= {"dubins", "reeds-shepp", "diff-drive", "omni"}
-        set_car(pg)
-        pg.drag_pose(1.8, 8.0, 0.0)
-        pg.drag_pose(15.85, 1.5, math.pi / 2)
-        got = [float(pg.page.input_value(f"[data-testid={k}]"))
-               for k in ("start-x", "start-y", "start-theta", "goal-x", "goal-y", "goal-theta")]
-        for a, b, tol in zip(got, (1.8, 8.0, 0.0, 15.85, 1.5, 90.0), (0.1, 0.1, 3, 0.1, 0.1, 3)):
-            assert abs(a - b) < tol
-        pg.set("start-x", "1.8"), pg.set("start-y", "8.0"), pg.set("start-theta", "0")
-        pg.set("goal-x", "15.85"), pg.set("goal-y", "1.5"), pg.set("goal-theta", "90")
-        before = pg.shot("1-start-and-goal")
-        for planner, name in (("RRTConnect", "2-rrtconnect"), ("lattice", "3-lattice")):
-            assert pg.plan(planner) == "exact"
-            pid = pg.page.evaluate("() => wheelplan.planId()")
-            doc = httpx.get(f"{service.url}/v1/plans/{pid}", timeout=30).json()
-            assert doc["status"] == "exact" and doc["planner"] == planner
-            # the stats show the service's figures
-            assert float(pg.page.text_content("[data-testid=plan-cost]")) == pytest.approx(doc["cost"], abs=1e-3)
-            assert "Path found" in pg.page.text_content("[data-testid=plan-status]")
-            after = pg.shot(name)
-            # the path is drawn: the pixels along it changed colour (away from start and goal, drawn before)
-            poses = np.array(doc["poses"])
-            inner = poses[(np.hypot(poses[:, 0] - 1.8, poses[:, 1] - 8.0) > 4.0)
-                          & (np.hypot(poses[:, 0] - 15.85, poses[:, 1] - 1.5) > 4.0)][::5]
-            assert len(inner) > 5
-            changed = 0
-            for x, y, _ in inner:
-                px, py = (round(v) for v in pg.canvas_point(x, y))
-                patch_b, patch_a = before[py - 1:py + 2, px - 1:px + 2], after[py - 1:py + 2, px - 1:px + 2]
-                changed += np.abs(patch_b - patch_a).sum(axis=2).max() > 60
-            assert changed >= 0.8 * len(inner)
-        # drive it: play, and the time and the robot move
-        pg.page.click("[data-testid=anim-play]")
-        pg.page.wait_for_function("() => parseFloat(document.querySelector('[data-testid=anim-time]')"
-                                  ".textContent.slice(4)) > 1.0")
-        assert int(pg.page.input_value("[data-testid=anim-scrub]")) > 0
-        pg.shot("4-driving")
-        pg.page.click("[data-testid=anim-play]")  # pause
-        pg.page.fill("[data-testid=anim-scrub]", "500")
-        pg.page.dispatch_event("[data-testid=anim-scrub]", "input")
-        t = float(pg.page.text_content("[data-testid=anim-time]").split()[2])
-        assert t == pytest.approx(0.5 * doc["trajectory"]["duration"], abs=0.05)
-        # the history lists both plans; clicking one shows it
-        items = pg.page.locator("[data-testid=history] li")
-        assert items.count() >= 2
-        items.nth(1).click()
-        pg.page.wait_for_function("() => document.querySelector('[data-testid=plan-stats]').textContent.includes"
-                                  "('RRTConnect')")
-        pg.check_clean()
-    finally:
-        pg.close()
+def test_plan_on_the_example_map_by_mouse_with_rrtconnect_and_the_lattice_then_drive_it(service, lot_page):
+    pg = lot_page
+    # the robot form is the registry's: every model, each parameter an input with its default
+    models = pg.page.eval_on_selector_all("[data-testid=robot-model] option", "os => os.map(o => o.value)")
+    assert set(models) >= {"dubins", "reeds-shepp", "diff-drive", "omni"}
+    pg.drag_pose(1.8, 8.0, 0.0)
+    pg.drag_pose(15.85, 1.5, math.pi / 2)
+    got = [float(pg.page.input_value(f"[data-testid={k}]"))
+           for k in ("start-x", "start-y", "start-theta", "goal-x", "goal-y", "goal-theta")]
+    for a, b, tol in zip(got, (1.8, 8.0, 0.0, 15.85, 1.5, 90.0), (0.1, 0.1, 3, 0.1, 0.1, 3)):
+        assert abs(a - b) < tol
+    set_poses(pg, (1.8, 8.0, 0), (15.85, 1.5, 90))
+    before = pg.shot("1-start-and-goal")
+    for planner, name in (("RRTConnect", "2-rrtconnect"), ("lattice", "3-lattice")):
+        assert pg.plan(planner) == "exact"
+        pid = pg.page.evaluate("() => wheelplan.planId()")
+        doc = httpx.get(f"{service.url}/v1/plans/{pid}", timeout=30).json()
+        assert doc["status"] == "exact" and doc["planner"] == planner
+        # the stats show the service's figures
+        assert float(pg.page.text_content("[data-testid=plan-cost]")) == pytest.approx(doc["cost"], abs=1e-3)
+        assert "Path found" in pg.page.text_content("[data-testid=plan-status]")
+        after = pg.shot(name)
+        # the path is drawn: the pixels along it changed colour (away from start and goal, drawn before)
+        poses = np.array(doc["poses"])
+        inner = poses[(np.hypot(poses[:, 0] - 1.8, poses[:, 1] - 8.0) > 4.0)
+                      & (np.hypot(poses[:, 0] - 15.85, poses[:, 1] - 1.5) > 4.0)][::5]
+        assert len(inner) > 5
+        changed = 0
+        for x, y, _ in inner:
+            px, py = (round(v) for v in pg.canvas_point(x, y))
+            patch_b, patch_a = before[py - 1:py + 2, px - 1:px + 2], after[py - 1:py + 2, px - 1:px + 2]
+            changed += np.abs(patch_b - patch_a).sum(axis=2).max() > 60
+        assert changed >= 0.8 * len(inner)
+    # drive it: play, and the time and the robot move
+    pg.page.click("[data-testid=anim-play]")
+    pg.page.wait_for_function("() => parseFloat(document.querySelector('[data-testid=anim-time]')"
+                              ".textContent.slice(4)) > 1.0")
+    assert int(pg.page.input_value("[data-testid=anim-scrub]")) > 0
+    pg.shot("4-driving")
+    pg.page.click("[data-testid=anim-play]")  # pause
+    pg.page.fill("[data-testid=anim-scrub]", "500")
+    pg.page.dispatch_event("[data-testid=anim-scrub]", "input")
+    t = float(pg.page.text_content("[data-testid=anim-time]").split()[2])
+    assert t == pytest.approx(0.5 * doc["trajectory"]["duration"], abs=0.05)
+    # the history lists both plans; clicking one shows it
+    items = pg.page.locator("[data-testid=history] li")
+    assert items.count() >= 2
+    items.nth(1).click()
+    pg.page.wait_for_function("() => document.querySelector('[data-testid=plan-stats]').textContent.includes"
+                              "('RRTConnect')")
+    pg.check_clean()
 
 
-def test_a_failed_plan_shows_its_reason_in_words(service, browser):
-    pg = Page(browser, service.url)
-    try:
-        pg.page.goto(service.url + "/")
-        pg.page.wait_for_selector("[data-testid=map-list] li")
-        pg.pick_map("parking_lot")
-        set_car(pg)
-        for k, v in (("start-x", "1.8"), ("start-y", "8.0"), ("start-theta", "0"), ("goal-x", "12.0"),
-                     ("goal-y", "8.2"), ("goal-theta", "0")):  # the goal on the central block
-            pg.set(k, v)
-        assert pg.plan("lattice", "1") == "invalid_goal"
-        text = pg.page.text_content("[data-testid=plan-status]")
-        assert "collides at the goal" in text and len(text) > 40  # the words and the service's reason
-        pg.shot("5-failed")
-        pg.check_clean()
-    finally:
-        pg.close()
+def test_a_failed_plan_shows_its_reason_in_words(lot_page):
+    pg = lot_page
+    set_poses(pg, (1.8, 8.0, 0), (12.0, 8.2, 0))  # the goal on the central block
+    assert pg.plan("lattice", "1") == "invalid_goal"
+    text = pg.page.text_content("[data-testid=plan-status]")
+    assert "collides at the goal" in text and len(text) > 40  # the words and the service's reason
+    pg.shot("5-failed")
+    pg.check_clean()
 
 
 def test_upload_a_map_by_the_file_input_and_plan_on_it(service, browser, tmp_path):
@@ -241,34 +245,25 @@ def test_with_a_token_the_page_asks_once_and_the_docs_work_offline(tmp_path, bro
         srv.stop()
 
 
-def test_the_form_is_remembered_and_a_running_plan_can_be_cancelled(service, browser):
-    pg = Page(browser, service.url)
-    try:
-        pg.page.goto(service.url + "/")
-        pg.page.wait_for_selector("[data-testid=map-list] li")
-        pg.pick_map("parking_lot")
-        set_car(pg)
-        for k, v in (("start-x", "1.8"), ("start-y", "8.0"), ("start-theta", "0"), ("goal-x", "15.85"),
-                     ("goal-y", "1.5"), ("goal-theta", "90")):
-            pg.set(k, v)
-        pg.page.select_option("[data-testid=planner]", "BITstar")
-        pg.set("time-limit", "30")
-        pg.page.reload()
-        pg.page.wait_for_function("() => wheelplan.mapShown()")
-        assert pg.page.input_value("[data-testid=robot-model]") == "reeds-shepp"
-        assert pg.page.input_value("[data-testid=param-turning_radius]") == "2.5"
-        assert pg.page.input_value("[data-testid=fp-length]") == "3.6"
-        assert pg.page.input_value("[data-testid=planner]") == "BITstar"
-        assert pg.page.input_value("[data-testid=goal-x]") == "15.850"
-        pg.page.click("[data-testid=plan-button]")
-        pg.page.wait_for_function("() => document.querySelector('[data-testid=plan-status]').dataset.state === "
-                                  "'running' && wheelplan.planId()")
-        pg.page.wait_for_timeout(500)
-        pg.page.click("[data-testid=cancel-button]")
-        pg.page.wait_for_function("() => document.querySelector('[data-testid=plan-status]').dataset.outcome",
-                                  timeout=30_000)
-        assert pg.page.get_attribute("[data-testid=plan-status]", "data-outcome") == "cancelled"
-        assert "Cancelled" in pg.page.text_content("[data-testid=plan-status]")
-        pg.check_clean()
-    finally:
-        pg.close()
+def test_the_form_is_remembered_and_a_running_plan_can_be_cancelled(lot_page):
+    pg = lot_page
+    set_poses(pg, (1.8, 8.0, 0), (15.85, 1.5, 90))
+    pg.page.select_option("[data-testid=planner]", "BITstar")
+    pg.set("time-limit", "30")
+    pg.page.reload()
+    pg.page.wait_for_function("() => wheelplan.mapShown()")
+    assert pg.page.input_value("[data-testid=robot-model]") == "reeds-shepp"
+    assert pg.page.input_value("[data-testid=param-turning_radius]") == "2.5"
+    assert pg.page.input_value("[data-testid=fp-length]") == "3.6"
+    assert pg.page.input_value("[data-testid=planner]") == "BITstar"
+    assert pg.page.input_value("[data-testid=goal-x]") == "15.850"
+    pg.page.click("[data-testid=plan-button]")
+    pg.page.wait_for_function("() => document.querySelector('[data-testid=plan-status]').dataset.state === "
+                              "'running' && wheelplan.planId()")
+    pg.page.wait_for_timeout(500)
+    pg.page.click("[data-testid=cancel-button]")
+    pg.page.wait_for_function("() => document.querySelector('[data-testid=plan-status]').dataset.outcome",
+                              timeout=30_000)
+    assert pg.page.get_attribute("[data-testid=plan-status]", "data-outcome") == "cancelled"
+    assert "Cancelled" in pg.page.text_content("[data-testid=plan-status]")
+    pg.check_clean()
