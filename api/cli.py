@@ -589,7 +589,10 @@ def cmd_serve(args) -> int:
         if not value > 0:
             raise UsageError(f"{flag} must be > 0, got {value}")
     try:
+        if args.executor != "local" and not args.executor.startswith("tcp://"):
+            raise UsageError(f"--executor must be local or tcp://HOST:PORT (a Dask scheduler), got {args.executor!r}")
         app = create_app(db=args.db, workers=args.workers, token=args.token,
+                         executor=None if args.executor == "local" else args.executor,
                          limits=Limits(queue=args.queue, map_cells=args.max_cells,
                                        upload_bytes=int(args.max_body_mb * 1024 * 1024)))
     except sqlite3.Error as e:  # a folder, a file that is not a database, a database another process broke
@@ -710,6 +713,8 @@ def make_parser() -> argparse.ArgumentParser:
     sv.add_argument("--queue", type=int, default=64, help="plans queued or running before 429")
     sv.add_argument("--max-cells", type=int, default=16_000_000, help="cells a map may have (413 beyond)")
     sv.add_argument("--max-body-mb", type=float, default=64.0, help="MiB a request body may have (413 beyond)")
+    sv.add_argument("--executor", default="local", help="local (this machine's planning workers) or tcp://HOST:PORT: "
+                                                        "plan on that Dask scheduler's workers")
     sv.add_argument("--token", help="require 'Authorization: Bearer TOKEN' (all but /livez and /readyz)")
     sv.add_argument("--example", help="a map file to store at start-up if it is not stored yet")
     sv.add_argument("--log-level", choices=("critical", "error", "warning", "info", "debug"), default="info",

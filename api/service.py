@@ -481,8 +481,10 @@ def with_schemas(app: FastAPI, *models: type[BaseModel]) -> None:
 
 
 def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = None, limits: Limits | None = None,
-               fault_hook: bool = False) -> FastAPI:
-    """The service.  ``fault_hook`` (tests only): a plan request with header 'X-Wheelplan-Fault: segfault' crashes its worker."""
+               fault_hook: bool = False, executor: str | None = None) -> FastAPI:
+    """The service.  ``executor``: tcp://HOST:PORT of a Dask scheduler to plan on (planner.dask_pool; a stored
+    map travels to its workers once), else this machine's planning workers.  ``fault_hook`` (tests only): a plan
+    request with header 'X-Wheelplan-Fault: segfault' crashes its worker."""
     limits = limits or Limits()
     store = Store(db)
     store.fail_unfinished("the service stopped while this plan was queued or running")
@@ -491,15 +493,41 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     cancels: dict[str, threading.Event] = {}
     lock = threading.Lock()
     metrics = Metrics()
+    cluster: dict = {"pool": None, "lock": threading.Lock()}
+
+    def planning_ready() -> bool:
+        if executor:
+            return cluster["pool"] is not None
+        return is_ready()
+
+    def start_planning():
+        """This machine's planning workers, or the connection to the Dask cluster (once)."""
+        if not executor:
+            start_workers()
+            return
+        with cluster["lock"]:
+            if cluster["pool"] is None:
+                from wheelplan.planner.dask_pool import DaskPool
+
+                cluster["pool"] = DaskPool(executor)
+
+    def run_plan(problem: Problem, cancel: threading.Event, fault: str | None, map_id: str | None):
+        if not executor:
+            return solve(problem, cancel=cancel, _fault=fault)
+        dask_pool = cluster["pool"]
+        if map_id is not None:
+            dask_pool.share_map(map_id, problem.map)
+        return dask_pool.solve(problem, cancel, map_key=map_id, _fault=fault)
 
     @contextlib.asynccontextmanager
     async def lifespan(app):
         def warm():
             t0 = time.perf_counter()
-            log.info("starting the planning workers (a first run compiles the kernels: up to a minute)")
+            log.info(f"connecting to the Dask scheduler at {executor}" if executor else
+                     "starting the planning workers (a first run compiles the kernels: up to a minute)")
             try:
-                start_workers()
-            except RuntimeError as e:
+                start_planning()
+            except (RuntimeError, OSError) as e:
                 log.error("the planning workers did not start: %s", e)
                 return
             log.info("planning workers ready in %.1f s", time.perf_counter() - t0)
@@ -509,6 +537,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         for ev in list(cancels.values()):  # stop the running plans' workers
             ev.set()
         pool.shutdown(wait=False, cancel_futures=True)
+        if cluster["pool"] is not None:
+            cluster["pool"].close()
 
     app = FastAPI(title="wheelplan", version="1.0", lifespan=lifespan, responses=ERRORS, docs_url=None,
                   redoc_url=None,
@@ -627,7 +657,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     @app.get("/readyz")
     def readyz():
         return {"status": "ok", "workers": workers, "queue": state["pending"],
-                "planning": "ready" if is_ready() else "starting", "token_required": bool(token)}
+                "planning": "ready" if planning_ready() else "starting", "token_required": bool(token),
+                "executor": "dask" if executor else "local"}
 
     @app.get("/metrics", response_class=PlainTextResponse, dependencies=[Depends(auth)])
     def prometheus():
@@ -810,14 +841,15 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             raise Problem9457(422, "Invalid request", msg, field, **extra) from None
         return p, req.map_id
 
-    def _run(pid: str, problem: Problem, step: float, fault: str | None, trajectory: TrajectoryIn | None = None):
+    def _run(pid: str, problem: Problem, step: float, fault: str | None, trajectory: TrajectoryIn | None = None,
+             map_id: str | None = None):
         try:
-            if not is_ready():  # the first plans after start-up wait for the planning workers, visibly
+            if not planning_ready():  # the first plans after start-up wait for the planning workers, visibly
                 store.set_plan(pid, "starting")
                 log.info("plan %s waits for the planning workers to start", pid)
-                start_workers()
+                start_planning()
             store.set_plan(pid, "running")
-            r = solve(problem, cancel=cancels[pid], _fault=fault)
+            r = run_plan(problem, cancels[pid], fault, map_id)
             doc = plan_document(problem, r, step, max_poses=limits.poses,
                                 trajectory_rate=None if trajectory is None else trajectory.rate,
                                 scaling=None if trajectory is None else trajectory.scaling())
@@ -857,7 +889,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             state["pending"] += 1
         pid = store.add_plan(map_id, req.model_dump(exclude={"map"}))
         cancels[pid] = threading.Event()
-        fut = pool.submit(_run, pid, problem, req.step, fault, req.trajectory)
+        fut = pool.submit(_run, pid, problem, req.step, fault, req.trajectory, map_id)
         if "respond-async" in (prefer or ""):
             return JSONResponse({"id": pid, "state": "queued"}, status_code=202, headers={"Location": f"/v1/plans/{pid}"})
         doc = await asyncio.wrap_future(fut)

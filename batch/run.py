@@ -9,19 +9,18 @@ Executors:
 - ``dask-local``: a ``dask.distributed`` LocalCluster of ``workers`` processes,
   one thread each (OMPL holds the GIL).
 - ``tcp://HOST:PORT``: an existing Dask scheduler.  Each map travels to
-  the workers once, with the experiment, in a worker plugin (a worker that
-  joins later, or that its nanny starts again after a crash, gets it too);
-  a task plans in its worker process (``pipeline.plan``).  A
-  worker that dies takes its task with it: Dask runs it again, and when the
-  scheduler gives up (``distributed.scheduler.allowed-failures``: 1 on our
-  LocalCluster, so one retry; Dask's default is 3) the run is recorded as
-  CRASHED.  Our LocalCluster also sets ``worker-saturation`` to 1.0, so that a
-  worker holds one run at a time and a crash takes no queued run with it; set
-  both on a cluster's scheduler for the same behaviour
-  (``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=1``,
+  the workers once, in a worker plugin (a worker that joins later, or that
+  its nanny starts again after a crash, gets it too); a run plans in its
+  worker process (``planner.dask_pool``, the service's
+  way to a cluster too).  A worker that dies takes its run with it: the run
+  is CRASHED once the scheduler gives up on it (``allowed-failures``: 0 on our
+  LocalCluster; Dask's default, 3, retries it first).  Our LocalCluster also
+  sets ``worker-saturation`` to 1.0, so that a worker holds one run at a time
+  and a crash takes no queued run with it; set both on a cluster's scheduler
+  for the same behaviour (``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=0``,
   ``DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION=1.0``).
 
-A run that crashed is tried once more on the local executor too.  Each finished
+A run that crashed is tried once more, on every executor.  Each finished
 run is one line of ``runs.jsonl``, written and flushed as it finishes; the same
 command on the same folder skips the runs already there, so after Ctrl-C, a
 kill or a crash it completes only what is missing.  The tasks, their problems
@@ -121,23 +120,21 @@ class Journal:
 
 # -- executors -------------------------------------------------------------------------------------------
 
-def _run_local(exp: Experiment, todo: list[dict], workers: int, done: Callable, fault: str | None,
-               keep_path: bool) -> None:
-    from wheelplan.planner import solve
+def _run(exp: Experiment, todo: list[dict], workers: int, done: Callable, keep_path: bool,
+         solve_task: Callable[[dict], Result]) -> None:
+    """The runs ``workers`` at a time through ``solve_task``; a run that crashed is tried once more."""
 
     def one(task):
         attempts, r = 0, None
         for attempts in (1, 2):
-            hit = fault and task["planner"] == fault_of(fault)
-            r = solve(exp.problem(task), _fault=fault.partition(":")[0] if hit else None)
+            r = solve_task(task)
             if r.status != Outcome.CRASHED:
                 break
         return record(exp, task, r, attempts, keep_path)
 
     with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="bench") as pool:
         pending = set()
-        it = iter(todo)
-        for task in it:  # a bounded window: a Ctrl-C leaves at most `workers` runs unfinished
+        for task in todo:  # a bounded window: a Ctrl-C leaves at most `workers` runs unfinished
             pending.add(pool.submit(one, task))
             if len(pending) >= 2 * workers:
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -147,89 +144,45 @@ def _run_local(exp: Experiment, todo: list[dict], workers: int, done: Callable, 
             done(f.result())
 
 
-def fault_of(fault: str) -> str:
-    """The planner configuration a test's fault applies to ("segfault:CONFIG")."""
-    return fault.partition(":")[2]
+def fault_of(fault: str | None, task: dict) -> str | None:
+    """The fault (tests only: "segfault:CONFIG") for this task's planner configuration, or None."""
+    kind, _, config = (fault or "").partition(":")
+    return kind if fault and task["planner"] == config else None
 
 
-def _experiment_plugin(exp: Experiment):
-    """A Dask worker plugin that carries the experiment, its maps with it, to every worker once (those that join
-    later, and those a nanny starts again after a crash, get it too), and loads every compiled kernel a plan uses
-    before the worker's first timed run, as the planning workers do."""
-    from distributed.diagnostics.plugin import WorkerPlugin
+def _run_local(exp: Experiment, todo: list[dict], workers: int, done: Callable, fault: str | None,
+               keep_path: bool) -> None:
+    from wheelplan.planner import solve
 
-    class ExperimentOnWorker(WorkerPlugin):
-        name = f"wheelplan-experiment-{exp.name}"
-
-        def __init__(self, experiment):
-            self.experiment = experiment
-
-        def setup(self, worker):
-            from wheelplan.planner.warm_up import warm_up
-
-            warm_up()
-
-    return ExperimentOnWorker(exp)
-
-
-def _dask_task(plugin: str, task: dict, fault: str | None, keep_path: bool) -> dict:
-    """A run in a Dask worker process, on the experiment (and map) the worker plugin brought there."""
-    import time as _time
-
-    from distributed import get_worker
-
-    from wheelplan.planner.pipeline import plan
-    from wheelplan.planner.pool_server import world_for
-
-    exp = get_worker().plugins[plugin].experiment
-    if fault and fault.startswith("segfault:") and task["planner"] == fault_of(fault):
-        import ctypes
-
-        ctypes.string_at(0)  # the crash a bug in a planner's C++ would be
-    t0 = _time.perf_counter()
-    problem = exp.problem(task)
-    world, built = world_for(problem)  # kept for the next runs on this map and robot, as the planning workers keep it
-    r = plan(problem, world, built)
-    r.stats.wall_time = _time.perf_counter() - t0
-    return record(exp, task, r, 1, keep_path)
+    _run(exp, todo, workers, done, keep_path, lambda t: solve(exp.problem(t), _fault=fault_of(fault, t)))
 
 
 def _run_dask(exp: Experiment, todo: list[dict], executor: str, workers: int, done: Callable, fault: str | None,
               keep_path: bool) -> None:
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, LocalCluster
+
+    from wheelplan.planner.dask_pool import DaskPool
 
     cluster = None
     if executor == "dask-local":
         import dask
 
-        # a run whose worker dies is tried once more, then recorded as a crash (Dask's default tries it 3 times
-        # more); and a worker holds one run at a time, so that a crash takes no queued run with it
-        dask.config.set({"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0})
+        # a worker that dies gives up its run at once (we try it once more ourselves), and holds one run at a
+        # time, so that a crash takes no queued run with it
+        dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0})
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                                host="127.0.0.1")
         client = Client(cluster)
     else:
         client = Client(executor, timeout=30)
-    plugin = _experiment_plugin(exp)
     try:
-        client.register_plugin(plugin, name=plugin.name)
-        futures = {}
-        for task in todo:
-            f = client.submit(_dask_task, plugin.name, task, fault, keep_path, pure=False,
-                              key=f"run-{exp.name}-{task['key']}-{time.time_ns()}")
-            futures[f] = task
-        for f in as_completed(futures):
-            task = futures[f]
-            try:
-                row = f.result()
-            except Exception as e:  # the worker died again (KilledWorker), or the task raised
-                row = record(exp, task, _crashed(f"the run's worker died: {type(e).__name__}: {e}"), 2, False)
-            done(row)
+        pool = DaskPool(client=client)
+        keys = [f"{exp.name}-{i}-{os.getpid()}" for i in range(len(exp.maps))]
+        for key, m in zip(keys, exp.maps):
+            pool.share_map(key, m.map)
+        _run(exp, todo, pool.workers() if executor != "dask-local" else workers, done, keep_path,
+             lambda t: pool.solve(exp.problem(t), map_key=keys[t["map_index"]], _fault=fault_of(fault, t)))
     finally:
-        try:
-            client.unregister_worker_plugin(plugin.name)
-        except Exception:
-            pass
         client.close()
         if cluster is not None:
             cluster.close()

@@ -483,3 +483,45 @@ def test_a_plan_list_offset_beyond_any_database_is_a_422_not_a_500(server):
     with server.client() as c:
         r = c.get("/v1/plans", params={"state": "done", "limit": 93, "offset": 645226243385813499904})
         assert r.status_code == 422 and "offset" in r.text
+
+
+def test_the_service_plans_on_a_dask_cluster(tmp_path, dask_cluster):
+    """serve --executor tcp://...: plans on a real scheduler's two workers, the map sent once; cancel, a crash and
+    the nav2 outcomes as on this machine's workers."""
+    srv = Server(db=str(tmp_path / "d.db"), workers=2, fault_hook=True, executor=dask_cluster)
+    try:
+        with srv.client() as c:
+            lot = upload_lot(c).json()["id"]
+            r = c.post("/v1/plans", json=plan_request(lot, "reeds-shepp", {"turning_radius": 1.0}))
+            doc = r.json()
+            assert r.status_code == 200 and doc["status"] == "exact" and doc["error_code"] == 0, doc
+            m = maps.load(LOT)
+            problem = Problem(m, Robot("reeds-shepp", {"turning_radius": 1.0}, Footprint.box(1.0, 0.6, rear=0.3)),
+                              (1.8, 8.0, 0.0), (15.85, 2.5, -math.pi / 2))
+            check_poses(m, box_corners(1.0, 0.6, 0.3), doc["poses"], problem, 0.05)
+            assert c.get("/readyz").json()["executor"] == "dask"
+            # a crash takes its worker down, not the service
+            r = c.post("/v1/plans", json=plan_request(lot, "reeds-shepp", {"turning_radius": 1.0}, planner="RRTConnect"),
+                       headers={"X-Wheelplan-Fault": "segfault"})
+            assert r.json()["status"] == "crashed"
+            # a long plan cancelled
+            r = c.post("/v1/plans", json=plan_request(lot, "reeds-shepp", {"turning_radius": 1.0}, planner="BITstar",
+                                                      time_limit=30.0), headers={"Prefer": "respond-async"})
+            pid = r.json()["id"]
+            deadline = time.time() + 60
+            while c.get(f"/v1/plans/{pid}").json()["state"] != "running" and time.time() < deadline:
+                time.sleep(0.1)
+            time.sleep(0.5)
+            c.delete(f"/v1/plans/{pid}")
+            while c.get(f"/v1/plans/{pid}").json()["state"] in ("queued", "starting", "running") and time.time() < deadline:
+                time.sleep(0.1)
+            done = c.get(f"/v1/plans/{pid}").json()
+            assert done["state"] == "cancelled" and done["status"] == "cancelled"
+            # a goal off the map: its nav2 code
+            r = c.post("/v1/plans", json=plan_request(lot, "diff-drive", {}, goal=(1000.0, 0.0, 0.0)))
+            assert r.json()["status"] == "goal_outside_map" and r.json()["error_code"] == 204
+            # and it still plans
+            r = c.post("/v1/plans", json=plan_request(lot, "diff-drive", {}))
+            assert r.json()["status"] == "exact"
+    finally:
+        srv.stop()
