@@ -233,8 +233,7 @@ def run_experiment(experiment, out: str | None = None, executor: str = "local", 
         from wheelplan.batch.outputs import write_outputs
 
         write_outputs(exp, ordered, out, time.perf_counter() - t0)
-    frame = pd.DataFrame([{k: v for k, v in r.items() if k not in ("improvements", "plan", "start", "goal")}
-                          for r in ordered])
+    frame = pd.DataFrame(ordered)  # one row a run: runs.jsonl's fields (improvements, start, goal, plan as objects)
     frame.attrs["experiment"] = exp.name
     return frame
 

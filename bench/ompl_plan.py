@@ -5,7 +5,8 @@
 For each map, `--pairs` random start/goal pairs of free poses (fixed seed) for a
 0.6 x 0.4 m box.  Each model (Reeds-Shepp and Dubins with a 0.5 m radius, a
 diff drive at 0.5 m/s and 1 rad/s, a mecanum omni) plans with RRTConnect (2 s
-limit), RRTstar (2 s) and BITstar (2 s) through planner.solve: success rate,
+limit), RRTstar (2 s) and BITstar (2 s) as one experiment of `wheelplan bench`
+(run_experiment on the local executor: planner.solve, one run at a time, seed 0): success rate,
 median planning time (in the worker: search, shortcutting, certification; the
 collision world kept by the zygote, built in the first plan on each map) and median cost.  The reference is OMPL alone:
 its ReedsSheppStateSpace with its own discrete motion validation (states every
@@ -31,9 +32,11 @@ import numpy as np
 from wheelplan import maps  # noqa: E402
 from wheelplan.maps.collision import CollisionWorld  # noqa: E402
 from wheelplan.maps.footprint import Footprint  # noqa: E402
-from wheelplan.planner import Problem, Robot, solve  # noqa: E402
+from wheelplan.planner import Problem, Robot  # noqa: E402
 from wheelplan.steering import ReedsShepp  # noqa: E402
 from wheelplan.steering.path import concatenate  # noqa: E402
+from wheelplan.api.documents import path_of  # noqa: E402
+from wheelplan.batch import run_experiment  # noqa: E402
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "maps")
 MAPS = {
@@ -206,20 +209,28 @@ def main():
     print("-" * len(hdr))
     for name in args.maps.split(","):
         m, world, probs = problems(name, args.pairs)
-        for planner in args.planners.split(","):
-            limit = PLANNERS[planner]
-            for rname, robot in ROBOTS.items():
-                ok, times, costs, bad = 0, [], [], 0
-                for k, (a, b) in enumerate(probs):
-                    r = solve(Problem(m, robot, a, b, planner=planner, time_limit=limit, seed=k + 1))
-                    if r.status == "exact":
-                        ok += 1
-                        times.append(r.stats.planning_time)
-                        costs.append(r.cost)
-                        bad += not world.path_free(r.path)
+        rel, opts = MAPS[name]
+        planners = args.planners.split(",")
+        # ours: one experiment of wheelplan bench (run_experiment) on the same pairs, one seed
+        frame_rows = run_experiment({
+            "name": f"ompl-plan-{name}", "runs": 1, "time_limit": max(PLANNERS[p] for p in planners),
+            "maps": [{"file": os.path.join(DATA, rel), **opts, "problems": [[list(a), list(b)] for a, b in probs]}],
+            "robots": [{"name": rname, "model": robot.model, **{k: v for k, v in robot.params.items() if v is not None},
+                        "footprint": {"type": "box", "length": 0.6, "width": 0.4}} for rname, robot in ROBOTS.items()],
+            "planners": [{"planner": p, "time_limit": PLANNERS[p]} for p in planners]}, keep_paths=True,
+            workers=1).to_dict("records")
+        for planner in planners:
+            for rname in ROBOTS:
+                runs = [r for r in frame_rows if r["robot"] == rname and r["planner"].split("-")[0] == planner]
+                solved = [r for r in runs if r["solved"]]
+                times = [r["time"] for r in solved]
+                costs = [r["cost"] for r in solved]
+                bad = sum(not world.path_free(path_of(r["plan"])) for r in solved)
                 med_t = statistics.median(times) if times else math.nan
                 med_c = statistics.median(costs) if costs else math.nan
-                print(f"{name:13s} {rname:17s} {planner:11s} {ok / len(probs):8.2f} {med_t:9.3f} {med_c:12.2f} {bad:10d}", flush=True)
+                print(f"{name:13s} {rname:17s} {planner:11s} {len(solved) / len(probs):8.2f} {med_t:9.3f} {med_c:12.2f} "
+                      f"{bad:10d}", flush=True)
+            limit = PLANNERS[planner]
             ok, times, costs, bad = 0, [], [], 0
             for k, (a, b) in enumerate(probs):
                 solved, t, c, free = native_rs(m, world, a, b, planner, limit, k + 1)
