@@ -277,7 +277,7 @@ def test_the_zygote_keeps_a_map_and_footprint_s_collision_world():
     robot = Robot("diff-drive", {}, Footprint.circle(0.3))
     p = Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), time_limit=1.0, seed=3)
     pool_server._worlds.clear()
-    world, built = pool_server._world(p)
+    world, built = pool_server.world_for(p)
     assert world is not None and built > 0
     # the same content in another Map object is the same world; a cell or the footprint changed is another
     again = maps.Map.from_grid(m.occupied.copy(), m.resolution, m.origin)
