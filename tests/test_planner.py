@@ -281,7 +281,7 @@ def test_the_zygote_keeps_a_map_and_footprint_s_collision_world():
     assert world is not None and built > 0
     # the same content in another Map object is the same world; a cell or the footprint changed is another
     again = maps.Map.from_grid(m.occupied.copy(), m.resolution, m.origin)
-    kept_world, looked_up = pool_server._world(Problem(again, robot, p.start, p.goal))
+    kept_world, looked_up = pool_server.world_for(Problem(again, robot, p.start, p.goal))
     assert kept_world is world and looked_up < built
     changed = m.occupied.copy()
     changed[0, 0] = not changed[0, 0]
@@ -296,7 +296,7 @@ def test_the_zygote_keeps_a_map_and_footprint_s_collision_world():
     lat = Problem(m, robot, p.start, p.goal, planner="lattice", time_limit=10.0, headings=8)
     own = plan(lat)
     pool_server._worlds.clear()
-    world, built = pool_server._world(lat)
+    world, built = pool_server.world_for(lat)
     from wheelplan.planner.lattice.search import _GRIDS, h2_scale
 
     key = (m.resolution, h2_scale(m.resolution, robot.footprint.inscribed_radius))
@@ -304,7 +304,7 @@ def test_the_zygote_keeps_a_map_and_footprint_s_collision_world():
     kept = plan(lat, world, built)
     assert own.stats.expansions > 0 and own.status == kept.status == "exact" and np.array_equal(own.path.sample(0.05), kept.path.sample(0.05))
     for i in range(pool_server.WORLDS + 1):
-        pool_server._world(Problem(m, Robot("diff-drive", {}, Footprint.circle(0.1 + 0.01 * i)), p.start, p.goal))
+        pool_server.world_for(Problem(m, Robot("diff-drive", {}, Footprint.circle(0.1 + 0.01 * i)), p.start, p.goal))
     assert len(pool_server._worlds) == pool_server.WORLDS
     pool_server._worlds.clear()
 
