@@ -180,7 +180,9 @@ def _run_dask(exp: Experiment, todo: list[dict], executor: str, workers: int, do
         keys = [f"{exp.name}-{i}-{os.getpid()}" for i in range(len(exp.maps))]
         for key, m in zip(keys, exp.maps):
             pool.share_map(key, m.map)
-        _run(exp, todo, pool.workers() if executor != "dask-local" else workers, done, keep_path,
+        # runs waiting at the scheduler beside those running, so that a worker that finishes gets the next at once
+        # (a run's time limit counts from when a worker takes it)
+        _run(exp, todo, 3 * (pool.workers() if executor != "dask-local" else workers), done, keep_path,
              lambda t: pool.solve(exp.problem(t), map_key=keys[t["map_index"]], _fault=fault_of(fault, t)))
     finally:
         client.close()

@@ -32,6 +32,8 @@ from wheelplan.planner.problem import Problem, Result, Stats
 GRACE = 2.0
 #: how often a worker looks at its plan's cancel event (s)
 CANCEL_POLL = 0.1
+#: how often the caller looks at the cancel event and the clock while a plan runs (s)
+WAIT = 0.2
 #: seconds a plan may wait for a worker to take it (a worker starting again after a crash, a busy cluster)
 START_TIMEOUT = 120.0
 
@@ -77,14 +79,13 @@ def _plan_on_worker(problem: Problem, map_plugin: str | None, cancel_name: str, 
     remote, local, done = Event(cancel_name), threading.Event(), threading.Event()
 
     def watch():
-        while not done.is_set():
+        while not done.wait(CANCEL_POLL):  # a plan shorter than a poll asks the scheduler nothing
             try:
                 if remote.is_set():
                     local.set()
                     return
             except Exception:  # the scheduler is away: the plan's own limit still holds
                 return
-            done.wait(CANCEL_POLL)
 
     threading.Thread(target=watch, daemon=True).start()
     try:
@@ -126,7 +127,7 @@ class DaskPool:
               _fault: str | None = None) -> Result:
         """Plan ``problem`` on the cluster (on the shared map ``map_key`` when given): pool_client.solve's
         contract (module docstring)."""
-        from distributed import Event
+        from distributed import Event, wait
 
         t0 = time.perf_counter()
         sent = problem
@@ -144,15 +145,12 @@ class DaskPool:
         result = None
         try:
             while not future.done():
+                try:  # back at once when the plan is done; else every WAIT s to look at cancel and the clock
+                    wait(future, timeout=WAIT)
+                    continue
+                except TimeoutError:
+                    pass
                 now = time.perf_counter()
-                if deadline is None:
-                    if started.is_set():
-                        deadline = now + problem.time_limit + GRACE
-                    elif now - t0 > START_TIMEOUT:
-                        future.cancel()
-                        result = Result(Outcome.FAILED, f"no worker of the cluster took the plan within "
-                                        f"{START_TIMEOUT:g} s", None, problem.planner)
-                        break
                 if cancel is not None and cancel.is_set():
                     remote.set()
                     try:  # the search stops at its next look, and says so
@@ -160,15 +158,19 @@ class DaskPool:
                     except Exception:
                         result = Result(Outcome.CANCELLED, "cancelled by the caller", None, problem.planner)
                     break
-                if deadline is not None and now > deadline:
+                if deadline is None:
+                    if started.is_set():
+                        deadline = now + problem.time_limit + GRACE - WAIT
+                    elif now - t0 > START_TIMEOUT:
+                        future.cancel()
+                        result = Result(Outcome.FAILED, f"no worker of the cluster took the plan within "
+                                        f"{START_TIMEOUT:g} s", None, problem.planner)
+                        break
+                elif now > deadline:
                     remote.set()
                     result = Result(Outcome.TIMEOUT, f"the planner overran its {problem.time_limit:g} s limit by "
                                     f"{GRACE:g} s and was stopped", None, problem.planner)
                     break
-                try:
-                    future.result(timeout=0.05)
-                except Exception:
-                    pass
             if result is None:
                 try:
                     result = future.result()
@@ -177,11 +179,15 @@ class DaskPool:
                                     problem.planner)
         finally:
             future.release()
-            for ev in (remote, started):  # an event cleared with no one waiting is dropped by the scheduler
-                try:
-                    ev.clear()
-                except Exception:
-                    pass
+
+            def forget():  # an event cleared with no one waiting is dropped by the scheduler; off the answer's path
+                for ev in (remote, started):
+                    try:
+                        ev.clear()
+                    except Exception:
+                        pass
+
+            threading.Thread(target=forget, daemon=True).start()
         if result.stats is None:
             result.stats = Stats()
         result.stats.wall_time = time.perf_counter() - t0
