@@ -175,3 +175,9 @@ def test_the_same_experiment_on_a_dask_cluster(tmp_path, dask_cluster):
     bad = crash[crash["planner"] == "RRTConnect"]
     assert (bad["outcome"] == "crashed").all()
     assert crash[crash["planner"] != "RRTConnect"]["solved"].all(), crash[["planner", "outcome", "reason"]].to_string()
+
+
+def test_the_shipped_example_experiment_reads():
+    exp = load_experiment(os.path.join(ROOT, "examples", "experiment.yaml"))
+    assert len(exp.tasks()) == 36 and set(exp.robots) == {"car", "dd"}
+    assert exp.maps[1].problems == [((1.8, 8.0, 0.0), (15.85, 1.5, 1.5708))]
