@@ -45,9 +45,10 @@ def free_port() -> int:
     return port
 
 
-@pytest.fixture
-def dask_cluster(tmp_path):
+@pytest.fixture(scope="session")
+def dask_cluster(tmp_path_factory):
     """A real Dask scheduler and two workers, each a process of its own on 127.0.0.1."""
+    tmp_path = tmp_path_factory.mktemp("dask")
     port = free_port()
     env = {**os.environ, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0",
            "DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION": "1.0"}  # as batch/run.py says to set them

@@ -136,7 +136,7 @@ def test_a_crashing_run_is_recorded_as_a_crash_and_the_rest_complete(tmp_path):
 
 
 def test_a_run_killed_halfway_resumes_to_the_full_count_with_no_duplicates(tmp_path):
-    path = write(tmp_path, experiment(runs=3, time_limit=1.0))
+    path = write(tmp_path, experiment(runs=3, time_limit=0.5))
     out = tmp_path / "out"
     proc = subprocess.Popen([os.path.join(BIN, "wheelplan"), "bench", path, "--out", str(out), "--workers", "1"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)

@@ -367,13 +367,23 @@ def test_solve_with_a_trajectory_then_simulate_on_the_map(tmp_path):
     assert 0 < sim2["odometry_drift"]["final"] < 0.5
     assert set(sim2) >= {"t", "desired", "true", "estimate", "controls", "wheel_commands", "tracking_error",
                          "odometry_drift", "collision_free"}
-    for args, word in ((("--noise", "wind=1"), "--noise"), (("--gains", "1,x"), "--gains"),
-                       (("--controller", "feedforward-pi"), "omnidirectional"), (("--rate", "0"), "rate"),
-                       (("--initial-offset", "1,2"), "--initial-offset"), (("--margin", "1.5"), "margin"),
-                       (("--reference-point", "0.3"), "reference-point")):
+    for args, word in ((("--noise", "wind=1"), "--noise"), (("--controller", "feedforward-pi"), "omnidirectional"),
+                       (("--margin", "1.5"), "margin")):
         r = run_cli("simulate", "plan.json", *args, cwd=tmp_path)
         assert r.returncode == 2 and word in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
         assert len(r.stderr.strip().splitlines()) == 1
+    # the other bad flags, through the same main() in this process
+    from wheelplan.api.cli import main
+
+    for args, word in ((("--gains", "1,x"), "--gains"), (("--rate", "0"), "rate"),
+                       (("--initial-offset", "1,2"), "--initial-offset"), (("--reference-point", "0.3"), "reference-point")):
+        import contextlib
+        import io
+
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            status = main(["simulate", str(tmp_path / "plan.json"), *args])
+        assert status == 2 and word in err.getvalue() and len(err.getvalue().strip().splitlines()) == 1, (args, err.getvalue())
     (tmp_path / "broken.json").write_text('{"robot": {"model": "reeds-shepp"}, "segments": [{"kind": "L"}]}')
     r = run_cli("simulate", "broken.json", cwd=tmp_path)
     assert r.returncode == 2 and "segments[0]" in r.stderr and "Traceback" not in r.stderr
