@@ -1,5 +1,5 @@
 # wheelplan bench examples/experiment.yaml --out results
-# Two robots, three planner configurations, the shipped lot: 3 problems x 2 seeds each (36 runs, about a minute).
+# Two robots, three planner configurations, the shipped lot: 3 problems x 2 seeds each (36 runs, under a minute).
 name: lot-example
 time_limit: 1            # s per run
 runs: 2                  # seeds 0 and 1
