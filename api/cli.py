@@ -452,8 +452,7 @@ def read_plan_json(path: str) -> dict:
 
 def cmd_simulate(args) -> int:
     from wheelplan.api.documents import DocumentError, path_of, robot_of
-    from wheelplan.execution import controller, simulate, time_scale
-    from wheelplan.execution.control import ReferencePoint, default_controller
+    from wheelplan.execution import simulate, tracker
 
     doc = read_plan_json(args.plan)
     try:
@@ -463,18 +462,15 @@ def cmd_simulate(args) -> int:
     if path is None:
         raise UsageError(f"{args.plan}: the plan has no path to follow (status {doc.get('status')!r})")
     check_outputs(args)
-    traj = time_scale(path, robot.steering, time_scaling_from(args))
-    name = args.controller or default_controller(traj)
-    options = {}
+    point = None
     if args.reference_point:
-        if name != ReferencePoint.name:
-            raise UsageError("--reference-point is for --controller reference-point")
         pt = parse_numbers(args.reference_point, "--reference-point")
         if len(pt) > 2:
             raise UsageError(f"--reference-point is x_r[,y_r] (m), got {args.reference_point!r}")
-        options["point"] = (pt[0], pt[1] if len(pt) > 1 else 0.0)
+        point = (pt[0], pt[1] if len(pt) > 1 else 0.0)
     gains = parse_numbers(args.gains, "--gains") if args.gains else None
-    ctrl = controller(name, traj, gains, **options)
+    ctrl = tracker(path, robot.steering, time_scaling_from(args), args.controller, gains, point)
+    traj = ctrl.trajectory
     world, m = None, None
     if args.map:
         from wheelplan import maps
@@ -484,10 +480,7 @@ def cmd_simulate(args) -> int:
         world = CollisionWorld(m, robot.footprint)
     noise, offset = parse_noise(args.noise), parse_numbers(args.initial_offset, "--initial-offset", 3)
     sim = simulate(ctrl, args.rate, offset, noise, args.seed, args.feedback, world)
-    out = {"plan": os.path.basename(args.plan), "robot": robot.describe(), "rate": args.rate,
-           "margin": args.margin, "gains": list(ctrl.gains), "initial_offset": list(offset),
-           "noise": {"wheel": noise.wheel, "slip": noise.slip}, "seed": args.seed,
-           "feedback": args.feedback, "trajectory_duration": traj.duration, **sim.document()}
+    out = {"plan": os.path.basename(args.plan), "robot": robot.describe(), **sim.document()}
     if args.out:
         with open(args.out, "w") as f:
             json.dump(out, f, indent=1)
@@ -497,15 +490,13 @@ def cmd_simulate(args) -> int:
         save_simulation_picture(sim, robot.footprint, args.picture, m)
     e, d = sim.tracking_error(), sim.odometry_drift()
     free = {None: "", True: ", the true motion collision-free", False: ", THE TRUE MOTION COLLIDES"}[sim.collision_free]
-    print(f"{name}: tracking error {e['position']['max']:.3f} m max, {e['position']['final']:.3f} m final, heading "
+    print(f"{ctrl.name}: tracking error {e['position']['max']:.3f} m max, {e['position']['final']:.3f} m final, heading "
           f"{e['heading']['max']:.3f} rad max; odometry drift {d['final']:.3f} m final over {traj.duration:.2f} s{free}"
           + (f"; wrote {args.out}" if args.out else "") + (f", {args.picture}" if args.picture else ""))
     return 0 if sim.collision_free is not False else 1
 
 
 def cmd_bench(args) -> int:
-    import json as _json
-
     from wheelplan.batch import ExperimentError, load_experiment, run_experiment
     from wheelplan.batch.outputs import print_summary
 
@@ -520,9 +511,7 @@ def cmd_bench(args) -> int:
         raise UsageError(f"{args.executor if 'connect' in str(e).lower() else args.out}: {e}") from None
     from rich.console import Console
 
-    with open(os.path.join(args.out, "runs.jsonl")) as f:
-        rows = [_json.loads(line) for line in f if line.strip()]
-    print_summary(rows, Console(width=max(120, Console().width)))
+    print_summary(frame.to_dict("records"), Console(width=max(120, Console().width)))
     print(f"{len(frame)} runs; wrote {args.out}/results.db (OMPL's benchmark database), the .log files, runs.jsonl "
           f"and plots/")
     return 0

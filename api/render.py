@@ -193,15 +193,11 @@ def save_simulation_picture(sim, footprint, out: str, m: Map | None = None) -> N
         free = {None: "", True: " | true motion collision-free", False: " | true motion COLLIDES"}[sim.collision_free]
         ax.set_title(f"{sim.controller}: position error {e['position']['max']:.3f} m max, {e['position']['final']:.3f}"
                      f" m final; odometry drift {d['final']:.3f} m final{free}", fontsize=8)
-        pos = np.hypot(*(sim.true[:, :2] - sim.desired[:, :2]).T)
-        from wheelplan.steering.base import wrap_angles
-
-        head = np.abs(wrap_angles(sim.true[:, 2] - sim.desired[:, 2]))
-        drift = np.hypot(*(sim.estimate[:, :2] - sim.true[:, :2]).T)
-        ex.plot(sim.t, pos, color="tab:blue", label="position error (m)")
-        ex.plot(sim.t, drift, color="tab:orange", label="odometry drift (m)")
+        errors = sim.errors()
+        ex.plot(sim.t, errors["position"], color="tab:blue", label="position error (m)")
+        ex.plot(sim.t, errors["drift"], color="tab:orange", label="odometry drift (m)")
         hx = ex.twinx()
-        hx.plot(sim.t, head, color="tab:red", linewidth=0.8, label="heading error (rad)")
+        hx.plot(sim.t, errors["heading"], color="tab:red", linewidth=0.8, label="heading error (rad)")
         hx.set_ylabel("heading error (rad)")
         ex.set_xlabel("t (s)")
         ex.set_ylabel("m")

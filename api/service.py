@@ -960,8 +960,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         """Simulate the robot following the plan's path: its trajectory (with the margin and acceleration limits
         asked), a tracking law, wheel noise and slip, odometry (13.3.4, 13.4); the true motion is checked on the
         plan's stored map (collision_free null for an inline map).  Answers sim.json's document."""
-        from wheelplan.execution import ExecutionError, controller, simulate, time_scale
-        from wheelplan.execution.control import default_controller
+        from wheelplan.execution import ExecutionError, simulate, tracker
+        from wheelplan.execution.simulate import check_periods
 
         body = await request.body()
         req = SimulateRequest() if not body.strip() else await validated_body(request, SimulateRequest)
@@ -973,21 +973,10 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             raise Problem9457(409, "No path", f"plan {pid} has no path to follow ({doc.get('status')})")
         robot, path = robot_of(doc), path_of(doc)
         try:
-            traj = time_scale(path, robot.steering, req.scaling())
-            if traj.duration * req.rate > limits.sim_periods:
-                raise Problem9457(422, "Invalid request", f"{traj.duration:.1f} s at {req.rate:g} Hz is more than "
-                                  f"{limits.sim_periods} control periods: lower the rate", "rate")
-            name = req.controller or default_controller(traj)
-            options = {"point": tuple(req.reference_point)} if req.reference_point else {}
-            if options and name != "reference-point":
-                raise Problem9457(422, "Invalid request", "reference_point is for the reference-point controller",
-                                  "reference_point")
-            ctrl = controller(name, traj, req.gains, **options)
+            ctrl = tracker(path, robot.steering, req.scaling(), req.controller, req.gains, req.reference_point)
+            check_periods(ctrl.trajectory, req.rate, limits.sim_periods)  # before the map's world is built
         except ExecutionError as e:
-            msg = str(e)
-            field = next((f for f in ("gains", "controller", "margin", "rate") if f.rstrip("s") in msg
-                          or f in msg), "controller")
-            raise Problem9457(422, "Invalid request", msg, field) from None
+            raise Problem9457(422, "Invalid request", str(e), e.field) from None
         m = store.get_map(p["map_id"]) if p["map_id"] else None
 
         def run():
@@ -997,12 +986,10 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
                 world = CollisionWorld(m, robot.footprint)
             return simulate(ctrl, req.rate, tuple(req.initial_offset), Noise(req.noise.wheel, req.noise.slip),
-                            req.seed, req.feedback, world)
+                            req.seed, req.feedback, world, limits.sim_periods)
 
         sim = await asyncio.to_thread(run)
-        return {"plan_id": pid, "controller": name, "gains": list(ctrl.gains), "rate": req.rate,
-                "margin": req.margin, "initial_offset": req.initial_offset, "noise": req.noise.model_dump(),
-                "seed": req.seed, "feedback": req.feedback, "trajectory_duration": traj.duration, **sim.document()}
+        return {"plan_id": pid, **sim.document()}
 
     app.state.store = store
     return app

@@ -10,8 +10,8 @@ odometry (13.4).  Depends on ``wheelplan.steering`` and ``wheelplan.maps``
 
 from wheelplan.execution.control import CONTROLLERS, Controller, controller
 from wheelplan.execution.errors import ExecutionError
-from wheelplan.execution.simulate import Noise, Simulation, simulate
+from wheelplan.execution.simulate import Noise, Simulation, simulate, tracker
 from wheelplan.execution.trajectory import DEFAULT_MARGIN, TimeScaling, Trajectory, time_scale
 
 __all__ = ["CONTROLLERS", "Controller", "DEFAULT_MARGIN", "ExecutionError", "Noise", "Simulation", "TimeScaling",
-           "Trajectory", "controller", "simulate", "time_scale"]
+           "Trajectory", "controller", "simulate", "time_scale", "tracker"]

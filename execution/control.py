@@ -51,12 +51,12 @@ def _gains(name: str, given, names: tuple[str, ...], defaults: tuple[float, ...]
     try:
         g = tuple(float(v) for v in given)
     except (TypeError, ValueError):
-        raise ExecutionError(f"{name} gains must be numbers ({', '.join(names)}), got {given!r}") from None
+        raise ExecutionError(f"{name} gains must be numbers ({', '.join(names)}), got {given!r}", "gains") from None
     if len(g) != len(names):
-        raise ExecutionError(f"{name} takes {len(names)} gains ({', '.join(names)}), got {len(g)}")
+        raise ExecutionError(f"{name} takes {len(names)} gains ({', '.join(names)}), got {len(g)}", "gains")
     for n, v in zip(names, g):
         if not (math.isfinite(v) and 0.0 <= v <= 1e6):
-            raise ExecutionError(f"{name} gain {n} must be between 0 and 1e6, got {v!r}")
+            raise ExecutionError(f"{name} gain {n} must be between 0 and 1e6, got {v!r}", "gains")
     return g
 
 
@@ -104,7 +104,7 @@ class FeedforwardPI(Controller):
         super().__init__(trajectory, gains)
         if not self.steering.holonomic:
             raise ExecutionError(f"{self.name} (13.11) is for omnidirectional robots; the {self.steering.name} "
-                                 "model is nonholonomic: use nonlinear or reference-point")
+                                 "model is nonholonomic: use nonlinear or reference-point", "controller")
         self._integral = np.zeros(3)
 
     def law(self, dt, q_d, ff, q):
@@ -122,7 +122,7 @@ class _Nonholonomic(Controller):
         super().__init__(trajectory, gains)
         if self.steering.holonomic:
             raise ExecutionError(f"{self.name} is for nonholonomic robots; the {self.steering.name} model is "
-                                 "omnidirectional: use feedforward-pi")
+                                 "omnidirectional: use feedforward-pi", "controller")
 
 
 class ReferencePoint(_Nonholonomic):
@@ -136,10 +136,11 @@ class ReferencePoint(_Nonholonomic):
         try:
             self.x_r, self.y_r = (float(v) for v in point)
         except (TypeError, ValueError):
-            raise ExecutionError(f"the reference point must be 2 numbers (x_r, y_r) in m, got {point!r}") from None
+            raise ExecutionError(f"the reference point must be 2 numbers (x_r, y_r) in m, got {point!r}",
+                                 "reference_point") from None
         if not (math.isfinite(self.x_r) and math.isfinite(self.y_r)) or abs(self.x_r) < 1e-6:
             raise ExecutionError(f"the reference point's x_r must be finite and not 0 (on the axle 13.21 is "
-                                 f"singular), got {point!r}")
+                                 f"singular), got {point!r}", "reference_point")
 
     def point(self, q, reverse: bool = False) -> np.ndarray:
         """P's position in the map frame (m) for the chassis pose q (mirrored behind the axle in reverse)."""
@@ -200,11 +201,11 @@ CONTROLLERS: dict[str, type[Controller]] = {c.name: c for c in (Nonlinear, Refer
 def controller(name: str, trajectory: Trajectory, gains=None, **options) -> Controller:
     """The controller called ``name`` (CONTROLLERS) for ``trajectory``; ExecutionError naming what is wrong."""
     if name not in CONTROLLERS:
-        raise ExecutionError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
+        raise ExecutionError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}", "controller")
     try:
         return CONTROLLERS[name](trajectory, gains, **options)
     except TypeError as e:
-        raise ExecutionError(f"bad {name} options: {e}") from None
+        raise ExecutionError(f"bad {name} options: {e}", "controller") from None
 
 
 def default_controller(trajectory: Trajectory) -> str:

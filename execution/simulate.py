@@ -22,8 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wheelplan.execution.control import Controller
+from wheelplan.execution.control import Controller, ReferencePoint, controller, default_controller
 from wheelplan.execution.errors import ExecutionError
+from wheelplan.execution.trajectory import TimeScaling, Trajectory, time_scale
 from wheelplan.steering.base import as_pose, wrap_angles
 from wheelplan.steering.kinematics import odometry_step
 from wheelplan.steering.path import Path, Segment
@@ -42,7 +43,8 @@ class Noise:
         for name in ("wheel", "slip"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
-                raise ExecutionError(f"noise {name} must be between 0 and 1 (a share of the wheel speed), got {v!r}")
+                raise ExecutionError(f"noise {name} must be between 0 and 1 (a share of the wheel speed), got {v!r}",
+                                     "noise")
 
 
 @dataclass
@@ -50,7 +52,9 @@ class Simulation:
     """The outcome of :func:`simulate`: times ``t`` (N + 1,); poses ``desired``, ``true``, ``estimate``
     (N + 1, 3); per period the commanded body twists ``controls`` (N, 3), the actuator speeds
     ``wheel_commands`` (N, k) named ``actuator_names`` in ``actuator_unit``, and the true twists ``true_twists``
-    (N, 3); ``collision_free``: whether the true motion's swept footprint stayed free (None without a world)."""
+    (N, 3); ``collision_free``: whether the true motion's swept footprint stayed free (None without a world);
+    ``settings``: what it ran with (controller, gains, rate, margin, initial offset, noise, seed, feedback, the
+    trajectory's duration), as sim.json gives them."""
 
     t: np.ndarray
     desired: np.ndarray
@@ -61,26 +65,36 @@ class Simulation:
     true_twists: np.ndarray
     actuator_names: tuple[str, ...]
     actuator_unit: str
-    controller: str
+    settings: dict
     collision_free: bool | None = None
     #: the first contact of the true motion: (t s, pose), or None
     first_contact: tuple[float, tuple[float, float, float]] | None = None
 
+    @property
+    def controller(self) -> str:
+        return self.settings["controller"]
+
+    def errors(self) -> dict[str, np.ndarray]:
+        """(N + 1,) at each time: ``position`` (m) and ``heading`` (rad) of the truth against the desired pose,
+        ``drift`` (m) of the estimate against the truth."""
+        return {"position": np.hypot(*(self.true[:, :2] - self.desired[:, :2]).T),
+                "heading": np.abs(wrap_angles(self.true[:, 2] - self.desired[:, 2])),
+                "drift": np.hypot(*(self.estimate[:, :2] - self.true[:, :2]).T)}
+
     def tracking_error(self) -> dict[str, dict[str, float]]:
         """True against desired: ``position`` (m) and ``heading`` (rad), each {max, rms, final}."""
-        pos = np.hypot(*(self.true[:, :2] - self.desired[:, :2]).T)
-        head = np.abs(wrap_angles(self.true[:, 2] - self.desired[:, 2]))
+        errors = self.errors()
         return {k: {"max": float(e.max()), "rms": float(math.sqrt(np.mean(e * e))), "final": float(e[-1])}
-                for k, e in (("position", pos), ("heading", head))}
+                for k, e in ((k, errors[k]) for k in ("position", "heading"))}
 
     def odometry_drift(self) -> dict[str, float]:
         """Estimate against truth (m): {max, final}."""
-        d = np.hypot(*(self.estimate[:, :2] - self.true[:, :2]).T)
+        d = self.errors()["drift"]
         return {"max": float(d.max()), "final": float(d[-1])}
 
     def document(self) -> dict:
-        """JSON-ready (sim.json)."""
-        return {"controller": self.controller, "t": self.t.tolist(), "desired": self.desired.tolist(),
+        """JSON-ready (sim.json): the settings, then the motion and its figures."""
+        return {**self.settings, "t": self.t.tolist(), "desired": self.desired.tolist(),
                 "true": self.true.tolist(), "estimate": self.estimate.tolist(), "controls": self.controls.tolist(),
                 "wheel_commands": {"names": list(self.actuator_names), "unit": self.actuator_unit,
                                    "values": self.wheel_commands.tolist()},
@@ -102,17 +116,25 @@ def offset_pose(q, offset) -> tuple[float, float, float]:
 MAX_PERIODS = 2_000_000
 
 
+def check_periods(trajectory: Trajectory, rate: float, max_periods: int = MAX_PERIODS) -> None:
+    """ExecutionError (field ``rate``) when following ``trajectory`` at ``rate`` Hz takes more than
+    ``max_periods`` control periods: checked before any work."""
+    if trajectory.duration * float(rate) > max_periods:
+        raise ExecutionError(f"{trajectory.duration:.6g} s at {rate:g} Hz is more than {max_periods} control "
+                             "periods: lower the rate", "rate")
+
+
 def simulate(ctrl: Controller, rate: float = 50.0, initial_offset=(0.0, 0.0, 0.0), noise: Noise | None = None,
-             seed: int = 0, feedback: str = "estimate", world=None) -> Simulation:
+             seed: int = 0, feedback: str = "estimate", world=None, max_periods: int = MAX_PERIODS) -> Simulation:
     """Simulate the robot following ``ctrl.trajectory`` under ``ctrl`` at ``rate`` Hz, from the trajectory's
     start moved by ``initial_offset`` (in the start's frame), the estimate starting at the true pose.
-    ``world``: a ``maps.CollisionWorld`` to check the true motion on."""
+    ``world``: a ``maps.CollisionWorld`` to check the true motion on; more than ``max_periods`` control periods
+    are refused before any work."""
     if feedback not in ("estimate", "truth"):
-        raise ExecutionError(f"feedback must be estimate or truth, got {feedback!r}")
+        raise ExecutionError(f"feedback must be estimate or truth, got {feedback!r}", "feedback")
     noise = noise or Noise()
     traj, sf = ctrl.trajectory, ctrl.steering
-    if traj.duration * float(rate) > MAX_PERIODS:
-        raise ExecutionError(f"{traj.duration:.6g} s at {rate:g} Hz is more than {MAX_PERIODS} control periods")
+    check_periods(traj, rate, max_periods)
     ts = traj.times(rate, breakpoints=True)
     if len(ts) < 2:
         raise ExecutionError("the trajectory has no motion to follow (its path is empty)")
@@ -138,7 +160,10 @@ def simulate(ctrl: Controller, rate: float = 50.0, initial_offset=(0.0, 0.0, 0.0
         true[k + 1] = twist_pose(*true[k], *vt, dt)
         est[k + 1] = odometry_step(est[k], u_wheel * dt, f_book)
         controls[k], commands[k], twists[k] = v, u, vt
-    sim = Simulation(ts, desired, true, est, controls, commands, twists, names, unit, ctrl.name)
+    settings = {"controller": ctrl.name, "gains": list(ctrl.gains), "rate": rate, "margin": traj.scaling.margin,
+                "initial_offset": [float(v) for v in initial_offset], "noise": {"wheel": noise.wheel, "slip": noise.slip},
+                "seed": seed, "feedback": feedback, "trajectory_duration": traj.duration}
+    sim = Simulation(ts, desired, true, est, controls, commands, twists, names, unit, settings)
     if world is not None:
         contact = world.first_collision(true_path(sim))
         sim.collision_free = contact is None
@@ -158,3 +183,15 @@ def true_path(sim: Simulation) -> Path:
         segs.append(Segment("twist", 1 if vx >= 0.0 else -1, math.hypot(vx, vy) * dt, w * dt, dt, start, end,
                             (vx, vy, w)))
     return Path(tuple(segs), math.nan, "", segs[0].start, segs[-1].end)
+
+
+
+def tracker(path: Path, steering, scaling: TimeScaling | None = None, law: str | None = None, gains=None,
+            point=None) -> Controller:
+    """The controller that follows ``path`` time-scaled for ``steering``: the law ``law`` (the model's default
+    when None) with ``gains`` and, for the reference-point law, ``point`` (x_r, y_r) m."""
+    traj = time_scale(path, steering, scaling or TimeScaling())
+    name = law or default_controller(traj)
+    if point is not None and name != ReferencePoint.name:
+        raise ExecutionError("a reference point is for the reference-point controller", "reference_point")
+    return controller(name, traj, gains, **({} if point is None else {"point": tuple(point)}))

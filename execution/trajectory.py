@@ -49,11 +49,11 @@ class TimeScaling:
 
     def __post_init__(self):
         if not (isinstance(self.margin, (int, float)) and 0.0 <= self.margin < 1.0):
-            raise ExecutionError(f"margin must be in [0, 1), got {self.margin!r}")
+            raise ExecutionError(f"margin must be in [0, 1), got {self.margin!r}", "margin")
         for name in ("accel", "alpha"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and 1e-6 <= v <= 1e6):
-                raise ExecutionError(f"{name} must be between 1e-06 and 1e+06 (SI units) or unset, got {v!r}")
+                raise ExecutionError(f"{name} must be between 1e-06 and 1e+06 (SI units) or unset, got {v!r}", name)
 
 
 @dataclass(frozen=True)
@@ -141,10 +141,11 @@ class Trajectory:
     def times(self, rate: float, breakpoints: bool = False) -> np.ndarray:
         """Sample times at ``rate`` Hz from 0, the end included (and the breakpoints, when asked)."""
         if not (isinstance(rate, (int, float)) and 1e-3 <= rate <= 1e4):
-            raise ExecutionError(f"rate must be between 0.001 and 10000 Hz, got {rate!r}")
+            raise ExecutionError(f"rate must be between 0.001 and 10000 Hz, got {rate!r}", "rate")
         n = math.floor(self.duration * rate + 1e-9)
         if n + 2 > 10_000_000:
-            raise ExecutionError(f"{n} samples at {rate:g} Hz over {self.duration:.6g} s is more than 10 million")
+            raise ExecutionError(f"{n} samples at {rate:g} Hz over {self.duration:.6g} s is more than 10 million",
+                                 "rate")
         ts = np.arange(n + 1) / rate
         ts = np.append(ts[ts < self.duration - 1e-12], self.duration)
         if breakpoints:
