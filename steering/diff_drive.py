@@ -221,9 +221,11 @@ class DiffDrive(SteeringFunction):
 
     def actuators(self) -> tuple[np.ndarray, tuple[str, ...], str]:
         """(u_L, u_R) of (13.15): rad/s with the wheel radius, the wheels' rim speeds (m/s) without it."""
-        r, d = (self.wheel_radius or 1.0), self.half_track
         unit = "rad/s" if self.wheel_radius else "m/s (rim speed: no wheel radius given)"
-        return np.array([[1.0 / r, 0.0, -d / r], [1.0 / r, 0.0, d / r]]), ("u_left", "u_right"), unit
+        # the columns: (u_L, u_R) of the unit twists along v_x, v_y and omega
+        m = diff_drive_wheel_speeds(np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]), self.wheel_radius or 1.0,
+                                    self.half_track).T
+        return m, ("u_left", "u_right"), unit
 
     def wheel_commands(self, path: Path) -> dict | None:
         """(u_L, u_R) rad/s per segment, when the wheel radius is known."""
