@@ -79,8 +79,7 @@ class Journal:
     def __init__(self, folder: str, exp: Experiment):
         os.makedirs(folder, exist_ok=True)
         self.path = os.path.join(folder, RUNS_FILE)
-        ident = json.loads(json.dumps({"name": exp.name, "tasks": [t["key"] for t in exp.tasks()],
-                                       "problems": [m.problems for m in exp.maps]}))
+        ident = json.loads(json.dumps({"name": exp.name, "problems": [m.problems for m in exp.maps]}))
         stamp = os.path.join(folder, EXPERIMENT_FILE)
         if os.path.exists(stamp):
             with open(stamp) as f:
@@ -207,15 +206,16 @@ def run_experiment(experiment, out: str | None = None, executor: str = "local", 
         raise ExperimentError(f"workers must be from 1 to 256, got {workers!r}")
     tasks = exp.tasks()
     journal = Journal(out, exp) if out else None
-    rows: dict[str, dict] = dict(journal.rows) if journal else {}
+    rows: dict[str, dict] = journal.rows if journal else {}  # the journal's own, as it adds them
     todo = [t for t in tasks if t["key"] not in rows]
     t0 = time.perf_counter()
     bar = _Progress(len(tasks), len(tasks) - len(todo), exp.name) if progress else None
 
     def done(row):
-        rows[row["key"]] = row
         if journal:
             journal.add(row)
+        else:
+            rows[row["key"]] = row
         if bar:
             bar.advance(row)
 
