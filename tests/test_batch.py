@@ -141,8 +141,9 @@ def test_a_run_killed_halfway_resumes_to_the_full_count_with_no_duplicates(tmp_p
     proc = subprocess.Popen([os.path.join(BIN, "wheelplan"), "bench", path, "--out", str(out), "--workers", "1"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     journal = out / "runs.jsonl"
-    deadline = time.time() + 240
-    while time.time() < deadline and (not journal.exists() or len(journal.read_text().splitlines()) < 4):
+    for _ in range(2400):  # until four runs are in the journal (a budget of polls, not a clock)
+        if journal.exists() and len(journal.read_text().splitlines()) >= 4:
+            break
         time.sleep(0.1)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait(30)

@@ -508,12 +508,15 @@ def test_the_service_plans_on_a_dask_cluster(tmp_path, dask_cluster):
             r = c.post("/v1/plans", json=plan_request(lot, "reeds-shepp", {"turning_radius": 1.0}, planner="BITstar",
                                                       time_limit=30.0), headers={"Prefer": "respond-async"})
             pid = r.json()["id"]
-            deadline = time.time() + 60
-            while c.get(f"/v1/plans/{pid}").json()["state"] != "running" and time.time() < deadline:
+            for _ in range(600):  # until it runs (a budget of polls)
+                if c.get(f"/v1/plans/{pid}").json()["state"] == "running":
+                    break
                 time.sleep(0.1)
             time.sleep(0.5)
             c.delete(f"/v1/plans/{pid}")
-            while c.get(f"/v1/plans/{pid}").json()["state"] in ("queued", "starting", "running") and time.time() < deadline:
+            for _ in range(600):  # until it ends
+                if c.get(f"/v1/plans/{pid}").json()["state"] not in ("queued", "starting", "running"):
+                    break
                 time.sleep(0.1)
             done = c.get(f"/v1/plans/{pid}").json()
             assert done["state"] == "cancelled" and done["status"] == "cancelled"
