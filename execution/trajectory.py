@@ -179,8 +179,9 @@ def time_scale(path: Path, steering: SteeringFunction, scaling: TimeScaling | No
     segs = [s for s in path.segments if s.duration > 0.0]
     cap = 1.0 - scaling.margin
     twists, extents = [], []
-    for s in segs:
-        usage = float(steering.twist_usage(np.array([s.twist]))[0])
+    usages = steering.twist_usage(np.array([s.twist for s in segs]).reshape(-1, 3)) if segs else []
+    for s, usage in zip(segs, usages):
+        usage = float(usage)
         if not usage > 0.0:
             raise ExecutionError(f"a segment of kind {s.kind!r} has no motion but lasts {s.duration:g} s")
         f = cap / usage
@@ -200,7 +201,7 @@ def time_scale(path: Path, steering: SteeringFunction, scaling: TimeScaling | No
     rates = [rate(k) for k in range(len(segs))]
     n = len(segs)
     # j[k]: the linear speed (m/s) at junction k (before piece k); the ends and the junctions that cannot carry
-    # a velocity are 0
+    # a velocity are 0 (without acceleration limits no piece reads it: speed changes at once)
     j = [0.0] * (n + 1)
     caps = [0.0] + [min(speeds[k - 1], speeds[k]) if _carries(twists[k - 1], twists[k]) else 0.0
                     for k in range(1, n)] + [0.0]
@@ -213,8 +214,6 @@ def time_scale(path: Path, steering: SteeringFunction, scaling: TimeScaling | No
             if speeds[k] > 0.0:
                 ub = j[k + 1] / speeds[k]
                 j[k] = min(j[k], math.sqrt(ub * ub + 2.0 * rates[k] * extents[k]) * speeds[k])
-    else:
-        j = caps[:]  # no acceleration limits: speed changes at once
     pieces, t0 = [], 0.0
     for k, s in enumerate(segs):
         a, d = rates[k], extents[k]
