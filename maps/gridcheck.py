@@ -195,7 +195,7 @@ def _footprint_at(x, y, th, pieces, counts):
 def _cell_bin(x, y, th, ox, oy, res, bins):
     """The cell (row, column) holding the point (x, y) and the heading bin of the masks (build_masks) that
     holds heading th (rad, in [-pi, pi))."""
-    k = 0 if bins == 1 else min(int((th + math.pi) / (2.0 * math.pi) * bins), bins - 1)
+    k = 0 if bins == 1 else min(max(int((th + math.pi) / (2.0 * math.pi) * bins), 0), bins - 1)
     return int(math.floor((y - oy) / res)), int(math.floor((x - ox) / res)), k
 
 
@@ -204,6 +204,8 @@ def pose_clear(x, y, th, margin, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, c
     """Whether the footprint at the world pose (x, y, th), grown by ``margin`` (m), stays inside the bounds
     and meets no occupied cell (conservative for margin > 0: each cell is grown by the margin as a square;
     exact for 0).  ``masks`` must be built for at least this margin."""
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th)):
+        return False  # NaN passes every bounds test below as "inside", and int(NaN) indexes far outside the masks
     h, w = occ.shape
     npieces = pieces.shape[0]
     th, px, py = _footprint_at(x, y, th, pieces, counts)
@@ -251,6 +253,8 @@ def pose_clearance(x, y, th, cap, occ, res, ox, oy, bx0, by0, bx1, by1, pieces, 
     the edge of the bounds, or ``cap`` when that is more (``masks`` built for a margin of at least cap, so
     every cell nearer than cap is in them); -1 when the footprint overlaps one or leaves the bounds (touching,
     within TOUCH, counts as overlapping, as in :func:`pose_free`)."""
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th)):
+        return -1.0
     h, w = occ.shape
     npieces = pieces.shape[0]
     th, px, py = _footprint_at(x, y, th, pieces, counts)

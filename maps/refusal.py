@@ -36,6 +36,8 @@ def _twist_samples_free(x, y, th, vx, vy, w, t, step, reach, occ, clear, res, ox
     """
     speed = math.hypot(vx, vy)
     extent = max(abs(speed * t), abs(w * t) * reach)
+    if not math.isfinite(extent):
+        return False  # int() of it would be undefined, and no sampling covers it
     n = max(1, int(math.ceil(extent / step)))
     ny, nx = occ.shape
     i = every

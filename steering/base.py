@@ -43,7 +43,8 @@ def wrap_angles(theta: np.ndarray) -> np.ndarray:
 
 #: the range of a physical parameter (SI units): a length of a micrometre to a thousand kilometres, a speed of a
 #: micrometre a second to a thousand kilometres a second.  Beyond it no robot is meant, and the arithmetic of the
-#: paths (a denormal speed, a radius of 1e-300 m) overflows or divides by almost nothing
+#: paths overflows: a denormal speed makes a segment last for ever and its poses NaN (the collision kernels call
+#: a non-finite pose colliding, but no plan comes of it)
 PHYSICAL_RANGE = (1e-6, 1e6)
 
 

@@ -437,3 +437,21 @@ def test_the_cheap_verdict_by_hand():
         assert world.first_collision(path) is None
     assert _verdict(world, 0.5, 0.81, 0.0, 0.5, 0.0, 0.0, 0.0, 4.0) == 1  # 1 cm into the wall
     assert not world.path_free(ReedsShepp(0.5).path((0.5, 0.79, 0.0), (2.5, 0.81, 0.0)))
+
+
+def test_non_finite_motions_are_never_free_and_never_crash():
+    # a denormal speed once made a plan's segments last for ever: the motion's poses came out NaN, which passed
+    # every bounds test as inside, and the heading bin int(NaN) read far outside the footprint's masks (a
+    # segfault of the worker); a NaN pose is now in collision, and a motion that reaches one collides
+    from wheelplan.maps.gridcheck import poses_free
+    occ = np.zeros((30, 40), dtype=bool)
+    occ[10:20, 15:25] = True
+    world = CollisionWorld(maps.Map.from_grid(occ, 0.1), BOX)
+    bad = np.array([(math.nan, 0.5, 0.0), (0.5, math.nan, 0.0), (0.5, 0.5, math.nan), (math.inf, 0.5, 0.0),
+                    (0.5, 0.5, -math.inf), (0.5, 0.5, 0.3)])
+    assert poses_free(bad, *world.grid).tolist() == [False] * 5 + [True]
+    start = np.array([(0.5, 0.5, 0.0)])
+    for twist, duration in [((1e-310, 0.0, 1e-310), math.inf), ((1.0, 0.0, 0.0), math.inf),
+                            ((0.0, 0.0, 0.0), math.inf), ((math.nan, 0.0, 0.0), 1.0), ((1.0, 0.0, 0.0), math.nan)]:
+        assert not world.segments_free(start, np.array([twist]), np.array([duration])), (twist, duration)
+    assert world.segments_free(start, np.array([(0.5, 0.0, 0.0)]), np.array([1.0]))
