@@ -44,6 +44,7 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05, max_pose
         "segments": [], "poses": [], "wheel_commands": None, "metrics": None,
         "stats": {
             "planning_time": result.stats.planning_time,
+            "setup_time": result.stats.setup_time,
             "wall_time": result.stats.wall_time,
             "states": result.stats.states,
             "collision_checks": result.stats.collision_checks,

@@ -87,6 +87,8 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
         return done(*outside)
     if world is None:
         world = CollisionWorld(problem.map, robot.footprint)
+        setup_time, t0 = setup_time + time.perf_counter() - t0, time.perf_counter()
+    stats.setup_time = setup_time
     term = Termination(t0 - setup_time + problem.time_limit, problem.max_iterations, cancel)  # set-up counts
     ctx = Context(sf, world, stats, term, started=t0 - setup_time)
     bad = occupied_end(problem, world)
@@ -177,10 +179,12 @@ def _subdivided_if_cheaper(path, sf, world, stats: Stats, deadline: float):
     return smoothed if smoothed.cost < path.cost - 1e-9 * max(1.0, path.cost) else path
 
 
-def preload(problem: Problem, world: CollisionWorld) -> None:
+def preload(problem: Problem, world: CollisionWorld) -> bool:
     """Make in this process what the problem's search keeps from plan to plan for its robot and map
-    (wheelplan.planner.pool_server calls this before it forks a plan's child, so the child inherits it)."""
+    (wheelplan.planner.pool_server's workers keep it with the world); whether the search keeps anything."""
     if problem.planner == "lattice":
         from wheelplan.planner.lattice.search import preload as lattice_preload
 
         lattice_preload(problem, world)
+        return True
+    return False

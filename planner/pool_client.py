@@ -33,11 +33,21 @@ from wheelplan.planner.problem import Problem, Result, Stats
 
 #: the byte the zygote writes when it is ready for jobs
 READY = b"R"
+#: what precedes a pid that replaces the one a client holds (an OMPL plan's own fork of a warm worker), and
+#: what a plan's process writes once it holds the job's collision world; a Result's pickle starts with neither
+NEW_PID = b"P"
+BUILT = b"B"
 
-#: seconds past the time limit before a plan is killed
+#: seconds past the time limit before a plan is killed, and before a plan still building its collision world
+#: (the map's obstacles and distance field, the footprint's masks: no part of it polls a clock) is killed
 GRACE = 2.0
+SETUP_GRACE = 0.05
 #: seconds the zygote may take to start (imports, and compiling kernels on a fresh clone's first run)
 STARTUP = 300.0
+
+#: the environment variable naming the socket of a zygote another process runs (the command line's warm
+#: process gives its commands its own): used as it is, never started or stopped here
+POOL_SOCKET_ENV = "WHEELPLAN_POOL_SOCKET"
 
 _lock = threading.Lock()
 _zygote: dict = {}
@@ -79,11 +89,13 @@ def _start_zygote() -> dict:
     path = os.path.join(tmp, "zygote.sock")
     proc = subprocess.Popen([sys.executable, "-m", "wheelplan.planner.pool_server", path], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
-    return {"proc": proc, "path": path, "dir": tmp, "ready": False}
+    return {"proc": proc, "path": path, "dir": tmp, "ready": False, "owner": os.getpid()}
 
 
 def _ready_zygote(cancel=None) -> dict:
     """The running zygote, started (and waited for) if need be; RuntimeError if it cannot start."""
+    if os.environ.get(POOL_SOCKET_ENV):
+        return {"path": os.environ[POOL_SOCKET_ENV], "ready": True}
     with _lock:
         z = _zygote.get("z")
         if z is None or z["proc"].poll() is not None:
@@ -112,6 +124,8 @@ def _ready_zygote(cancel=None) -> dict:
 
 def is_ready() -> bool:
     """Whether the zygote is up and warm (a plan now need not wait for start-up)."""
+    if os.environ.get(POOL_SOCKET_ENV):
+        return True
     z = _zygote.get("z")
     return bool(z and z["ready"] and z["proc"].poll() is None)
 
@@ -119,6 +133,11 @@ def is_ready() -> bool:
 def start() -> None:
     """Start the zygote now (a service does, so that its first plan does not wait for it)."""
     _ready_zygote()
+
+
+def zygote_socket() -> str:
+    """The socket of this process's zygote, started if need be (for POOL_SOCKET_ENV of another process)."""
+    return _ready_zygote()["path"]
 
 
 def _stop(z: dict) -> None:
@@ -140,7 +159,7 @@ def _stop(z: dict) -> None:
 def _stop_zygote():
     with _lock:
         z = _zygote.pop("z", None)
-        if z is not None:
+        if z is not None and z["owner"] == os.getpid():  # a fork's copy is its parent's zygote: not its to stop
             _stop(z)
 
 
@@ -204,11 +223,29 @@ def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | No
             if not head or len(head) < 8:
                 raise RuntimeError("the planning zygote did not take the job")
             pid = struct.unpack("<Q", head)[0]
-            data = _read(conn, None, time.perf_counter() + problem.time_limit + GRACE, cancel)
+            began, built = time.perf_counter(), False
+            deadline = began + problem.time_limit + SETUP_GRACE
+            data = _read(conn, 1, deadline, cancel)
+            while data in (NEW_PID, BUILT):
+                if data == BUILT:
+                    built, deadline = True, began + problem.time_limit + GRACE
+                else:  # an OMPL plan's own fork of the warm worker that took the job
+                    more = _read(conn, 8, deadline, cancel)
+                    if more is None or len(more) < 8:
+                        data = more if more is None else b""
+                        break
+                    pid = struct.unpack("<Q", more)[0]
+                data = _read(conn, 1, deadline, cancel)
+            if data:
+                rest = _read(conn, None, deadline, cancel)
+                data = None if rest is None else data + rest
             if data is None:
                 _kill(pid)
-                result = Result(Outcome.TIMEOUT, f"the planner overran its {problem.time_limit:g} s limit by {GRACE:g} s "
-                                           "and was stopped", None, problem.planner)
+                why = (f"the planner overran its {problem.time_limit:g} s limit by {GRACE:g} s and was stopped" if built
+                       else f"building the collision world of this map and footprint took longer than the "
+                            f"{problem.time_limit:g} s limit, and was stopped (the plan that builds it for a larger "
+                            f"map or footprint needs a longer limit; the worker keeps it for the plans after)")
+                result = Result(Outcome.TIMEOUT, why, None, problem.planner)
             elif data:
                 result = pickle.loads(data)
             else:
@@ -220,6 +257,10 @@ def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | No
         if pid is not None:
             _kill(pid)
         result = Result(Outcome.CANCELLED, "cancelled by the caller", None, problem.planner)
+    except KeyboardInterrupt:  # the plan ends with its caller
+        if pid is not None:
+            _kill(pid)
+        raise
     except (RuntimeError, OSError) as e:
         result = Result(Outcome.FAILED, f"the planning worker could not run: {e}", None, problem.planner)
     if not keep_warm:

@@ -1,40 +1,41 @@
-"""The zygote: ``python -m planner.pool_server SOCKET`` warms up once, then forks a child per OMPL plan.
+"""The zygote: ``python -m planner.pool_server SOCKET`` warms up once, then hands each job to a warm worker.
 
 Start-up (imports, loading the compiled kernels) costs about 0.75 s of CPU; a
 fork of a process that has done it costs a few milliseconds, so the zygote
-does it once and every OMPL plan runs in a fresh fork of it (the others in
-its warm workers, below).  A child plans once
-and exits, so a crash takes only that child, and OMPL's seed always takes
-effect (it does only before the RNG's first use, and the zygote never uses
-it).  numba's threading layer is the fork-safe workqueue (planner.pool_client
-sets NUMBA_THREADING_LAYER), so the children may run parallel kernels the
-zygote ran while it warmed up.
+does it once, and forks its warm workers from it.  numba's threading layer is
+the fork-safe workqueue (planner.pool_client sets NUMBA_THREADING_LAYER), so
+the forks may run parallel kernels the zygote ran while it warmed up.
 
 Protocol: once warm, the zygote listens on the Unix socket SOCKET and writes
 READY to stdout.  Per connection it reads one job (an 8-byte length and the
-pickled (problem, fault)) and forks; the child writes its pid (8 bytes),
-plans, writes the pickled Result and leaves with os._exit (which skips the
-bindings' leak report at interpreter finalisation).  Before it forks, the
-zygote makes sure it holds the job's collision world (its map and footprint:
-the obstacles, the distance field, the footprint's cell masks) and what the
-job's search keeps for them (wheelplan.planner.pipeline.preload: a lattice's primitives and
-grids), so a child inherits them built: the zygote keeps the last WORLDS
-worlds, and each plan counts in its planning time what was made for its job.  The zygote reaps its
-children and writes the exit status of each that failed to SOCKET.<pid>.exit, so a client
-whose child died can say how.  It exits when its stdin closes (its parent
-went away).
+pickled (problem, fault)) and hands it, with its connection, to a warm
+worker.  The process planning it writes its pid (8 bytes) first, and BUILT
+once it holds the job's collision world; it may replace its pid later by
+NEW_PID and another pid (8 bytes); then it writes the pickled Result, and
+the connection closes.  A client kills the pid it holds on overrun (of the
+limit by SETUP_GRACE before BUILT, by GRACE after) or cancel.  A process that died without an answer has its exit
+status in SOCKET.<pid>.exit, so that its client can say how.  The zygote
+exits when its stdin closes (its parent went away).
 
-Warm workers: a job of the planners in WARM_PLANNERS (which use no OMPL) is
-handed, with its connection, to a warm worker instead: a fork of the zygote
-that plans job after job (up to WORKER_JOBS), so such a plan pays no fork and
-none of a fresh process's first touches (every page it writes copied, every
-compiled kernel's first call); the protocol on the connection is the same, the
-pid being the worker's, so a client that kills it on time-out or cancel ends
-that worker and the zygote forks another when it needs one.  A new worker
-inherits the zygote's collision worlds, its job's made first; it keeps those
-and the ones it builds itself, and counts what it builds in that job's
-planning time too.  The zygote keeps at most MAX_WORKERS; a job that finds
-them all busy gets a fork of its own.
+The zygote does nothing slow between connections: it builds no collision
+world and plans nothing, so one client's new map or footprint never holds up
+another's plan.  A warm worker (a fork of the zygote, up to WORKER_JOBS jobs)
+sends its pid before anything else, then builds the job's collision world if
+it does not hold it (the obstacles, the distance field, the footprint's cell
+masks, and what the job's search keeps for them,
+wheelplan.planner.pipeline.preload), keeping the last WORLDS it used: the
+building counts in that plan's planning time, and the client's clock and its
+kill on overrun cover it.  It plans the planners in WARM_PLANNERS (which use
+no OMPL) itself, job after job, so such a plan pays no fork and none of a
+fresh process's first touches (every page it writes copied, every compiled
+kernel's first call).  An OMPL plan gets a fork of the worker of its own,
+which inherits the worker's worlds, sends its pid as NEW_PID, plans once and
+exits: a crash takes only that fork, and OMPL's seed always takes effect (it
+does only before the RNG's first use, and neither the zygote nor a worker
+uses it).  A job goes to an idle worker that holds its world, else to any idle
+one, else to a new one while there are fewer than MAX_WORKERS; a job that
+finds them all busy gets a fork of the zygote of its own, which builds its
+world itself.
 """
 
 from __future__ import annotations
@@ -49,6 +50,8 @@ import struct
 import sys
 import time
 from collections import OrderedDict
+
+from wheelplan.planner.pool_client import BUILT, NEW_PID
 
 #: collision worlds the zygote keeps, most recently used last
 WORLDS = 4
@@ -90,8 +93,8 @@ def _job(conn: socket.socket):
 
 def world_for(problem):
     """(the collision world of the problem's map and footprint, with what its search keeps for them
-    (wheelplan.planner.pipeline.preload); seconds spent making them now); (None, 0) when the world cannot be built here
-    (the child then builds it, and reports what is wrong)."""
+    (wheelplan.planner.pipeline.preload); seconds spent making them now, 0 when this process held them); (None, 0)
+    when the world cannot be built here (the plan then builds it, and reports what is wrong)."""
     from wheelplan.maps.collision import CollisionWorld, world_key
     from wheelplan.planner.pipeline import outside_map, preload
 
@@ -100,7 +103,8 @@ def world_for(problem):
         return None, 0.0  # the plan ends at its first check, with no world
     try:
         key = world_key(problem.map, problem.robot.footprint)
-        if key in _worlds:
+        held = key in _worlds
+        if held:
             _worlds.move_to_end(key)
             world = _worlds[key]
         else:
@@ -110,23 +114,22 @@ def world_for(problem):
                 _worlds.popitem(last=False)
     except Exception:
         return None, 0.0
+    made = 0.0 if held else time.perf_counter() - t0
+    t1 = time.perf_counter()
     try:
-        preload(problem, world)
-    except Exception:  # the child meets it again, and reports it
+        if preload(problem, world):
+            made += time.perf_counter() - t1
+    except Exception:  # the plan meets it again, and reports it
         pass
-    return world, time.perf_counter() - t0
+    return world, made
 
 
-def _serve(conn: socket.socket, problem, fault, world, built: float) -> None:
-    """One job on its connection: this process's pid, then the plan's pickled Result."""
+def _plan(conn: socket.socket, problem, fault, world, built: float) -> None:
+    """The plan of one job, its pickled Result written to its connection."""
     from wheelplan.planner import pipeline
     from wheelplan.planner.outcome import Outcome
     from wheelplan.planner.problem import Result
 
-    try:
-        conn.sendall(struct.pack("<Q", os.getpid()))
-    except OSError:
-        return
     if fault == "segfault":
         os.kill(os.getpid(), signal.SIGSEGV)
     if fault == "hang":
@@ -141,14 +144,74 @@ def _serve(conn: socket.socket, problem, fault, world, built: float) -> None:
         pass
 
 
-def _child(conn: socket.socket, problem, fault, world, built: float) -> None:
+def _send_pid(conn: socket.socket, prefix: bytes = b"") -> bool:
     try:
-        _serve(conn, problem, fault, world, built)
+        conn.sendall(prefix + struct.pack("<Q", os.getpid()))
+        return True
+    except OSError:
+        return False
+
+
+def _job_world(conn: socket.socket, problem, fault):
+    """world_for the job, then BUILT to its client (which kills a building that overruns the limit); the fault
+    "hang-world" (tests only) is a building that never ends."""
+    if fault == "hang-world":
+        time.sleep(3600)
+    got = world_for(problem)
+    try:
+        conn.sendall(BUILT)
+    except OSError:
+        pass
+    return got
+
+
+def _child(conn: socket.socket, problem, fault) -> None:
+    """A fork of the zygote's own for one job (every warm worker busy): it builds the job's world itself."""
+    try:
+        if _send_pid(conn):
+            _plan(conn, problem, fault, *_job_world(conn, problem, fault))
     finally:
         os._exit(0)
 
 
-def _worker(ctl: socket.socket) -> None:
+def _worker_job(conn: socket.socket, ctl: socket.socket, path: str, problem, fault) -> None:
+    """One job in a warm worker.  Its pid goes first, so the client's clock (and its kill on overrun) covers
+    the building of a world the worker does not hold yet; then a plan of WARM_PLANNERS here, or an OMPL
+    plan in a fork of this worker that inherits its worlds and replaces its pid at the client.  DONE goes
+    to the zygote before the client's connection closes: a client that sends its next job on seeing the
+    answer end finds this worker idle (the zygote reads its line before new connections)."""
+    if not _send_pid(conn):
+        ctl.sendall(DONE)
+        return
+    world, built = _job_world(conn, problem, fault)
+    if getattr(problem, "planner", None) in WARM_PLANNERS:
+        _plan(conn, problem, fault, world, built)
+        ctl.sendall(DONE)
+        return
+    try:
+        pid = os.fork()
+    except OSError:
+        pid = None
+    if pid == 0:
+        try:
+            _die_with_parent()
+            if _send_pid(conn, NEW_PID):
+                _plan(conn, problem, fault, world, built)
+            ctl.sendall(DONE)  # the worker is free again once this fork's answer is written
+        finally:
+            os._exit(0)
+    conn.close()  # the fork's copy alone: the client sees the answer end when the fork does
+    if pid is None:
+        ctl.sendall(DONE)
+        return
+    _, status = os.waitpid(pid, 0)
+    code = -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
+    if code != 0:  # killed (a crash, an overrun, a cancel) before its DONE
+        _write_exit(path, pid, code)
+        ctl.sendall(DONE)
+
+
+def _worker(ctl: socket.socket, path: str) -> None:
     """A warm worker's loop: jobs from the zygote on ``ctl`` (8 bytes of length with the client's
     connection attached, then the pickled job), DONE back after each; it leaves when the zygote goes away or
     after WORKER_JOBS jobs."""
@@ -163,22 +226,21 @@ def _worker(ctl: socket.socket) -> None:
             break
         if not fds:
             continue
-        with socket.socket(fileno=fds[0]) as conn:
+        conn = socket.socket(fileno=fds[0])
+        try:
             try:
                 problem, fault = pickle.loads(raw)
             except Exception:
-                problem = None
-            if problem is not None:
-                _serve(conn, problem, fault, *world_for(problem))
-            # DONE before the client's connection closes: a client that sends its next job on seeing the
-            # answer end finds this worker idle (the zygote reads its line before new connections)
-            try:
                 ctl.sendall(DONE)
-            except OSError:
-                break
+                continue
+            _worker_job(conn, ctl, path, problem, fault)
+        except OSError:
+            break
+        finally:
+            conn.close()
 
 
-def _fork_worker(listener: socket.socket, conn: socket.socket, workers: dict) -> dict | None:
+def _fork_worker(listener: socket.socket, conn: socket.socket, workers: dict, path: str) -> dict | None:
     """A new warm worker (None if it cannot be forked).  ``conn``, the client's connection, is handed to it
     like any job's, not inherited (an inherited copy would hold the connection open after the answer)."""
     ours, theirs = socket.socketpair()
@@ -191,11 +253,11 @@ def _fork_worker(listener: socket.socket, conn: socket.socket, workers: dict) ->
     if pid == 0:
         try:
             _close_inherited(listener, workers, conn, ours)
-            _worker(theirs)
+            _worker(theirs, path)
         finally:
             os._exit(0)
     theirs.close()
-    workers[pid] = w = {"ctl": ours, "idle": False}
+    workers[pid] = w = {"ctl": ours, "idle": False, "worlds": OrderedDict()}
     return w
 
 
@@ -221,7 +283,7 @@ def _die_with_parent() -> None:
         pass
 
 
-def _hand_over(w: dict, conn: socket.socket, raw: bytes) -> bool:
+def _hand_over(w: dict, conn: socket.socket, raw: bytes, key: str | None) -> bool:
     """Give worker ``w`` the job ``raw`` and its connection; False if it has gone."""
     try:
         socket.send_fds(w["ctl"], [struct.pack("<Q", len(raw))], [conn.fileno()])
@@ -229,21 +291,44 @@ def _hand_over(w: dict, conn: socket.socket, raw: bytes) -> bool:
     except OSError:
         return False
     w["idle"] = False
+    if key is not None:  # what the worker will hold after this job, as world_for keeps them
+        w["worlds"][key] = True
+        w["worlds"].move_to_end(key)
+        while len(w["worlds"]) > WORLDS:
+            w["worlds"].popitem(last=False)
     return True
 
 
-def _warm(problem, conn: socket.socket, raw: bytes, listener: socket.socket, workers: dict) -> bool:
-    """Whether the job went to a warm worker (an idle one, else a new one if there may be more)."""
-    if getattr(problem, "planner", None) not in WARM_PLANNERS:
-        return False
-    for w in workers.values():
-        if w["idle"] and _hand_over(w, conn, raw):
+def _key(problem) -> str | None:
+    from wheelplan.maps.collision import world_key
+
+    try:
+        return world_key(problem.map, problem.robot.footprint)
+    except Exception:  # the worker meets it again, and reports it
+        return None
+
+
+def _to_worker(problem, conn: socket.socket, raw: bytes, listener: socket.socket, workers: dict, path: str) -> bool:
+    """Whether the job went to a warm worker: an idle one that holds its world, else any idle one, else a
+    new one if there may be more."""
+    key = _key(problem)
+    idle = sorted((w for w in workers.values() if w["idle"]), key=lambda w: key not in w["worlds"])
+    for w in idle:
+        if _hand_over(w, conn, raw, key):
             return True
     if len(workers) < MAX_WORKERS:
-        world_for(problem)  # made here first, so that the new worker inherits it with the rest
-        w = _fork_worker(listener, conn, workers)
-        return w is not None and _hand_over(w, conn, raw)
+        w = _fork_worker(listener, conn, workers, path)
+        return w is not None and _hand_over(w, conn, raw, key)
     return False
+
+
+def _write_exit(path: str, pid: int, code: int) -> None:
+    """The exit status of a plan's process that failed, for its client (pool_client reads SOCKET.<pid>.exit)."""
+    try:
+        with open(f"{path}.{pid}.exit", "w") as f:
+            f.write(str(code))
+    except OSError:
+        pass
 
 
 def _reap(path: str, workers: dict) -> None:
@@ -258,13 +343,8 @@ def _reap(path: str, workers: dict) -> None:
         if w is not None:
             w["ctl"].close()
         code = -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
-        if code == 0:
-            continue
-        try:
-            with open(f"{path}.{pid}.exit", "w") as f:
-                f.write(str(code))
-        except OSError:
-            pass
+        if code != 0:
+            _write_exit(path, pid, code)
 
 
 def main() -> None:
@@ -302,11 +382,10 @@ def main() -> None:
             got = _job(conn)
             if got is not None:
                 job, raw = got
-                if not _warm(job[0], conn, raw, listener, workers):
-                    world, built = world_for(job[0])
+                if not _to_worker(job[0], conn, raw, listener, workers, path):
                     if os.fork() == 0:
                         _close_inherited(listener, workers)
-                        _child(conn, *job, world, built)
+                        _child(conn, *job)
             conn.close()
     for w in workers.values():
         w["ctl"].close()  # a worker leaves when its line closes

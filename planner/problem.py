@@ -89,6 +89,7 @@ class Problem:
 @dataclass
 class Stats:
     planning_time: float = 0.0  # s, in the planner: set-up, search, shortcutting and certification
+    setup_time: float = 0.0  # s of planning_time spent building the collision world (0: the process held it)
     wall_time: float = 0.0  # s, the caller's whole wait: planning_time plus handing the job to a worker and back
     states: int = 0  # vertices in the planner's graph
     collision_checks: int = 0  # pose checks

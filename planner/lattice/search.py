@@ -581,7 +581,7 @@ def preload(problem, world) -> None:
     """Make what every plan of this robot on this map would make again, when it is quick: the robot's
     readied primitives if they are on disk or in memory already (generating them takes seconds, and is the
     plan's own work), all their exact paths, and the lattice's grids
-    (planner.pool_server calls this before it forks, so its children inherit them)."""
+    (planner.pool_server's workers call this with the world, and keep what it makes)."""
     lat = problem_lattice(problem, make=False)
     if lat is None:
         return
