@@ -736,6 +736,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         # the reader (| head) went away: not an error of ours, and no traceback at exit
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except KeyboardInterrupt:
+        print("wheelplan: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -98,7 +98,7 @@ def _ready_zygote(cancel=None) -> dict:
         return {"path": os.environ[POOL_SOCKET_ENV], "ready": True}
     with _lock:
         z = _zygote.get("z")
-        if z is None or z["proc"].poll() is not None:
+        if z is None or z["owner"] != os.getpid() or z["proc"].poll() is not None:
             if z is not None:
                 _stop(z)
             z = _zygote["z"] = _start_zygote()
@@ -141,6 +141,8 @@ def zygote_socket() -> str:
 
 
 def _stop(z: dict) -> None:
+    if z["owner"] != os.getpid():
+        return  # a fork's copy is its parent's zygote: not its to stop (nor its folder to remove)
     p = z["proc"]
     if p.poll() is None:
         try:
@@ -159,7 +161,7 @@ def _stop(z: dict) -> None:
 def _stop_zygote():
     with _lock:
         z = _zygote.pop("z", None)
-        if z is not None and z["owner"] == os.getpid():  # a fork's copy is its parent's zygote: not its to stop
+        if z is not None:
             _stop(z)
 
 

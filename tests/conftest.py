@@ -75,3 +75,26 @@ def dask_cluster(tmp_path_factory):
             p.wait(20)
         except subprocess.TimeoutExpired:
             os.killpg(p.pid, signal.SIGKILL)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def warm_command_process(tmp_path_factory):
+    """The `wheelplan` commands of the tests go through a warm command process of the session's own (as a user's
+    do through theirs: api/entry.py), stopped at the end; tests/test_entry.py starts its own."""
+    folder = tmp_path_factory.mktemp("cli-daemon")
+    os.chmod(folder, 0o700)
+    saved = {k: os.environ.get(k) for k in ("WHEELPLAN_DAEMON_DIR", "WHEELPLAN_DAEMON_IDLE")}
+    os.environ.update(WHEELPLAN_DAEMON_DIR=str(folder), WHEELPLAN_DAEMON_IDLE="120")
+    yield
+    for f in os.listdir(folder):
+        if f.endswith(".pid"):
+            try:
+                with open(os.path.join(folder, f)) as fh:
+                    os.kill(int(fh.read()), signal.SIGTERM)
+            except (OSError, ValueError):
+                pass
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v

@@ -1,0 +1,123 @@
+"""The `wheelplan` command through the user's warm command process (api/entry.py, api/cli_daemon.py).
+
+Each test has a socket folder of its own, so each starts its own warm process, and stops it at its end.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+from test_cli import LOT, _command
+
+#: a plan that finishes well within its limit (nothing cut short by the clock: the same path every time)
+DD = ["--robot", "diff-drive", "--footprint", "circle:0.25", "--start", "2,8,0", "--goal", "21,6.5,0", "--time-limit", "20"]
+
+
+@pytest.fixture
+def daemon_env(tmp_path):
+    folder = tmp_path / "sock"
+    env = {**os.environ, "WHEELPLAN_DAEMON": "1", "WHEELPLAN_DAEMON_DIR": str(folder), "WHEELPLAN_DAEMON_IDLE": "60"}
+    yield env
+    for pidfile in folder.glob("*.pid") if folder.exists() else []:
+        try:
+            os.kill(int(pidfile.read_text()), signal.SIGTERM)
+        except (OSError, ValueError):
+            pass
+
+
+def run(env, *args, cwd=None, timeout=120):
+    return subprocess.run(_command() + list(args), capture_output=True, text=True, timeout=timeout, env=env, cwd=cwd)
+
+
+def wait_warm(env, other_than=None, polls=600):
+    """The warm process's pid once it listens (polled on a budget of polls, not a clock)."""
+    folder = env["WHEELPLAN_DAEMON_DIR"]
+    for _ in range(polls):
+        for f in os.listdir(folder) if os.path.isdir(folder) else []:
+            if f.endswith(".pid"):
+                try:
+                    with open(os.path.join(folder, f)) as fh:
+                        pid = int(fh.read())
+                except (OSError, ValueError):
+                    continue
+                if pid != other_than:
+                    return pid
+        time.sleep(0.1)
+    raise AssertionError("no warm process came up")
+
+
+def test_commands_through_the_warm_process_are_the_commands_run_here(daemon_env, tmp_path):
+    # the first command runs in its own process and starts the warm one for the next
+    first = run(daemon_env, "demo")
+    assert first.returncode == 0 and "FRB: cost 4.7491" in first.stdout
+    pid = wait_warm(daemon_env)
+    here = {**daemon_env, "WHEELPLAN_DAEMON": "0"}
+    # a plan written relative to the caller's folder, the same bytes either way
+    for env, name in ((daemon_env, "warm"), (here, "here")):
+        (tmp_path / name).mkdir()
+        r = run(env, "solve", LOT, *DD, "--planner", "lattice", "--out", "plan.json", cwd=tmp_path / name)
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.startswith("exact: cost")
+    warm, own = (json.loads((tmp_path / n / "plan.json").read_text()) for n in ("warm", "here"))
+    assert warm["poses"] == own["poses"] and warm["cost"] == own["cost"]
+    # an OMPL plan (the warm process's planning workers) with its seed: the same path as a process of its own
+    args = ["solve", LOT, *DD, "--planner", "rrtconnect", "--seed", "4", "--out"]
+    assert run(daemon_env, *args, str(tmp_path / "w.json")).returncode == 0
+    assert run(here, *args, str(tmp_path / "h.json")).returncode == 0
+    assert json.loads((tmp_path / "w.json").read_text())["poses"] == json.loads((tmp_path / "h.json").read_text())["poses"]
+    # errors: one line on stderr and exit 2, as here; the environment is the caller's
+    for env in (daemon_env, here):
+        r = run(env, "solve", LOT, *DD, "--time-limit", "0")
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "time" in r.stderr
+        r = run({**env, "COLUMNS": "200"}, "solve", "--help")
+        assert r.returncode == 0 and "--time-limit" in r.stdout
+    # and all of it in the one warm process, still there
+    assert wait_warm(daemon_env) == pid
+    os.kill(pid, 0)
+
+
+def test_an_interrupt_reaches_the_command_and_a_stale_socket_is_replaced(daemon_env, tmp_path):
+    run(daemon_env, "demo")
+    pid = wait_warm(daemon_env)
+    proc = subprocess.Popen(_command() + ["solve", LOT, *DD, "--planner", "bitstar", "--time-limit", "60"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=daemon_env)
+    time.sleep(1.0)  # planning by now
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)  # not the 60 s of the plan
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    # a warm process killed without cleaning up leaves its socket: the next command runs here and starts another
+    os.kill(pid, signal.SIGKILL)
+    r = run(daemon_env, "demo")
+    assert r.returncode == 0 and "FRB" in r.stdout
+    assert wait_warm(daemon_env, other_than=pid) != pid
+
+
+def test_the_socket_folder_must_be_this_user_s_alone(tmp_path):
+    folder = tmp_path / "open"
+    folder.mkdir(mode=0o755)
+    os.chmod(folder, 0o755)
+    env = {**os.environ, "WHEELPLAN_DAEMON": "1", "WHEELPLAN_DAEMON_DIR": str(folder)}
+    r = run(env, "demo")  # runs here, and starts nothing in a folder others can write to or read
+    assert r.returncode == 0 and "FRB" in r.stdout
+    assert os.listdir(folder) == []
+
+
+def test_a_changed_source_is_another_warm_process(tmp_path, monkeypatch):
+    from wheelplan.api import entry
+
+    monkeypatch.setenv("WHEELPLAN_DAEMON_DIR", str(tmp_path / "s"))
+    before = entry.socket_path()
+    assert entry.socket_path() == before
+    src = os.path.join(entry.PACKAGE, "api", "entry.py")
+    st = os.stat(src)
+    try:
+        os.utime(src, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+        assert entry.socket_path() != before
+    finally:
+        os.utime(src, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert entry.socket_path() == before
+    assert oct(os.stat(tmp_path / "s").st_mode & 0o777) == "0o700"
