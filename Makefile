@@ -24,11 +24,12 @@ PORT ?= 8000
 run: $(STAMP) $(NUMBA_STAMP)
 	$(VENV)/bin/wheelplan serve --example examples/parking_lot.yaml --port $(PORT)
 
-# the command line on the same lot: the same plan as make run's curl line (writes plan.json and plan.png)
+# the command line on the same lot: the problem of make run's curl line, with its planner (the default) and limit
+# (writes plan.json and plan.png)
 solve-example: $(STAMP) $(NUMBA_STAMP)
 	$(VENV)/bin/wheelplan solve examples/parking_lot.yaml --robot reeds-shepp --turning-radius 2.5 \
 		--footprint box:3.6x1.6,0.7 --start 1.8,8.0,0 --goal 15.85,1.5,90 --degrees \
-		--planner rrtconnect --time-limit 2 --seed 1 --out plan.json --picture plan.png
+		--time-limit 2 --out plan.json --picture plan.png
 
 test: $(STAMP) $(NUMBA_STAMP)
 	$(PY) -m pytest -q
