@@ -10,15 +10,14 @@ Executors:
   one thread each (OMPL holds the GIL).
 - ``tcp://HOST:PORT``: an existing Dask scheduler.  Each map travels to
   the workers once, in a worker plugin (a worker that joins later, or that
-  its nanny starts again after a crash, gets it too); a run plans in its
-  worker process (``planner.dask_pool``, the service's
-  way to a cluster too).  A worker that dies takes its run with it: the run
-  is CRASHED once the scheduler gives up on it (``allowed-failures``: 0 on our
-  LocalCluster; Dask's default, 3, retries it first).  Our LocalCluster also
-  sets ``worker-saturation`` to 1.0, so that a worker holds one run at a time
-  and a crash takes no queued run with it; set both on a cluster's scheduler
-  for the same behaviour (``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=0``,
-  ``DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION=1.0``).
+  its nanny starts again, gets it too); a run plans in its Dask worker's own
+  planning workers (``planner.dask_pool``, the service's way to a cluster
+  too), so a crash is that run's CRASHED outcome and no Dask worker goes
+  down with it, whatever the scheduler's settings.  A Dask worker that dies
+  of something else (out of memory, killed) takes its run with it: CRASHED
+  once the scheduler gives up on it (``allowed-failures``, which our
+  LocalCluster sets to 0, with ``worker-saturation`` 1.0 so that a worker
+  holds one run at a time).
 
 A run that crashed is tried once more, on every executor.  Each finished
 run is one line of ``runs.jsonl``, written and flushed as it finishes; the same

@@ -7,15 +7,18 @@ It always returns a Result and never raises for the planner's failure:
   crash, get it too); a problem on it then travels without it;
 - cancel: a ``distributed.Event`` the worker's watcher polls every 0.1 s
   stops the search, whose outcome is CANCELLED;
-- the time limit, counted from when a worker takes the plan: past it by
-  GRACE s the caller stops waiting (the search is told to stop) and the
-  outcome is TIMEOUT;
-- a plan that kills its worker: Dask runs it again as its scheduler allows
-  (``allowed-failures``), then the outcome is CRASHED; the cluster goes on.
+- the time limit, counted from when a worker takes the plan, as
+  pool_client.solve keeps it (TIMEOUT); a Dask worker that stops answering
+  is given up 2 GRACE s past it (TIMEOUT too);
+- a plan that crashes: CRASHED, naming the signal; its Dask worker goes on.
 
-Every worker loads the compiled kernels when it starts (a worker plugin), as
-the planning workers do, and keeps the collision worlds it builds
-(pool_server.world_for).  One thread a worker: OMPL holds the GIL.
+A plan runs in the Dask worker's own planning workers (pool_client.solve, the
+pool every plan of this project uses: an OMPL plan in a fresh fork, so its
+seed takes effect and a crash takes only that fork; the others in warm
+workers that keep the collision worlds they build), which a worker plugin
+starts when the Dask worker does.  So no plan takes a Dask worker down, and
+the scheduler's ``allowed-failures`` never comes into it, whatever it is set
+to.  One thread a worker: a plan uses a core.
 """
 
 from __future__ import annotations
@@ -47,9 +50,9 @@ def _plugins():
         name = "wheelplan-warm-up"
 
         def setup(self, worker):
-            from wheelplan.planner.warm_up import warm_up
+            from wheelplan.planner import pool_client
 
-            warm_up()
+            pool_client.start()  # its planning workers: imports and compiled kernels loaded once
 
     class SharedMap(WorkerPlugin):
         """A map kept on every worker under its key."""
@@ -62,20 +65,15 @@ def _plugins():
 
 
 def _plan_on_worker(problem: Problem, map_plugin: str | None, cancel_name: str, fault: str | None) -> Result:
-    """A plan in a Dask worker: the map from its plugin, the cancel event watched, the world kept."""
+    """A plan in a Dask worker's planning workers: the map from its plugin, the cancel event watched."""
     from distributed import Event, get_worker
 
-    from wheelplan.planner.pipeline import plan
-    from wheelplan.planner.pool_server import world_for
+    from wheelplan.planner.pool_client import solve
 
     t0 = time.perf_counter()
     Event(cancel_name + "-started").set()  # the caller's clock for the time limit starts now
     if map_plugin is not None:
         object.__setattr__(problem, "map", get_worker().plugins[map_plugin].map)
-    if fault == "segfault":
-        import ctypes
-
-        ctypes.string_at(0)  # the crash a bug in a planner's C++ would be
     remote, local, done = Event(cancel_name), threading.Event(), threading.Event()
 
     def watch():
@@ -89,8 +87,7 @@ def _plan_on_worker(problem: Problem, map_plugin: str | None, cancel_name: str, 
 
     threading.Thread(target=watch, daemon=True).start()
     try:
-        world, built = world_for(problem)
-        r = plan(problem, world, built, cancel=local)
+        r = solve(problem, cancel=local, _fault=fault)
     finally:
         done.set()
     r.stats.wall_time = time.perf_counter() - t0
@@ -159,8 +156,8 @@ class DaskPool:
                         result = Result(Outcome.CANCELLED, "cancelled by the caller", None, problem.planner)
                     break
                 if deadline is None:
-                    if started.is_set():
-                        deadline = now + problem.time_limit + GRACE - WAIT
+                    if started.is_set():  # the worker's planning workers stop an overrun at GRACE: this is for a
+                        deadline = now + problem.time_limit + 2 * GRACE  # Dask worker that stopped answering
                     elif now - t0 > START_TIMEOUT:
                         future.cancel()
                         result = Result(Outcome.FAILED, f"no worker of the cluster took the plan within "
@@ -174,7 +171,7 @@ class DaskPool:
             if result is None:
                 try:
                     result = future.result()
-                except Exception as e:  # KilledWorker: the plan took its worker down (as often as Dask allows)
+                except Exception as e:  # KilledWorker: its Dask worker died (out of memory, killed) as often as Dask allows
                     result = Result(Outcome.CRASHED, f"the planning worker crashed ({type(e).__name__})", None,
                                     problem.planner)
         finally:

@@ -47,11 +47,10 @@ def free_port() -> int:
 
 @pytest.fixture(scope="session")
 def dask_cluster(tmp_path_factory):
-    """A real Dask scheduler and two workers, each a process of its own on 127.0.0.1."""
+    """A real Dask scheduler and two workers, each a process of its own on 127.0.0.1, with Dask's defaults."""
     tmp_path = tmp_path_factory.mktemp("dask")
     port = free_port()
-    env = {**os.environ, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0",
-           "DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION": "1.0"}  # as batch/run.py says to set them
+    env = dict(os.environ)
     procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
                                "--port", str(port), "--no-dashboard"], env=env, cwd=tmp_path,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)]

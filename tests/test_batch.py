@@ -171,10 +171,16 @@ def test_the_same_experiment_on_a_dask_cluster(tmp_path, dask_cluster):
         return sorted((r["key"], tuple(r["start"]), tuple(r["goal"]), r["seed"]) for r in rows)
     assert tasks("out") == tasks("local")
     assert len(runs_of(str(tmp_path / "out" / "results.db"))) == 6
-    # a run that kills its worker: retried once on another, then recorded as a crash; the others complete
+    # a run that crashes: tried once more, then recorded as a crash, on a scheduler with Dask's defaults (which
+    # would retry a run that killed its Dask worker three more times); the others complete, no worker lost
     crash = run_experiment(experiment(runs=1), str(tmp_path / "crash"), dask_cluster, _fault="segfault:RRTConnect")
     bad = crash[crash["planner"] == "RRTConnect"]
-    assert (bad["outcome"] == "crashed").all()
+    assert (bad["outcome"] == "crashed").all() and (bad["attempts"] == 2).all()
+    assert bad["reason"].str.contains("SIGSEGV").all()
+    from distributed import Client
+
+    with Client(dask_cluster, timeout=30) as c:
+        assert len(c.scheduler_info()["workers"]) == 2
     assert crash[crash["planner"] != "RRTConnect"]["solved"].all(), crash[["planner", "outcome", "reason"]].to_string()
 
 
