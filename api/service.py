@@ -38,6 +38,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
 from wheelplan import maps
+from wheelplan.api.decoding import Decoder, decode_json, load_map
 from wheelplan.api.documents import failed_document, path_of, plan_document, robot_of, stats_of
 from wheelplan.execution import DEFAULT_MARGIN, Noise, TimeScaling
 from wheelplan.api.store import Store
@@ -489,6 +490,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     store = Store(db)
     store.fail_unfinished("the service stopped while this plan was queued or running")
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="plan")
+    decoder = Decoder()  # large bodies and uploaded map files are read in its process
     state = {"pending": 0}
     cancels: dict[str, threading.Event] = {}
     lock = threading.Lock()
@@ -533,7 +535,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             log.info("planning workers ready in %.1f s", time.perf_counter() - t0)
 
         threading.Thread(target=warm, name="zygote-start", daemon=True).start()  # warm before the first plan
+        threading.Thread(target=decoder.start, name="decoder-start", daemon=True).start()
         yield
+        decoder.close()
         for ev in list(cancels.values()):  # stop the running plans' workers
             ev.set()
         pool.shutdown(wait=False, cancel_futures=True)
@@ -716,16 +720,15 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             raise Problem9457(413, "Upload too large", f"{size} bytes is over the limit of {limits.upload_bytes}")
         ctype = request.headers.get("content-type", "")
         if ctype.startswith("application/json"):
-            try:
-                grid = await asyncio.to_thread(OccupancyGrid.model_validate, await request.json())
-            except ValueError as e:
-                if isinstance(e, Exception) and hasattr(e, "errors"):
-                    err = e.errors()[0]
-                    loc = ".".join(str(x) for x in err["loc"])
-                    raise Problem9457(422, "Invalid map", f"{loc}: {err['msg']}", loc) from None
-                raise Problem9457(400, "Invalid JSON", str(e)) from None
-            m = await asyncio.to_thread(grid_from_msg, grid, limits.map_cells)
-            return _store_map(m, grid.name or "occupancy grid")
+            try:  # in the decoding process, as large as it may be: decoding and validating it hold the GIL
+                rest, m = await _json_in_process(request, OccupancyGrid, "Invalid map")
+            except RequestValidationError as e:
+                err = e.errors()[0]
+                if err["type"] == "json_invalid":
+                    raise Problem9457(400, "Invalid JSON", f"{err['ctx']['error']} (character {err['loc'][1]})") from None
+                loc = ".".join(str(x) for x in err["loc"][1:])
+                raise Problem9457(422, "Invalid map", f"{loc}: {err['msg']}", loc) from None
+            return _store_map(m, rest.get("name") or "occupancy grid")
         if not ctype.startswith("multipart/form-data"):
             raise Problem9457(415, "Unsupported media type", "send multipart/form-data files or an application/json OccupancyGrid")
         form = await request.form()
@@ -759,12 +762,14 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                 options.setdefault("max_cells", limits.map_cells)
             if "confined" in maps.load_options(main):
                 options["confined"] = True  # an upload reads nothing but the files that came with it
-            try:
-                m = await asyncio.to_thread(maps.load, os.path.join(d, main), **options)
-            except ValueError as e:  # MapFormatError and the readers' others: named by the upload, not our path
-                status, title = (413, "Map too large") if isinstance(e, maps.MapTooLarge) else (422, "Invalid map")
-                raise Problem9457(status, title, str(e).replace(os.path.join(d, ""), "").replace(d, ""),
-                                  "file") from None
+            try:  # in the decoding process: a large image or polygon file holds the GIL while it is read
+                got = await decoder.run(load_map, os.path.join(d, main), options)
+            except RuntimeError as e:
+                got = ("invalid", False, f"{main}: the file could not be read: {e}")
+            if got[0] != "ok":  # MapFormatError and the readers' others: named by the upload, not our path
+                status, title = (413, "Map too large") if got[1] else (422, "Invalid map")
+                raise Problem9457(status, title, got[2].replace(os.path.join(d, ""), "").replace(d, ""), "file")
+            m = got[1]
         return _store_map(m, main)
 
     @app.get("/v1/maps", dependencies=[Depends(auth)])
@@ -814,10 +819,38 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     # -- plans -----------------------------------------------------------------------------------
 
-    def _problem(req: PlanRequest) -> tuple[Problem, str | None]:
-        if (req.map_id is None) == (req.map is None):
+    async def _json_in_process(request: Request, model: type[BaseModel], title: str):
+        """A large JSON body (PlanRequest, OccupancyGrid) read in the decoding process: (its fields but the
+        grid, as a dict; the grid as a Map or None).  What is wrong raised as for a small body."""
+        try:
+            got = await decoder.run(decode_json, await request.body(), model.__name__, limits.map_cells)
+        except RuntimeError as e:
+            raise Problem9457(422, title, f"the body could not be read: {e}") from None
+        kind = got[0]
+        if kind == "json":
+            raise RequestValidationError([{"type": "json_invalid", "loc": ("body", got[1]), "msg": "JSON decode error",
+                                           "ctx": {"error": got[2]}}])
+        if kind == "deep":
+            raise RecursionError
+        if kind == "invalid":
+            raise RequestValidationError([{**e, "loc": ("body", *e["loc"])} for e in got[1]])
+        if kind == "problem":
+            raise Problem9457(*got[1:])
+        return got[1], got[2]
+
+    async def plan_request(request: Request) -> tuple[PlanRequest, Map | None]:
+        """The plan request, and its inline map (if it has one) as a Map: a large body (an inline map) read in the
+        decoding process, so that the event loop answers meanwhile."""
+        if len(await request.body()) > OFF_LOOP_BYTES:
+            rest, inline = await _json_in_process(request, PlanRequest, "Invalid request")
+            return PlanRequest.model_validate(rest), inline
+        req = await validated_body(request, PlanRequest)
+        return req, None if req.map is None else grid_from_msg(req.map, limits.map_cells)
+
+    def _problem(req: PlanRequest, inline: Map | None) -> tuple[Problem, str | None]:
+        if (req.map_id is None) == (inline is None):
             raise Problem9457(422, "Invalid request", "give exactly one of map_id and map", "map_id")
-        m = _map_or_404(req.map_id) if req.map_id is not None else grid_from_msg(req.map, limits.map_cells)
+        m = _map_or_404(req.map_id) if req.map_id is not None else inline
         if req.time_limit > limits.time_limit:
             raise Problem9457(422, "Invalid request", f"time_limit {req.time_limit:g} s is over the limit of {limits.time_limit:g} s",
                               "time_limit")
@@ -879,8 +912,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                           prefer: str | None = Header(None, description="'respond-async': answer 202 at once, with "
                                                       "Location: /v1/plans/{id} to poll (RFC 7240)")):
         """Plan; with 'Prefer: respond-async' answers 202 at once with Location: /v1/plans/{id}."""
-        req = await validated_body(request, PlanRequest)
-        problem, map_id = await asyncio.to_thread(_problem, req)  # an inline map becomes a grid off the loop
+        req, inline = await plan_request(request)
+        problem, map_id = await asyncio.to_thread(_problem, req, inline)  # a stored map is read off the loop
         fault = request.headers.get("x-wheelplan-fault") if fault_hook else None
         with lock:
             if state["pending"] >= limits.queue:
@@ -942,7 +975,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         m = store.get_map(p["map_id"]) if p["map_id"] else None
         if m is None:
             raise Problem9457(410, "Map gone", "the plan's map was deleted or was inline")
-        problem, _ = _problem(req)
+        problem, _ = _problem(req, None)
         doc = p["result"] or {}
         path = path_of(doc) if doc.get("segments") else None
         with tempfile.TemporaryDirectory() as d:

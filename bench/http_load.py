@@ -75,15 +75,17 @@ def requests_for(n, mid):
 
 def livez_during_big_bodies(url: str) -> None:
     """/livez latency while the service takes a large inline-map plan (about 12 MB of JSON, 4 million cells) and a
-    60 MB chunked body (refused at the cap while it streams), beside /livez alone."""
-    import threading
+    60 MB chunked body (refused at the cap while it streams), beside /livez alone.  The probes come from a process
+    of their own: in this one, encoding the 12 MB body would hold them up (the GIL), not the service."""
+    import multiprocessing
 
     def probe(stop, out):
         with httpx.Client(base_url=url, timeout=30) as c:
             while not stop.is_set():
                 t0 = time.perf_counter()
                 c.get("/livez")
-                out.append(time.perf_counter() - t0)
+                out.put(time.perf_counter() - t0)
+        out.put(None)
 
     grid = {"info": {"resolution": 0.05, "width": 2000, "height": 2000}, "data": [0] * 4_000_000}
     big = {"map": grid, "robot": {"model": "omni"}, "start": [1, 1, 0], "goal": [90, 90, 0], "time_limit": 1.0}
@@ -98,10 +100,12 @@ def livez_during_big_bodies(url: str) -> None:
     def stream(c):
         return c.post("/v1/plans", content=chunked(), headers={"content-type": "application/json"}).status_code
 
+    fork = multiprocessing.get_context("fork")
     for label, send in (("alone", None), ("4M-cell inline map", inline), ("60 MB chunked body", stream)):
-        stop, lat = threading.Event(), []
-        t = threading.Thread(target=probe, args=(stop, lat))
+        stop, out = fork.Event(), fork.Queue()
+        t = fork.Process(target=probe, args=(stop, out))
         t.start()
+        time.sleep(0.2)  # probing before the body goes
         status = "-"
         with httpx.Client(base_url=url, timeout=120) as c:
             if send is None:
@@ -109,6 +113,7 @@ def livez_during_big_bodies(url: str) -> None:
             else:
                 status = send(c)
         stop.set()
+        lat = list(iter(out.get, None))
         t.join()
         print(f"/livez while {label:20s} (answer {status}): max {max(lat) * 1e3:6.1f} ms, p50 "
               f"{statistics.median(lat) * 1e3:5.1f} ms over {len(lat)} probes", flush=True)

@@ -225,3 +225,37 @@ def test_hostile_uploads_are_refused_read_no_server_file_and_store_nothing(tmp_p
             assert c.get("/livez").status_code == 200
     finally:
         srv.stop()
+
+
+def _big_grid(n=400, value=0):
+    """An OccupancyGrid of n x n cells: its JSON is larger than the bodies the service reads in its own process."""
+    return {"info": {"resolution": 0.1, "width": n, "height": n}, "data": [value] * (n * n)}
+
+
+@pytest.mark.parametrize("path,body,status,needle,field", [
+    ("/v1/plans", b'{"map": ' + json.dumps(_big_grid()).encode() + b', "robot": ', 400, "at character", None),
+    ("/v1/plans", {"map": _big_grid(), "robot": {"model": "omni"}, "start": [1, 1, 0], "goal": [2, 2, 0],
+                   "time_lmit": 1}, 422, "time_lmit", "time_lmit"),
+    ("/v1/plans", {"map": {**_big_grid(), "data": [0] * 1000 + [101] * 159_000}, "robot": {"model": "omni"},
+                   "start": [1, 1, 0], "goal": [2, 2, 0]}, 422, "less than or equal to 100", "map.data.1000"),
+    ("/v1/plans", {"map": {**_big_grid(), "data": [0] * 150_000}, "robot": {"model": "omni"}, "start": [1, 1, 0],
+                   "goal": [2, 2, 0]}, 422, "data has 150000 values", "data"),
+    ("/v1/plans", {"map": _big_grid(), "map_id": "x", "robot": {"model": "omni"}, "start": [1, 1, 0],
+                   "goal": [2, 2, 0]}, 422, "exactly one of map_id and map", "map_id"),
+    ("/v1/plans", b"[" * 150_000 + b"]" * 150_000, 400, "nests too deeply", None),
+    ("/v1/maps", b'{"info": ' + b" " * 400_000, 400, "character", None),
+    ("/v1/maps", {**_big_grid(), "data": [0] * 150_000}, 422, "data has 150000 values", "data"),
+])
+def test_a_large_body_read_in_the_service_s_decoding_process_is_answered_as_a_small_one(server, path, body, status,
+                                                                                         needle, field):
+    with server.client() as c:
+        raw = body if isinstance(body, bytes) else json.dumps(body).encode()
+        assert len(raw) > 256 * 1024  # api.service.OFF_LOOP_BYTES: read in the decoding process
+        r = c.post(path, content=raw, headers={"content-type": "application/json"})
+        assert r.status_code == status, r.text
+        doc = r.json()
+        assert needle in doc["detail"] and doc.get("field") == field, doc
+        assert "Traceback" not in r.text and "/tmp" not in r.text
+        # and a large valid grid is stored as a small one is
+        r = c.post("/v1/maps", json={**_big_grid(value=100), "name": "walls"})
+        assert r.status_code == 201 and r.json()["occupied_cells"] == 160_000 and r.json()["name"] == "walls"
