@@ -60,6 +60,13 @@ def load_map(path: str, options: dict):
         return ("invalid", False, "the file nests too deeply to read")
 
 
+def _die_with_the_service() -> None:
+    """The process's initializer: Linux sends it SIGKILL when the service ends, however it ends (SIGKILL too)."""
+    from wheelplan.planner.pool_server import die_with_parent
+
+    die_with_parent()
+
+
 def _ready() -> bool:
     from wheelplan.api import service  # noqa: F401  (imported once, before the first body)
 
@@ -76,7 +83,8 @@ class Decoder:
     def _executor(self) -> ProcessPoolExecutor:
         with self._lock:
             if self._pool is None:
-                self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+                self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                                                 initializer=_die_with_the_service)
             return self._pool
 
     def start(self) -> None:
