@@ -24,7 +24,7 @@ import struct
 import sys
 import time
 
-from wheelplan.api.entry import IDLE_ENV
+from wheelplan.api.entry import IDLE_ENV, recv_exact
 
 #: seconds without a command before the process leaves
 IDLE = 900.0
@@ -60,12 +60,9 @@ def _job(conn: socket.socket):
         n = struct.unpack("<Q", head)[0]
         if n > MAX_JOB:
             return None
-        raw = b""
-        while len(raw) < n:
-            b = conn.recv(n - len(raw))
-            if not b:
-                return None
-            raw += b
+        raw = recv_exact(conn, n)
+        if raw is None:
+            return None
         job = json.loads(raw)
         conn.settimeout(None)
         return job, fds

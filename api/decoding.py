@@ -60,11 +60,24 @@ def load_map(path: str, options: dict):
         return ("invalid", False, "the file nests too deeply to read")
 
 
-def _die_with_the_service() -> None:
-    """The process's initializer: Linux sends it SIGKILL when the service ends, however it ends (SIGKILL too)."""
-    from wheelplan.planner.pool_server import die_with_parent
+#: how often the process looks whether the service is still there (s)
+PARENT_POLL = 0.5
 
-    die_with_parent()
+
+def _die_with_the_service() -> None:
+    """The process's initializer: it leaves when the service has gone, however it went (SIGKILL too).  Not
+    Linux's parent-death signal: that comes when the service's thread that started the process ends."""
+    import os
+    import time
+
+    parent = os.getppid()
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL)
+        os._exit(0)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 def _ready() -> bool:

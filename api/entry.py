@@ -67,7 +67,8 @@ def socket_path() -> str:
     return os.path.join(socket_folder(), f"cli-{h.hexdigest()}.sock")
 
 
-def _recv_exact(conn: socket.socket, n: int) -> bytes | None:
+def recv_exact(conn: socket.socket, n: int) -> bytes | None:
+    """``n`` bytes from ``conn``, or None if it closes first."""
     data = b""
     while len(data) < n:
         try:
@@ -95,7 +96,7 @@ def _through(path: str, argv: list[str]) -> int | None:
             conn.sendall(job)
         except OSError:
             return None
-        head = _recv_exact(conn, 8)
+        head = recv_exact(conn, 8)
         if head is None:
             return None  # it went away before it took the command: nothing ran
         pid = struct.unpack("<Q", head)[0]
@@ -108,7 +109,7 @@ def _through(path: str, argv: list[str]) -> int | None:
 
         for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             signal.signal(s, forward)
-        code = _recv_exact(conn, 4)
+        code = recv_exact(conn, 4)
     if code is None:
         print("wheelplan: error: the command's process died before it finished", file=sys.stderr)
         return 1

@@ -27,6 +27,7 @@ rest free near each pose it clears.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -61,7 +62,7 @@ TILE = 2.0
 CLEARANCE_BUCKET = 1.0
 #: thickness of the walls around the bounds (m), more than a span
 WALL = 1.0
-#: segments a world remembers that path_free has passed (then it starts afresh)
+#: segments a world remembers that path_free has passed (then it forgets the older half)
 PROVEN_CAP = 4096
 
 
@@ -123,7 +124,8 @@ class CollisionWorld:
         self._robot = [fcl.CollisionObject(g, fcl.Transform()) for g in geoms]
         self._reach = footprint.circumscribed_radius
         self._bounds = np.array(map.bounds, dtype=np.float64)
-        self._proven: set = set()  # the motions of segments path_free has passed: certification skips them
+        # the motions of segments path_free has passed, oldest first: certification skips them
+        self._proven: dict = {}
         # the back end: the compiled exact checks of a grid map, or FCL and shapely on a polygon map
         self._checks = _GridChecks(self) if map.is_grid and not map.polygons else _PolygonChecks(self)
 
@@ -363,9 +365,12 @@ class CollisionWorld:
         free = self.segments_free(np.array([s.start for s in segs]), np.array([s.twist for s in segs]),
                                   np.array([s.duration for s in segs]))
         if free:
-            if len(self._proven) >= PROVEN_CAP:
-                self._proven.clear()
-            self._proven.update(_motion(seg) for seg in segs)
+            for seg in segs:
+                self._proven.pop(_motion(seg), None)
+                self._proven[_motion(seg)] = True  # the most recent last
+            if len(self._proven) > PROVEN_CAP:  # the older half forgotten: the plan in hand's are the recent ones
+                for m in list(itertools.islice(self._proven, len(self._proven) - PROVEN_CAP // 2)):
+                    del self._proven[m]
         return free
 
     def segments_free(self, starts: np.ndarray, twists: np.ndarray, durations: np.ndarray) -> bool:

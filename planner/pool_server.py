@@ -194,7 +194,7 @@ def _worker_job(conn: socket.socket, ctl: socket.socket, path: str, problem, fau
         pid = None
     if pid == 0:
         try:
-            die_with_parent()
+            _die_with_parent()
             if _send_pid(conn, NEW_PID):
                 _plan(conn, problem, fault, world, built)
             ctl.sendall(DONE)  # the worker is free again once this fork's answer is written
@@ -267,10 +267,10 @@ def _close_inherited(listener: socket.socket, workers: dict, *more: socket.socke
     zygote were killed has nobody to answer: it must not run on to its limit)."""
     for f in (listener, *(w["ctl"] for w in workers.values()), *more):
         f.close()
-    die_with_parent()
+    _die_with_parent()
 
 
-def die_with_parent() -> None:
+def _die_with_parent() -> None:
     """Ask Linux to send this process SIGKILL when its parent (the zygote's main thread, which forks) ends."""
     try:
         import ctypes

@@ -455,3 +455,19 @@ def test_non_finite_motions_are_never_free_and_never_crash():
                             ((0.0, 0.0, 0.0), math.inf), ((math.nan, 0.0, 0.0), 1.0), ((1.0, 0.0, 0.0), math.nan)]:
         assert not world.segments_free(start, np.array([twist]), np.array([duration])), (twist, duration)
     assert world.segments_free(start, np.array([(0.5, 0.0, 0.0)]), np.array([1.0]))
+
+
+def test_the_segments_last_proven_free_are_remembered_past_the_cap(monkeypatch):
+    # certification skips the segments path_free has passed; a world past its cap forgets the older ones, not the
+    # plan in hand's (forgetting them all made a long plan's certification check its whole path again)
+    from wheelplan.maps import collision
+
+    monkeypatch.setattr(collision, "PROVEN_CAP", 8)
+    world = CollisionWorld(maps.Map.from_grid(np.zeros((30, 40), dtype=bool), 0.1), BOX)
+    sf = ReedsShepp(0.5)
+    paths = [sf.path((0.5, 0.5 + 0.1 * k, 0.0), (3.0, 1.0 + 0.05 * k, 0.5)) for k in range(12)]
+    for p in paths:
+        assert world.path_free(p)
+    assert len(world._proven) <= 8
+    assert all(collision._motion(s) in world._proven for s in paths[-1].segments)
+    assert not any(collision._motion(s) in world._proven for s in paths[0].segments)
