@@ -7,7 +7,7 @@ goes to a warm process of the user's own (``api/cli_daemon.py``), which
 runs it in a fork of itself with this process's standard streams, working
 folder and environment, and answers its exit status: the command's output,
 errors and exit status are exactly what it gives here.  When there is no warm
-process yet, the command runs here as before and one is started in the
+process yet, the command runs here as before, and then one is started in the
 background for the next commands; it leaves after IDLE_ENV seconds (default
 900) without a command.  WHEELPLAN_DAEMON=0 runs every command here and
 starts nothing.
@@ -147,6 +147,7 @@ def _start(path: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     command = next((a for a in argv if not a.startswith("-")), None)
+    path = None
     if os.environ.get(ENABLE_ENV, "1") != "0" and command is not None and command not in LOCAL_COMMANDS:
         try:
             path = socket_path()
@@ -161,10 +162,13 @@ def main(argv: list[str] | None = None) -> int:
                     os.unlink(stale)
                 except OSError:
                     pass
-            _start(path)
     from wheelplan.api.cli import main as cli_main
 
-    return cli_main(argv)
+    try:
+        return cli_main(argv)
+    finally:
+        if path is not None:  # after the command, not beside it: on a fresh clone both would compile the kernels
+            _start(path)
 
 
 if __name__ == "__main__":
