@@ -68,13 +68,15 @@ def socket_path() -> str:
 
 
 def recv_exact(conn: socket.socket, n: int) -> bytes | None:
-    """``n`` bytes from ``conn``, or None if it closes first."""
+    """``n`` bytes from ``conn``, or None if it closes or is reset first (a process killed meanwhile)."""
     data = b""
     while len(data) < n:
         try:
             b = conn.recv(n - len(data))
         except InterruptedError:
             continue
+        except OSError:
+            return None
         if not b:
             return None
         data += b

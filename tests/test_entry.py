@@ -121,3 +121,36 @@ def test_a_changed_source_is_another_warm_process(tmp_path, monkeypatch):
         os.utime(src, ns=(st.st_atime_ns, st.st_mtime_ns))
     assert entry.socket_path() == before
     assert oct(os.stat(tmp_path / "s").st_mode & 0o777) == "0o700"
+
+
+def test_a_warm_process_that_dies_on_taking_the_command_leaves_it_to_run_here(daemon_env, tmp_path):
+    # a warm process killed just as a command connects: the command runs in its own process, no traceback
+    import socket
+    import threading
+
+    from wheelplan.api import entry
+
+    old = os.environ.get("WHEELPLAN_DAEMON_DIR")
+    os.environ["WHEELPLAN_DAEMON_DIR"] = daemon_env["WHEELPLAN_DAEMON_DIR"]
+    try:
+        path = entry.socket_path()
+    finally:
+        if old is None:
+            os.environ.pop("WHEELPLAN_DAEMON_DIR")
+        else:
+            os.environ["WHEELPLAN_DAEMON_DIR"] = old
+    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    listener.bind(path)
+    listener.listen(1)
+
+    def die_on_accept():
+        conn, _ = listener.accept()
+        conn.recv(1, socket.MSG_PEEK)  # the command has been sent: closing on it unread resets the connection
+        conn.close()
+        listener.close()
+
+    t = threading.Thread(target=die_on_accept, daemon=True)
+    t.start()
+    r = run(daemon_env, "demo")
+    t.join(timeout=30)
+    assert r.returncode == 0 and "FRB: cost 4.7491" in r.stdout and "Traceback" not in r.stderr, r.stderr
