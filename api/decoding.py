@@ -21,16 +21,19 @@ from concurrent.futures.process import BrokenProcessPool
 
 
 def decode_json(raw: bytes, model: str, max_cells: int):
-    """In the process: a JSON body as ``model`` (PlanRequest or OccupancyGrid) with its grid made a Map:
-    ("ok", the model's other fields as a dict, the Map or None), or what is wrong: ("json", position, message),
-    ("invalid", pydantic's errors: type, loc, msg), ("problem", status, title, detail, field), ("deep",)."""
+    """A JSON body as ``model`` (PlanRequest, SimulateRequest or OccupancyGrid) with its grid made a Map:
+    ("ok", the model without its grid's cells (PlanRequest's map None, OccupancyGrid's data empty), the Map or
+    None), or what is wrong: ("json", position, message), ("invalid", pydantic's errors: type, loc, msg),
+    ("problem", status, title, detail, field), ("deep",).  The service calls it in the decoding process for a
+    large body, itself for a small one."""
     from pydantic import ValidationError
 
     from wheelplan.api import service
 
     try:
         body = json.loads(raw)
-        cls = {"PlanRequest": service.PlanRequest, "OccupancyGrid": service.OccupancyGrid}[model]
+        cls = {"PlanRequest": service.PlanRequest, "SimulateRequest": service.SimulateRequest,
+               "OccupancyGrid": service.OccupancyGrid}[model]
         obj = cls.model_validate(body)
     except json.JSONDecodeError as e:
         return ("json", e.pos, e.msg)
@@ -38,14 +41,16 @@ def decode_json(raw: bytes, model: str, max_cells: int):
         return ("deep",)
     except ValidationError as e:
         return ("invalid", [{"type": x["type"], "loc": tuple(x["loc"]), "msg": x["msg"]} for x in e.errors()[:20]])
-    grid = obj if model == "OccupancyGrid" else obj.map
+    grid = obj if model == "OccupancyGrid" else getattr(obj, "map", None)
     m = None
     if grid is not None:
         try:
             m = service.grid_from_msg(grid, max_cells)
         except service.Problem9457 as e:
             return ("problem", e.status, e.title, e.detail, e.field)
-    return ("ok", obj.model_dump(exclude={"data"} if model == "OccupancyGrid" else {"map"}), m)
+        # what goes back is small: the cells are in the Map
+        obj = obj.model_copy(update={"data": []}) if model == "OccupancyGrid" else obj.model_copy(update={"map": None})
+    return ("ok", obj, m)
 
 
 def load_map(path: str, options: dict):

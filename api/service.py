@@ -11,7 +11,6 @@ import asyncio
 import urllib.parse
 import contextlib
 import hmac
-import json
 import logging
 import math
 import os
@@ -29,11 +28,10 @@ import swagger_ui_bundle
 from fastapi import Depends, FastAPI, Header, Query, Request, Security
 from fastapi.security import HTTPBearer
 from fastapi.exceptions import RequestValidationError
-from fastapi.routing import APIRoute
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, JSONResponse, PlainTextResponse, Response
 from fastapi.staticfiles import StaticFiles
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
@@ -417,55 +415,13 @@ class BodyLimit:
         return await self.app(scope, limited, send)
 
 
-class OffLoopJSON(Request):
-    """A request whose JSON body is decoded in a thread: a large body (an inline map) does not hold up the event
-    loop, and /livez answers meanwhile."""
-
-    async def json(self):
-        if not hasattr(self, "_json"):
-            body = await self.body()
-            self._json = await asyncio.to_thread(json.loads, body) if len(body) > OFF_LOOP_BYTES else json.loads(body)
-        return self._json
-
-
-#: JSON bodies larger than this are decoded in a thread
+#: JSON bodies larger than this are read in the decoding process (api/decoding.py), the others on the event loop
 OFF_LOOP_BYTES = 256 * 1024
-
-
-class OffLoopRoute(APIRoute):
-    """The routes' requests are OffLoopJSON."""
-
-    def get_route_handler(self):
-        handler = super().get_route_handler()
-
-        async def route(request: Request):
-            return await handler(OffLoopJSON(request.scope, request.receive))
-
-        return route
-
-
-async def validated_body(request: Request, model: type[BaseModel]) -> BaseModel:
-    """The request's JSON body as ``model``, decoded and validated in a thread when it is large (an inline map);
-    what is wrong raised as FastAPI's RequestValidationError, as FastAPI's own validation raises it."""
-    raw = await request.body()
-    if not raw:
-        raise RequestValidationError([{"type": "missing", "loc": ("body",), "msg": "Field required"}])
-    try:
-        body = await request.json()
-    except json.JSONDecodeError as e:
-        raise RequestValidationError([{"type": "json_invalid", "loc": ("body", e.pos), "msg": "JSON decode error",
-                                       "ctx": {"error": e.msg}}]) from None
-    try:
-        if len(raw) > OFF_LOOP_BYTES:
-            return await asyncio.to_thread(model.model_validate, body)
-        return model.model_validate(body)
-    except ValidationError as e:
-        raise RequestValidationError([{**err, "loc": ("body", *err["loc"])} for err in e.errors()]) from None
 
 
 def with_schemas(app: FastAPI, *models: type[BaseModel]) -> None:
     """Put ``models`` (and the models they use) in the app's OpenAPI components, for the routes that read their
-    bodies themselves (validated_body) and name them by $ref."""
+    bodies themselves (create_app's read_body) and name them by $ref."""
     make = app.openapi
 
     def openapi():
@@ -562,7 +518,6 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                                    swagger_js_url="/docs-assets/swagger-ui-bundle.js",
                                    swagger_css_url="/docs-assets/swagger-ui.css",
                                    swagger_favicon_url="/docs-assets/favicon-32x32.png")
-    app.router.route_class = OffLoopRoute
     with_schemas(app, PlanRequest, SimulateRequest)
     app.add_middleware(BodyLimit, cap=limits.upload_bytes)
 
@@ -721,14 +676,14 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         ctype = request.headers.get("content-type", "")
         if ctype.startswith("application/json"):
             try:  # in the decoding process, as large as it may be: decoding and validating it hold the GIL
-                rest, m = await _json_in_process(request, OccupancyGrid, "Invalid map")
+                grid, m = await read_body(request, OccupancyGrid, "Invalid map")
             except RequestValidationError as e:
                 err = e.errors()[0]
                 if err["type"] == "json_invalid":
                     raise Problem9457(400, "Invalid JSON", f"{err['ctx']['error']} (character {err['loc'][1]})") from None
                 loc = ".".join(str(x) for x in err["loc"][1:])
                 raise Problem9457(422, "Invalid map", f"{loc}: {err['msg']}", loc) from None
-            return _store_map(m, rest.get("name") or "occupancy grid")
+            return _store_map(m, grid.name or "occupancy grid")
         if not ctype.startswith("multipart/form-data"):
             raise Problem9457(415, "Unsupported media type", "send multipart/form-data files or an application/json OccupancyGrid")
         form = await request.form()
@@ -819,13 +774,21 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     # -- plans -----------------------------------------------------------------------------------
 
-    async def _json_in_process(request: Request, model: type[BaseModel], title: str):
-        """A large JSON body (PlanRequest, OccupancyGrid) read in the decoding process: (its fields but the
-        grid, as a dict; the grid as a Map or None).  What is wrong raised as for a small body."""
-        try:
-            got = await decoder.run(decode_json, await request.body(), model.__name__, limits.map_cells)
-        except RuntimeError as e:
-            raise Problem9457(422, title, f"the body could not be read: {e}") from None
+    async def read_body(request: Request, model: type[BaseModel], title: str = "Invalid request"):
+        """The request's JSON body as ``model`` (without its grid's cells) and its grid (a PlanRequest's inline
+        map, an OccupancyGrid) as a Map or None: api.decoding.decode_json, in the decoding process for a body
+        over OFF_LOOP_BYTES (decoding and validating an inline map hold the GIL), else here.  What is wrong
+        raised as FastAPI's own validation raises it (RequestValidationError), or as Problem9457."""
+        raw = await request.body()
+        if not raw:
+            raise RequestValidationError([{"type": "missing", "loc": ("body",), "msg": "Field required"}])
+        if len(raw) <= OFF_LOOP_BYTES:
+            got = decode_json(raw, model.__name__, limits.map_cells)
+        else:
+            try:
+                got = await decoder.run(decode_json, raw, model.__name__, limits.map_cells)
+            except RuntimeError as e:
+                raise Problem9457(422, title, f"the body could not be read: {e}") from None
         kind = got[0]
         if kind == "json":
             raise RequestValidationError([{"type": "json_invalid", "loc": ("body", got[1]), "msg": "JSON decode error",
@@ -837,15 +800,6 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         if kind == "problem":
             raise Problem9457(*got[1:])
         return got[1], got[2]
-
-    async def plan_request(request: Request) -> tuple[PlanRequest, Map | None]:
-        """The plan request, and its inline map (if it has one) as a Map: a large body (an inline map) read in the
-        decoding process, so that the event loop answers meanwhile."""
-        if len(await request.body()) > OFF_LOOP_BYTES:
-            rest, inline = await _json_in_process(request, PlanRequest, "Invalid request")
-            return PlanRequest.model_validate(rest), inline
-        req = await validated_body(request, PlanRequest)
-        return req, None if req.map is None else grid_from_msg(req.map, limits.map_cells)
 
     def _problem(req: PlanRequest, inline: Map | None) -> tuple[Problem, str | None]:
         if (req.map_id is None) == (inline is None):
@@ -912,7 +866,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                           prefer: str | None = Header(None, description="'respond-async': answer 202 at once, with "
                                                       "Location: /v1/plans/{id} to poll (RFC 7240)")):
         """Plan; with 'Prefer: respond-async' answers 202 at once with Location: /v1/plans/{id}."""
-        req, inline = await plan_request(request)
+        req, inline = await read_body(request, PlanRequest)
         problem, map_id = await asyncio.to_thread(_problem, req, inline)  # a stored map is read off the loop
         fault = request.headers.get("x-wheelplan-fault") if fault_hook else None
         with lock:
@@ -997,7 +951,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         from wheelplan.execution.simulate import check_periods
 
         body = await request.body()
-        req = SimulateRequest() if not body.strip() else await validated_body(request, SimulateRequest)
+        req = SimulateRequest() if not body.strip() else (await read_body(request, SimulateRequest))[0]
         p = _plan_or_404(pid)
         if p["state"] in ("queued", "starting", "running"):
             raise Problem9457(409, "Not finished", f"plan {pid} is {p['state']}")
