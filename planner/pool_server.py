@@ -205,7 +205,7 @@ def _worker_job(conn: socket.socket, ctl: socket.socket, path: str, problem, fau
         ctl.sendall(DONE)
         return
     _, status = os.waitpid(pid, 0)
-    code = -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
+    code = os.waitstatus_to_exitcode(status)  # -N for signal N
     if code != 0:  # killed (a crash, an overrun, a cancel) before its DONE
         _write_exit(path, pid, code)
         ctl.sendall(DONE)
@@ -342,7 +342,7 @@ def _reap(path: str, workers: dict) -> None:
         w = workers.pop(pid, None)
         if w is not None:
             w["ctl"].close()
-        code = -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
+        code = os.waitstatus_to_exitcode(status)  # -N for signal N
         if code != 0:
             _write_exit(path, pid, code)
 
