@@ -48,31 +48,26 @@ def _warm() -> None:
 def _job(conn: socket.socket):
     """(the command's description, its three descriptors), or None."""
     conn.settimeout(JOB_TIMEOUT)
+    fds: list[int] = []
     try:
         creds = conn.getsockopt(socket.SOL_SOCKET, socket.SO_PEERCRED, struct.calcsize("3i"))
-        if struct.unpack("3i", creds)[1] != os.getuid():
-            return None
-        head, fds, _, _ = socket.recv_fds(conn, 8, 3)
-        if len(fds) != 3 or len(head) != 8:
-            for fd in fds:
-                os.close(fd)
-            return None
-        n = struct.unpack("<Q", head)[0]
-        if n > MAX_JOB:
-            return None
-        raw = recv_exact(conn, n)
-        if raw is None:
-            return None
-        job = json.loads(raw)
-        conn.settimeout(None)
-        return job, fds
+        if struct.unpack("3i", creds)[1] == os.getuid():
+            head, fds, _, _ = socket.recv_fds(conn, 8, 3)
+            n = struct.unpack("<Q", head)[0] if len(head) == 8 else MAX_JOB + 1
+            raw = recv_exact(conn, n) if len(fds) == 3 and n <= MAX_JOB else None
+            if raw is not None:
+                job = json.loads(raw)
+                conn.settimeout(None)
+                return job, fds
     except (OSError, ValueError):
-        return None
+        pass
+    for fd in fds:  # a command not taken: its descriptors are not kept
+        os.close(fd)
+    return None
 
 
 def _run(conn: socket.socket, job: dict, fds: list[int], listener: socket.socket, zygote: str) -> None:
     """In the fork: become the caller's process as far as the command can tell, and run it."""
-    code = 1
     try:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a command ends on SIGTERM as it would in its own process
         listener.close()
