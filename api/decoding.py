@@ -15,7 +15,9 @@ from __future__ import annotations
 import asyncio
 import json
 import multiprocessing
+import os
 import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
@@ -72,9 +74,6 @@ PARENT_POLL = 0.5
 def _die_with_the_service() -> None:
     """The process's initializer: it leaves when the service has gone, however it went (SIGKILL too).  Not
     Linux's parent-death signal: that comes when the service's thread that started the process ends."""
-    import os
-    import time
-
     parent = os.getppid()
 
     def watch():

@@ -6,7 +6,7 @@ It always returns a Result and never raises for the planner's failure:
   plugin: workers that join later, or that a nanny starts again after a
   crash, get it too); a problem on it then travels without it;
 - cancel: a ``distributed.Event`` the worker's watcher polls every 0.1 s
-  stops the search, whose outcome is CANCELLED;
+  stops the plan (pool_client.solve kills its process), whose outcome is CANCELLED;
 - the time limit, counted from when a worker takes the plan, as
   pool_client.solve keeps it (TIMEOUT); a Dask worker that stops answering
   is given up 2 GRACE s past it (TIMEOUT too);
@@ -150,7 +150,7 @@ class DaskPool:
                 now = time.perf_counter()
                 if cancel is not None and cancel.is_set():
                     remote.set()
-                    try:  # the search stops at its next look, and says so
+                    try:  # the worker kills the plan at its next look, and says so
                         result = future.result(timeout=GRACE)
                     except Exception:
                         result = Result(Outcome.CANCELLED, "cancelled by the caller", None, problem.planner)
