@@ -365,12 +365,12 @@ class CollisionWorld:
         free = self.segments_free(np.array([s.start for s in segs]), np.array([s.twist for s in segs]),
                                   np.array([s.duration for s in segs]))
         if free:
-            for seg in segs:
-                self._proven.pop(_motion(seg), None)
-                self._proven[_motion(seg)] = True  # the most recent last
+            for motion in map(_motion, segs):
+                self._proven.pop(motion, None)
+                self._proven[motion] = True  # the most recent last
             if len(self._proven) > PROVEN_CAP:  # the older half forgotten: the plan in hand's are the recent ones
-                for m in list(itertools.islice(self._proven, len(self._proven) - PROVEN_CAP // 2)):
-                    del self._proven[m]
+                for motion in list(itertools.islice(self._proven, len(self._proven) - PROVEN_CAP // 2)):
+                    del self._proven[motion]
         return free
 
     def segments_free(self, starts: np.ndarray, twists: np.ndarray, durations: np.ndarray) -> bool:
