@@ -84,8 +84,8 @@ class Simulation:
     def tracking_error(self) -> dict[str, dict[str, float]]:
         """True against desired: ``position`` (m) and ``heading`` (rad), each {max, rms, final}."""
         errors = self.errors()
-        return {k: {"max": float(e.max()), "rms": float(math.sqrt(np.mean(e * e))), "final": float(e[-1])}
-                for k, e in ((k, errors[k]) for k in ("position", "heading"))}
+        return {k: {"max": float(errors[k].max()), "rms": float(math.sqrt(np.mean(errors[k] ** 2))),
+                    "final": float(errors[k][-1])} for k in ("position", "heading")}
 
     def odometry_drift(self) -> dict[str, float]:
         """Estimate against truth (m): {max, final}."""
@@ -183,7 +183,6 @@ def true_path(sim: Simulation) -> Path:
         segs.append(Segment("twist", 1 if vx >= 0.0 else -1, math.hypot(vx, vy) * dt, w * dt, dt, start, end,
                             (vx, vy, w)))
     return Path(tuple(segs), math.nan, "", segs[0].start, segs[-1].end)
-
 
 
 def tracker(path: Path, steering, scaling: TimeScaling | None = None, law: str | None = None, gains=None,
