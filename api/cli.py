@@ -507,8 +507,8 @@ def cmd_bench(args) -> int:
         frame = run_experiment(exp, args.out, args.executor, args.workers, args.keep_paths, progress=sys.stderr.isatty())
     except ExperimentError as e:
         raise UsageError(str(e)) from None
-    except OSError as e:  # a scheduler that does not answer, a folder that cannot be written
-        raise UsageError(f"{args.executor if 'connect' in str(e).lower() else args.out}: {e}") from None
+    except OSError as e:  # a folder that cannot be written (the error names its file), a scheduler that does not answer
+        raise UsageError(f"{args.out if e.filename else args.executor}: {e}") from None
     from rich.console import Console
 
     print_summary(frame.to_dict("records"), Console(width=max(120, Console().width)))
