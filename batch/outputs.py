@@ -57,10 +57,15 @@ def _value(row: dict, field: str, kind: str) -> str:
     return str(v).replace(";", ",").replace("\n", " ")
 
 
+def log_name(exp: Experiment, robot: str) -> str:
+    """The OMPL experiment name of one robot's runs (its log file's name without .log)."""
+    return f"{exp.name.replace(' ', '_')}-{robot}"
+
+
 def log_text(exp: Experiment, robot: str, rows: list[dict], total_time: float) -> str:
     """The OMPL benchmark log of one robot's runs."""
     cpu = platform.processor() or platform.machine()
-    lines = [f"wheelplan version {__version__}", f"Experiment {exp.name.replace(' ', '_')}-{robot}",
+    lines = [f"wheelplan version {__version__}", f"Experiment {log_name(exp, robot)}",
              f"Running on {socket.gethostname() or 'localhost'}",
              f"Starting at {time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime())}", "<<<|",
              f"wheelplan experiment {exp.name}: robot {robot} ({exp.robots[robot].describe()}); maps "
@@ -101,7 +106,7 @@ def write_outputs(exp: Experiment, rows: list[dict], out: str, total_time: float
 
     logs = []
     for robot in exp.robots:
-        path = os.path.join(out, f"{exp.name.replace(' ', '_')}-{robot}.log")
+        path = os.path.join(out, f"{log_name(exp, robot)}.log")
         with open(path, "w") as f:
             f.write(log_text(exp, robot, rows, total_time))
         logs.append(path)
@@ -118,11 +123,13 @@ def write_outputs(exp: Experiment, rows: list[dict], out: str, total_time: float
 def summary(rows: list[dict]) -> list[dict]:
     """Per map, robot and planner: runs, success rate, median and p95 planning time (s), median cost, and the
     median over its solved runs of cost / the least cost any planner found on the same problem and robot."""
+    def problem(r):
+        return r["map_index"], r["problem"], r["robot"]
+
     best: dict[tuple, float] = {}
     for r in rows:
         if r["solved"] and r["cost"] is not None:
-            k = (r["map_index"], r["problem"], r["robot"])
-            best[k] = min(best.get(k, math.inf), r["cost"])
+            best[problem(r)] = min(best.get(problem(r), math.inf), r["cost"])
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         groups.setdefault((r["map"], r["robot"], r["planner"]), []).append(r)
@@ -130,8 +137,7 @@ def summary(rows: list[dict]) -> list[dict]:
     for (m, robot, planner), rs in groups.items():
         times = sorted(r["time"] for r in rs)
         solved = [r for r in rs if r["solved"] and r["cost"] is not None]
-        ratios = [r["cost"] / best[(r["map_index"], r["problem"], r["robot"])] for r in solved
-                  if best[(r["map_index"], r["problem"], r["robot"])] > 0]
+        ratios = [r["cost"] / best[problem(r)] for r in solved if best[problem(r)] > 0]
         out.append({"map": m, "robot": robot, "planner": planner, "runs": len(rs),
                     "success": len(solved) / len(rs), "crashed": sum(r["outcome"] == "crashed" for r in rs),
                     "time_median": statistics.median(times), "time_p95": times[min(len(times) - 1, math.ceil(0.95 * len(times)) - 1)],
