@@ -8,7 +8,7 @@ diff drive at 0.5 m/s and 1 rad/s, a mecanum omni) plans with RRTConnect (2 s
 limit), RRTstar (2 s) and BITstar (2 s) as one experiment of `wheelplan bench`
 (run_experiment on the local executor: planner.solve, one run at a time, seed 0): success rate,
 median planning time (in the worker: search, shortcutting, certification; the
-collision world kept by the zygote, built in the first plan on each map) and median cost.  The reference is OMPL alone:
+collision world kept by the planning worker, built in the first plan on each map) and median cost.  The reference is OMPL alone:
 its ReedsSheppStateSpace with its own discrete motion validation (states every
 1/4 cell along each motion, checked by the same exact pose check, on the map's
 collision world built before the timing, as the planning zygote keeps ours) and
@@ -217,11 +217,11 @@ def main():
             "maps": [{"file": os.path.join(DATA, rel), **opts, "problems": [[list(a), list(b)] for a, b in probs]}],
             "robots": [{"name": rname, "model": robot.model, **{k: v for k, v in robot.params.items() if v is not None},
                         "footprint": {"type": "box", "length": 0.6, "width": 0.4}} for rname, robot in ROBOTS.items()],
-            "planners": [{"planner": p, "time_limit": PLANNERS[p]} for p in planners]}, keep_paths=True,
+            "planners": [{"name": p, "planner": p, "time_limit": PLANNERS[p]} for p in planners]}, keep_paths=True,
             workers=1).to_dict("records")
         for planner in planners:
             for rname in ROBOTS:
-                runs = [r for r in frame_rows if r["robot"] == rname and r["planner"].split("-")[0] == planner]
+                runs = [r for r in frame_rows if r["robot"] == rname and r["planner"] == planner]
                 solved = [r for r in runs if r["solved"]]
                 times = [r["time"] for r in solved]
                 costs = [r["cost"] for r in solved]
