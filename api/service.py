@@ -821,11 +821,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                         headings=req.headings, heuristic_weight=req.heuristic_weight,
                         non_straight_penalty=req.non_straight_penalty, max_iterations=req.max_iterations)
         except ValueError as e:
-            msg = str(e)
-            field = next((f for f in ("planner", "start", "goal", "time_limit", "seed", "goal_tolerance", "headings",
-                                      "heuristic_weight", "non_straight_penalty", "max_iterations") if f in msg), None)
+            field = getattr(e, "field", None)  # PlannerError names it
             extra = {"error_code": NAV2_INVALID_PLANNER} if field == "planner" else {}
-            raise Problem9457(422, "Invalid request", msg, field, **extra) from None
+            raise Problem9457(422, "Invalid request", str(e), field, **extra) from None
         return p, req.map_id
 
     def _run(pid: str, problem: Problem, step: float, fault: str | None, trajectory: TrajectoryIn | None = None,

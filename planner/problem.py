@@ -45,45 +45,46 @@ class Problem:
     max_states: int | None = None
 
     def __post_init__(self):
-        try:
-            object.__setattr__(self, "start", as_pose(self.start, "start"))
-            object.__setattr__(self, "goal", as_pose(self.goal, "goal"))
-        except SteeringError as e:
-            raise PlannerError(str(e)) from None
+        for name in ("start", "goal"):
+            try:
+                object.__setattr__(self, name, as_pose(getattr(self, name), name))
+            except SteeringError as e:
+                raise PlannerError(str(e), name) from None
         t = self.time_limit
         if not isinstance(t, (int, float)) or not math.isfinite(t) or t <= 0:
-            raise PlannerError(f"time_limit must be a number of seconds > 0, got {t!r}")
+            raise PlannerError(f"time_limit must be a number of seconds > 0, got {t!r}", "time_limit")
         if not isinstance(self.seed, (int, np.integer)) or isinstance(self.seed, bool) or self.seed < 0:
-            raise PlannerError(f"seed must be a whole number >= 0, got {self.seed!r}")
+            raise PlannerError(f"seed must be a whole number >= 0, got {self.seed!r}", "seed")
         try:
             pos, head = (float(v) for v in self.goal_tolerance)
         except (TypeError, ValueError):
-            raise PlannerError(f"goal_tolerance must be (metres, radians), got {self.goal_tolerance!r}") from None
+            raise PlannerError(f"goal_tolerance must be (metres, radians), got {self.goal_tolerance!r}",
+                               "goal_tolerance") from None
         if not (pos >= 0 and head >= 0 and math.isfinite(pos) and math.isfinite(head)):
-            raise PlannerError(f"goal_tolerance must be finite and >= 0, got {self.goal_tolerance!r}")
+            raise PlannerError(f"goal_tolerance must be finite and >= 0, got {self.goal_tolerance!r}", "goal_tolerance")
         object.__setattr__(self, "goal_tolerance", (pos, head))
         from wheelplan.planner.registry import canonical_planner
 
         object.__setattr__(self, "planner", canonical_planner(self.planner))
         if self.smooth not in (None, "subdivision"):
-            raise PlannerError(f"smooth must be None or 'subdivision', got {self.smooth!r}")
+            raise PlannerError(f"smooth must be None or 'subdivision', got {self.smooth!r}", "smooth")
         if self.shortcut not in ("deterministic", "random"):
-            raise PlannerError(f"shortcut must be 'deterministic' or 'random', got {self.shortcut!r}")
+            raise PlannerError(f"shortcut must be 'deterministic' or 'random', got {self.shortcut!r}", "shortcut")
         if self.primitives is not None and not isinstance(self.primitives, str):
-            raise PlannerError(f"primitives must be a file name, got {self.primitives!r}")
+            raise PlannerError(f"primitives must be a file name, got {self.primitives!r}", "primitives")
         if not isinstance(self.headings, (int, np.integer)) or isinstance(self.headings, bool) or \
                 self.headings < 4 or self.headings % 4:
-            raise PlannerError(f"headings must be a multiple of 4 (>= 4), got {self.headings!r}")
+            raise PlannerError(f"headings must be a multiple of 4 (>= 4), got {self.headings!r}", "headings")
         nsp = self.non_straight_penalty
         if not isinstance(nsp, (int, float)) or not math.isfinite(nsp) or nsp < 1.0:
-            raise PlannerError(f"non_straight_penalty must be a factor >= 1, got {nsp!r}")
+            raise PlannerError(f"non_straight_penalty must be a factor >= 1, got {nsp!r}", "non_straight_penalty")
         hw = self.heuristic_weight
         if not isinstance(hw, (int, float)) or isinstance(hw, bool) or not math.isfinite(hw) or hw < 1.0:
-            raise PlannerError(f"heuristic_weight must be a factor >= 1, got {hw!r}")
+            raise PlannerError(f"heuristic_weight must be a factor >= 1, got {hw!r}", "heuristic_weight")
         for name in ("max_iterations", "max_states"):
             v = getattr(self, name)
             if v is not None and (not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1):
-                raise PlannerError(f"{name} must be a whole number >= 1, got {v!r}")
+                raise PlannerError(f"{name} must be a whole number >= 1, got {v!r}", name)
 
 
 @dataclass

@@ -23,4 +23,4 @@ def canonical_planner(name: str) -> str:
     """The canonical spelling of a planner name (an alias's planner), or PlannerError listing the valid ones."""
     if isinstance(name, str) and name.lower() in _BY_LOWER:
         return _BY_LOWER[name.lower()]
-    raise PlannerError(f"unknown planner {name!r}; valid planners: {', '.join(PLANNERS)}")
+    raise PlannerError(f"unknown planner {name!r}; valid planners: {', '.join(PLANNERS)}", "planner")
