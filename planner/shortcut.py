@@ -137,6 +137,10 @@ def _farthest_joins(states: list[tuple], legs: Sequence[Path], sf: SteeringFunct
     checks = 0
     i = 0
     while i < n - 1:
+        if time.perf_counter() >= deadline:  # the rest as it is: each pose's look costs O(n) distances
+            out.extend(states[i + 1:])
+            out_legs.extend(legs[i:])
+            break
         nxt, path = i + 1, None
         # the farthest later pose the direct path to which is cheaper and not refused by samples
         wanted = np.zeros(n, dtype=bool)

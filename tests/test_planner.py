@@ -122,6 +122,12 @@ def test_the_shortcut_is_never_costlier_joins_only_free_paths_and_is_a_fixed_poi
     assert cost <= sum(p.cost for p in once_legs) + 1e-9
     again, again_legs, _ = shortcut(out, out_legs, sf, CollisionWorld(m, fp))
     assert sum(p.cost for p in again_legs) <= cost + 1e-9
+    # past its deadline it hands the path back as it is, without the pass's O(n^2) distances (on a maze's
+    # 775-pose lattice plan they took 0.25 s past a 0.5 s limit)
+    looked = []
+    sf.distance_many = lambda a, b: looked.append(len(b)) or ReedsShepp.distance_many(sf, a, b)
+    late, late_legs, late_checks = shortcut(states, legs, sf, CollisionWorld(m, fp), deadline=0.0)
+    assert (late, late_legs, late_checks, looked) == (states, legs, 0, [])
 
 
 @needs_shared
