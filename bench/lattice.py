@@ -1,13 +1,14 @@
 """The anytime lattice planner next to OMPL on real maps and a generated 4-million-cell warehouse, in one run.
 
     .venv/bin/python bench/lattice.py [--pairs 20] [--maps tb3_sandbox,depot,Denver_1_256,maze512,warehouse]
-                                      [--limit 5] [--bit-limit 10] [--robots reeds-shepp,diff-drive]
+                                      [--limit 5] [--bit-limit 10] [--short-limit 0.5]
+                                      [--robots reeds-shepp,diff-drive]
 
 For each map (each in a process of its own, so that its peak memory is its
 own), `--pairs` start/goal pairs of free poses (bench/ompl_plan.py's, seed 42)
 for a 0.6 x 0.4 m box, a Reeds-Shepp car (0.5 m radius) and a diff drive
 (0.5 m/s, 1 rad/s).  The planners: the lattice planner (anytime, the default;
-and with a fixed weight of 1.5) run in this process by planner.pipeline.plan,
+with a fixed weight of 1.5; and anytime again with `--short-limit` s) run in this process by planner.pipeline.plan,
 as a warm worker runs them, the map's collision world built inside the first
 plan's time (as a worker does for a new map); OMPL's RRTConnect with our
 shortcutting and BITstar with `--bit-limit` s through planner.solve.  Printed per map and robot:
@@ -123,6 +124,8 @@ def one_map(name: str, args) -> None:
         rows = {"lattice": lattice_runs(m, robot, problems, args.limit),
                 "lattice w=1.5": lattice_runs(m, robot, problems, args.limit, heuristic_weight=1.5),
                 "RRTConnect+sc": solve_runs(m, world, robot, problems, "RRTConnect", args.limit)}
+        if args.short_limit > 0:  # the limit honoured when the pipeline's polish, not the search, fills it
+            rows[f"lattice {args.short_limit:g} s"] = lattice_runs(m, robot, problems, args.short_limit)
         if args.bit_limit > 0:
             rows["BITstar"] = solve_runs(m, world, robot, problems, "BITstar", args.bit_limit)
         bit = [r["cost"] for r in rows.get("BITstar", [{"cost": math.nan}] * len(problems))]
@@ -156,6 +159,7 @@ def main():
     ap.add_argument("--robots", default=",".join(ROBOTS))
     ap.add_argument("--limit", type=float, default=5.0)
     ap.add_argument("--bit-limit", type=float, default=10.0, help="0: no BITstar")
+    ap.add_argument("--short-limit", type=float, default=0.5, help="the anytime lattice again with this limit (0: not)")
     ap.add_argument("--json", help="also write each map's rows to JSON.MAP.json")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # a map's own process
     args = ap.parse_args()
