@@ -649,6 +649,17 @@ def test_limits_on_expansions_and_states_are_respected():
         Problem(*args, planner="lattice", max_iterations=0)
 
 
+def test_a_set_up_that_took_the_whole_limit_leaves_no_search_and_says_what_took_it():
+    # as a planning worker reports a new 4-million-cell world built in 0.54 s of a 0.5 s limit: the search ran
+    # 76 ms on (a step of expansions before its first look at the clock); now it does not start
+    m = lot()
+    robot = Robot("reeds-shepp", {"turning_radius": 1.0}, Footprint.box(1.0, 0.6, rear=0.3))
+    p = Problem(m, robot, (1.8, 8.0, 0.0), (15.85, 2.5, -math.pi / 2), planner="lattice", time_limit=1.0)
+    r = plan(p, CollisionWorld(m, robot.footprint), setup_time=1.0)
+    assert r.status == Outcome.TIMEOUT and r.stats.expansions == 0 and r.stats.setup_time == 1.0
+    assert "building the collision world of this map and footprint took 1 s of the limit" in r.reason
+
+
 @needs_maps
 def test_memory_stays_bounded_on_the_maze_and_a_2000_cell_square():
     maze = maps.load(os.path.join(SHARED_MAPS, "movingai", "maze512-32-9.map"), cell_size=0.1)

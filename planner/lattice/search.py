@@ -413,6 +413,9 @@ class _Search:
     def iterate(self, term: Termination, on_plan, analytic: bool = True) -> tuple[Outcome, str] | None:
         """Run the current iteration to its end or until ``on_plan()`` (called whenever the kernel stops) says
         to stop (None), or until ``term`` or a limit stops it: (TIMEOUT or CANCELLED, what stopped it)."""
+        stop = term.stop()  # before a step too: a set-up that took the whole limit leaves none for the search
+        if stop is not None:
+            return stop, "ran out of time" if stop == Outcome.TIMEOUT else "cancelled"
         while True:
             code = self.step(analytic)
             self.expanded = int(self.state["expanded"][0])
@@ -563,8 +566,14 @@ def _searched(s: _Search, problem, ctx: Context, readied: float, first: bool = F
     ctx.stats.expansions = s.expanded
     if not best:
         if stopped:
-            first = (f" (generating this robot's primitives and their swept cells took {readied:.2g} s of the limit, "
-                     "once: they are kept for its next plans)" if readied > 0.1 * problem.time_limit else "")
+            setup = []  # what of the limit went before the search, where it was much of it
+            if ctx.stats.setup_time > 0.1 * problem.time_limit:
+                setup.append(f"building the collision world of this map and footprint took {ctx.stats.setup_time:.2g} s "
+                             "of the limit (the planning workers keep it for the next plans)")
+            if readied > 0.1 * problem.time_limit:
+                setup.append(f"generating this robot's primitives and their swept cells took {readied:.2g} s of the "
+                             "limit (they are kept for its next plans)")
+            first = f" ({'; '.join(setup)})" if setup else ""
             return Found.none(stopped[0], f"{problem.planner} found no path: {stopped[1]} after {s.expanded} "
                                           f"expansions{first}")
         # the search ran to its end: the lattice holds no path (the grid bound may say why)
