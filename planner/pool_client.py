@@ -38,8 +38,9 @@ READY = b"R"
 NEW_PID = b"P"
 BUILT = b"B"
 
-#: seconds past the time limit before a plan is killed, and before a plan still building its collision world
-#: (the map's obstacles and distance field, the footprint's masks: no part of it polls a clock) is killed
+#: seconds past the time limit before a plan is killed; before a plan still building its collision world (the
+#: map's obstacles and distance field, the footprint's masks: no part of it polls a clock) is answered TIMEOUT,
+#: its worker left to finish the building for the next plans until GRACE past the limit
 GRACE = 2.0
 SETUP_GRACE = 0.05
 #: seconds the zygote may take to start (imports, and compiling kernels on a fresh clone's first run)
@@ -204,6 +205,19 @@ def _kill(pid: int) -> None:
         pass
 
 
+def _finish_building(conn: socket.socket, pid: int, deadline: float) -> None:
+    """A planning worker still building a collision world when its plan's limit came (the plan has been
+    answered): left to finish and keep it until ``deadline``, killed if it has not by then.  Once it has, the
+    connection closes, and the worker's plan, past its limit, ends at once."""
+    try:
+        if _read(conn, 1, deadline) != BUILT:
+            _kill(pid)
+    except OSError:
+        pass
+    finally:
+        conn.close()
+
+
 def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | None = None,
           _fault: str | None = None) -> Result:
     """Plan in the zygote's fork or warm worker; always returns a Result, never raises for the planner's failure.
@@ -241,12 +255,16 @@ def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | No
             if data:
                 rest = _read(conn, None, deadline, cancel)
                 data = None if rest is None else data + rest
-            if data is None:
+            if data is None and not built:  # the answer now; the building goes on a while for the next plans
+                threading.Thread(target=_finish_building, args=(conn.dup(), pid, began + problem.time_limit + GRACE),
+                                 daemon=True).start()
+                why = (f"building the collision world of this map and footprint took longer than the "
+                       f"{problem.time_limit:g} s limit: its planning worker goes on building it for up to {GRACE:g} s "
+                       f"more and keeps it, so the next plans of this map and footprint find it built")
+                result = Result(Outcome.TIMEOUT, why, None, problem.planner)
+            elif data is None:
                 _kill(pid)
-                why = (f"the planner overran its {problem.time_limit:g} s limit by {GRACE:g} s and was stopped" if built
-                       else f"building the collision world of this map and footprint took longer than the "
-                            f"{problem.time_limit:g} s limit, and was stopped (the plan that builds it for a larger "
-                            f"map or footprint needs a longer limit; the worker keeps it for the plans after)")
+                why = f"the planner overran its {problem.time_limit:g} s limit by {GRACE:g} s and was stopped"
                 result = Result(Outcome.TIMEOUT, why, None, problem.planner)
             elif data:
                 result = pickle.loads(data)

@@ -13,8 +13,10 @@ worker.  The process planning it writes its pid (8 bytes) first, and BUILT
 once it holds the job's collision world; it may replace its pid later by
 NEW_PID and another pid (8 bytes); then it writes the pickled Result, and
 the connection closes.  A client kills the pid it holds on overrun (of the
-limit by SETUP_GRACE before BUILT, by GRACE after) or cancel.  A process that died without an answer has its exit
-status in SOCKET.<pid>.exit, so that its client can say how.  The zygote
+limit by GRACE; one still building its world when the limit comes is
+answered then and left to finish it until GRACE past the limit) or cancel.
+A process that died without an answer has its exit status in
+SOCKET.<pid>.exit, so that its client can say how.  The zygote
 exits when its stdin closes (its parent went away).
 
 The zygote does nothing slow between connections: it builds no collision
@@ -153,10 +155,13 @@ def _send_pid(conn: socket.socket, prefix: bytes = b"") -> bool:
 
 
 def _job_world(conn: socket.socket, problem, fault):
-    """world_for the job, then BUILT to its client (which kills a building that overruns the limit); the fault
-    "hang-world" (tests only) is a building that never ends."""
+    """world_for the job, then BUILT to its client (which answers a building that overruns the limit, and
+    kills it GRACE past the limit); the faults "hang-world" and "slow-world" (tests only) are a building that
+    never ends and one that takes a second longer (when it builds: a world it holds is not slow)."""
     if fault == "hang-world":
         time.sleep(3600)
+    if fault == "slow-world" and _key(problem) not in _worlds:
+        time.sleep(1.0)
     got = world_for(problem)
     try:
         conn.sendall(BUILT)

@@ -303,6 +303,23 @@ def test_a_world_being_built_holds_up_no_other_plan_and_is_stopped_by_its_limit(
     assert np.array_equal(quicks[0].path.sample(0.05), quicks[2].path.sample(0.05))  # OMPL's seed took effect
 
 
+def test_a_world_that_outlasts_its_plan_s_limit_is_built_on_for_the_next_plans():
+    # a 4-million-cell map's world took 0.54 s to build: with 0.5 s limits every plan was killed while building
+    # it, so none ever found it built
+    m = lot()
+    p = Problem(m, Robot("diff-drive", {}, Footprint.circle(0.27)), (2.0, 8.0, 0.0), (21.0, 6.5, 0.0),
+                planner="lattice", time_limit=0.3)
+    slow = solve(p, _fault="slow-world")  # building it takes a second more than the limit
+    assert slow.status == "timeout" and "goes on building it" in slow.reason
+    for _ in range(100):  # the same plan, until it finds a worker that has finished the building
+        r = solve(p, _fault="slow-world")
+        if r.status == "exact":
+            break
+        assert r.status == "timeout" and "goes on building it" in r.reason
+        time.sleep(0.1)
+    assert r.status == "exact" and r.stats.setup_time < 1.0  # a building here would have taken a second
+
+
 def test_a_worker_keeps_a_map_and_footprint_s_collision_world():
     from wheelplan.maps.collision import world_key
     from wheelplan.planner import pool_server
