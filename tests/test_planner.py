@@ -1,5 +1,6 @@
 """Planning among obstacles end to end, each plan checked here independently of the planner's own checks."""
 
+import dataclasses
 import math
 import os
 import time
@@ -320,7 +321,7 @@ def test_a_world_that_outlasts_its_plan_s_limit_is_built_on_for_the_next_plans()
     assert r.status == "exact" and r.stats.setup_time < 1.0  # a building here would have taken a second
 
 
-def test_a_worker_keeps_a_map_and_footprint_s_collision_world():
+def test_a_worker_keeps_a_map_and_footprint_s_collision_world(tmp_path, monkeypatch):
     from wheelplan.maps.collision import world_key
     from wheelplan.planner import pool_server
     from wheelplan.planner.pipeline import plan
@@ -355,6 +356,15 @@ def test_a_worker_keeps_a_map_and_footprint_s_collision_world():
     assert key in _GRIDS[world]  # made with the world
     kept = plan(lat, world, built)
     assert own.stats.expansions > 0 and own.status == kept.status == "exact" and np.array_equal(own.path.sample(0.05), kept.path.sample(0.05))
+    # a robot no plan has had: its primitives are generated with the world too, so that a generating that
+    # outlasts the plan's limit goes on for the next plans as the building does
+    from wheelplan.planner.lattice.primitive_cache import robot_lattice
+
+    monkeypatch.setenv("WHEELPLAN_CACHE", str(tmp_path))  # none on disk
+    new = Robot("diff-drive", {"v_max": 0.4}, Footprint.circle(0.333))
+    assert robot_lattice(new, m.resolution, 8, make=False) is None
+    pool_server.world_for(dataclasses.replace(lat, robot=new))
+    assert robot_lattice(new, m.resolution, 8, make=False) is not None
     for i in range(pool_server.WORLDS + 1):
         pool_server.world_for(Problem(m, Robot("diff-drive", {}, Footprint.circle(0.1 + 0.01 * i)), p.start, p.goal))
     assert len(pool_server._worlds) == pool_server.WORLDS

@@ -587,12 +587,14 @@ def _searched(s: _Search, problem, ctx: Context, readied: float, first: bool = F
 
 
 def preload(problem, world) -> None:
-    """Make what every plan of this robot on this map would make again, when it is quick: the robot's
-    readied primitives if they are on disk or in memory already (generating them takes seconds, and is the
-    plan's own work), all their exact paths, and the lattice's grids
-    (planner.pool_server's workers call this with the world, and keep what it makes)."""
-    lat = problem_lattice(problem, make=False)
-    if lat is None:
+    """Make what every plan of this robot on this map would make again: the robot's readied primitives
+    (generated, with their swept cells, when they are not on disk: a new robot's or footprint's), all their
+    exact paths, and the lattice's grids.  planner.pool_server's workers call this as they build a job's
+    world, before they tell the client it is built, and keep what it makes: so a generating that outlasts
+    the plan's limit goes on for the next plans, as the world's building does.  A primitive file is read
+    by each plan itself (the user may change it between plans)."""
+    if problem.primitives:
         return
+    lat = problem_lattice(problem)
     lat.make_all()
     grids(problem, world, lat.resolution)
