@@ -45,36 +45,35 @@ H2_CHUNK = 200_000
 #: distance + octile distance to the start (H2_RING + 1 of them: a step raises that by at most twice the
 #: largest step cost, so the ring never wraps onto a bucket in use)
 H2_STRAIGHT, H2_DIAGONAL, H2_RING = 29, 41, 127
-#: a cell's state in prv2: UNSEEN is 0, so the arrays may start as zeroed pages, untouched (no cell in the
-#: open list is cell 0, a border cell); SETTLED; else open, prv2 its predecessor in its bucket, or -1
-UNSEEN, SETTLED = 0, -2
+#: a cell's state in seen2: UNSEEN is 0, so the arrays may start as zeroed pages, untouched (no cell in the
+#: open list is cell 0, a border cell); OPEN; SETTLED
+UNSEEN, OPEN, SETTLED = 0, 1, -2
+#: entries of the open list's pool a grid cell may need: one each time its distance falls, which is when one
+#: of its 8 neighbours is settled (and the goal's own)
+POOL_PER_CELL = 8
+
+
+def pool_size(n2: int) -> int:
+    """The int32 entries of the open list's pool for a grid of n2 cells: two each (the cell, the next entry)."""
+    return 2 * (POOL_PER_CELL * n2 + 1)
 
 
 # ---- the lazy 2-D grid search from the goal -----------------------------------------------------------
 # Reverse resumable A*: from the goal towards the start cell, ordered by d2 + octile distance to the start
 # (consistent, so a settled cell's d2 is its exact distance), resumed whenever a cell not yet settled is
 # asked.  Integer step costs: the open list is Dial's ring of buckets, one per value of that sum, each a
-# doubly linked list of cells (nxt2, prv2); prv2 also holds a cell's state: UNSEEN, SETTLED, else open.
-# d2 and nxt2 are read only where prv2 says the cell has been seen.
+# stack of entries in pool2 (an entry: the cell, the bucket's entry below it), pushed in order, so its
+# writes go to one place and its pops read what was written last.  A cell whose distance falls is pushed
+# again and its older entry left where it is (lazy deletion: an entry popped for a settled cell is passed
+# over), which costs no unlinking of lists (on maze512 the search to a start settled as many cells in half
+# the time as with doubly linked buckets).  d2 is read only where seen2 says the cell has been seen.
 
 @numba.njit(cache=True, inline="always")
-def _link(head, nxt, prv, c, b):
-    h = head[b]
-    nxt[c], prv[c] = h, -1
-    if h >= 0:
-        prv[h] = c
-    head[b] = c
-
-
-@numba.njit(cache=True, inline="always")
-def _unlink(head, nxt, prv, c, b):
-    p, q = prv[c], nxt[c]
-    if p >= 0:
-        nxt[p] = q
-    else:
-        head[b] = q
-    if q >= 0:
-        prv[q] = p
+def _push(head2, pool2, state, c, b):
+    e = state[0].top2
+    pool2[2 * e], pool2[2 * e + 1] = c, head2[b]
+    head2[b] = e
+    state[0].top2 = e + 1
 
 
 @numba.njit(cache=True, inline="always")
@@ -90,17 +89,19 @@ def _to_start(c, w, sx, sy):
 
 
 @numba.njit(cache=True)
-def h2_init(free2, d2, nxt2, prv2, head2, state, goal_cell, start_cell, nx):
-    """Start the grid search at the goal's cell, directed at the start's (h2_cell indices); prv2 must be
-    all UNSEEN (zeros)."""
+def h2_init(free2, d2, pool2, seen2, head2, state, goal_cell, start_cell, nx):
+    """Start the grid search at the goal's cell, directed at the start's (h2_cell indices); seen2 must be
+    all UNSEEN (zeros), pool2 of :func:`pool_size`."""
     head2[:] = -1
     w = nx + 2
     state[0].heap2 = 0
+    state[0].top2 = 0
     state[0].sx2, state[0].sy2 = start_cell % w, start_cell // w
     if free2[goal_cell]:
         d2[goal_cell] = 0
+        seen2[goal_cell] = OPEN
         f = _to_start(goal_cell, w, state[0].sx2, state[0].sy2)
-        _link(head2, nxt2, prv2, goal_cell, f & H2_RING)
+        _push(head2, pool2, state, goal_cell, f & H2_RING)
         state[0].heap2 = 1
         state[0].cur2 = f
 
@@ -113,23 +114,27 @@ def h2_cell(jx, jy, nx2, s2):
 
 
 @numba.njit(cache=True)
-def h2_query(free2, nx, res, d2, nxt2, prv2, head2, state, c):
+def h2_query(free2, nx, res, d2, pool2, seen2, head2, state, c):
     """The grid distance (m) from the goal to cell ``c`` (an h2_cell index), settling up to H2_BUDGET cells
     to learn it; when that is not enough, a lower bound from the search's frontier (every path from the
     goal to ``c`` crosses it), so the bound stays admissible while the search, which yields to the clock,
     completes it; inf when the search has ended without reaching ``c``."""
-    n, cur = state[0].heap2, state[0].cur2
+    n, cur = state[0].heap2, state[0].cur2  # n: entries in the ring, those of settled cells too
     w = nx + 2
     sx, sy = state[0].sx2, state[0].sy2
     unit = res / H2_STRAIGHT
     pops = 0
-    while prv2[c] != SETTLED and n > 0 and pops < H2_BUDGET:
-        while head2[cur & H2_RING] < 0:
+    while seen2[c] != SETTLED and n > 0 and pops < H2_BUDGET:
+        e = head2[cur & H2_RING]
+        while e < 0:
             cur += 1
-        u = head2[cur & H2_RING]
-        _unlink(head2, nxt2, prv2, u, cur & H2_RING)
-        prv2[u] = SETTLED
+            e = head2[cur & H2_RING]
+        head2[cur & H2_RING] = pool2[2 * e + 1]
         n -= 1
+        u = pool2[2 * e]
+        if seen2[u] == SETTLED:
+            continue  # an older entry of a cell settled since
+        seen2[u] = SETTLED
         pops += 1
         du = d2[u]
         ex, ey = u % w - sx, u // w - sy  # u's offset from the start's cell
@@ -137,27 +142,25 @@ def h2_query(free2, nx, res, d2, nxt2, prv2, head2, state, c):
             jx, jy = (1, -1, 0, 0, 1, -1, 1, -1)[j], (0, 0, 1, -1, 1, 1, -1, -1)[j]
             v = u + jx + jy * w
             nd = du + (H2_STRAIGHT if j < 4 else H2_DIAGONAL)
-            pv = prv2[v]
-            if not free2[v] or pv == SETTLED or (pv != UNSEEN and nd >= d2[v]):
+            sv = seen2[v]
+            if sv == SETTLED or not free2[v] or (sv == OPEN and nd >= d2[v]):
                 continue
-            hv = _octile(ex + jx, ey + jy)
-            if pv == UNSEEN:
-                n += 1
-            else:
-                _unlink(head2, nxt2, prv2, v, (d2[v] + hv) & H2_RING)
             d2[v] = nd
-            _link(head2, nxt2, prv2, v, (nd + hv) & H2_RING)
+            seen2[v] = OPEN
+            _push(head2, pool2, state, v, (nd + _octile(ex + jx, ey + jy)) & H2_RING)
+            n += 1
     state[0].pops2 += pops
     if n > 0:
         while head2[cur & H2_RING] < 0:
             cur += 1
     state[0].heap2, state[0].cur2 = n, cur
-    if prv2[c] == SETTLED:
+    if seen2[c] == SETTLED:
         return d2[c] * unit
     if n == 0:
         return INF
-    # the way from the goal to c leaves the frontier at some open cell u: d(c) >= d2[u] + octile(u, c), and
-    # octile(u, c) >= octile(u, start) - octile(c, start), so d(c) >= cur - octile(c, start)
+    # the way from the goal to c leaves the frontier at some open cell u, whose newest entry is at or above the
+    # current bucket: d(c) >= d2[u] + octile(u, c), and octile(u, c) >= octile(u, start) - octile(c, start),
+    # so d(c) >= cur - octile(c, start)
     return max(cur - _to_start(c, w, sx, sy), 0) * unit
 
 
@@ -183,14 +186,14 @@ def lut_index(jx, jy, k, nx, H, win, gcx, gcy):
 
 
 @numba.njit(cache=True)
-def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, s2, d2, nxt2, prv2, head2, state,
+def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, s2, d2, pool2, seen2, head2, state,
             slack, unit, code, kp, goal, win, lut, filled, gcx, gcy, raw, bk, bl, spin, val):
     """The heuristic of lattice state (column jx, row jy, heading k): the largest of the lower bounds
     of the module text (the steering cost computed and kept in ``lut`` if it is not yet, its entry logged
     in ``filled``: :func:`lut_fill`), inf when the goal is out of reach.  The search's loop does the same in
     line."""
     x, y = ox + (jx + 0.5) * res, oy + (jy + 0.5) * res
-    h = cheap_h(h2_query(free2, nx2, res * s2, d2, nxt2, prv2, head2, state, h2_cell(jx, jy, nx2, s2)), x, y,
+    h = cheap_h(h2_query(free2, nx2, res * s2, d2, pool2, seen2, head2, state, h2_cell(jx, jy, nx2, s2)), x, y,
                  goal[0], goal[1], slack, unit)
     li = lut_index(jx, jy, k, nx, H, win, gcx, gcy)
     if h == INF or li < 0:

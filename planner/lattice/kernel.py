@@ -39,7 +39,7 @@ from wheelplan.steering.compiled import steer_bound
 def run(keys, g, par, prim, hv, ep, hf, hg, hk, inc, state,
         occ, clear, nx, ny, H, G, res, ox, oy, headings,
         hptr, pdx, pdy, pend, pcost, pdir, pbox, sptr, scells, dptr, dcells, drad, gear_penalty,
-        free2, nx2, s2, d2, nxt2, prv2, head2, slack, unit,
+        free2, nx2, s2, d2, pool2, seen2, head2, slack, unit,
         code, kp, goal, tol_pos, tol_head, win, lut, filled, gcx, gcy,
         chunk, analytic, bounds, pieces, counts, radius, masks, mcounts, reach, prefilter):
     """Expand states until the open list is empty (EMPTY) or no open state's f can improve on the goal
@@ -87,7 +87,7 @@ def run(keys, g, par, prim, hv, ep, hf, hg, hk, inc, state,
         # the steering-cost heuristic, computed now that the state is popped: back in with it if it raised f
         # (state_h, written out: a call would incref and decref every array it is given)
         c0 = h2_cell(ix, iy, nx2, s2)
-        dd = d2[c0] * h2u if prv2[c0] == SETTLED else h2_query(free2, nx2, res2, d2, nxt2, prv2, head2, state, c0)
+        dd = d2[c0] * h2u if seen2[c0] == SETTLED else h2_query(free2, nx2, res2, d2, pool2, seen2, head2, state, c0)
         hf_full = cheap_h(dd, x, y, goal[0], goal[1], slack, unit)
         li = lut_index(ix, iy, k, nx, H, win, gcx, gcy)
         if li >= 0 and hf_full < INF:
@@ -143,7 +143,7 @@ def run(keys, g, par, prim, hv, ep, hf, hg, hk, inc, state,
                 continue
             # the heuristic without the steering cost unless it is known (it is computed at the pop)
             c2 = h2_cell(jx, jy, nx2, s2)
-            dd = d2[c2] * h2u if prv2[c2] == SETTLED else h2_query(free2, nx2, res2, d2, nxt2, prv2, head2, state, c2)
+            dd = d2[c2] * h2u if seen2[c2] == SETTLED else h2_query(free2, nx2, res2, d2, pool2, seen2, head2, state, c2)
             h = cheap_h(dd, ox + (jx + 0.5) * res, oy + (jy + 0.5) * res, goal[0], goal[1], slack, unit)
             if h == INF:
                 continue  # the goal is out of reach from there
@@ -170,7 +170,7 @@ def run(keys, g, par, prim, hv, ep, hf, hg, hk, inc, state,
         # the analytic expansion: more often nearer the goal
         if analytic:
             st.since += 1
-            cells_to_go = d2[c0] * s2 / H2_STRAIGHT if prv2[c0] != UNSEEN else 0.0
+            cells_to_go = d2[c0] * s2 / H2_STRAIGHT if seen2[c0] != UNSEEN else 0.0
             if st.since >= max(1.0, cells_to_go / st.ratio) and gp + steer_bound(
                     code, kp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val) < st.goal_cost:
                 st.since = 0

@@ -89,11 +89,13 @@ def zero_pages(n: int, dtype) -> np.ndarray:
 
 
 def _arrays(n2: int, nlut: int) -> tuple:
-    """A search's zeroed arrays: the grid search's d2, nxt2, prv2 (n2 each), the steering-cost table (nlut)
-    and its fill log: the last search's if it had these sizes (:meth:`_Search.release`), else fresh pages."""
+    """A search's zeroed arrays: the grid search's d2 and seen2 (n2 each) and its open list's pool
+    (heuristic.pool_size), the steering-cost table (nlut) and its fill log: the last search's if it had these
+    sizes (:meth:`_Search.release`), else fresh pages (the pool's are touched only as far as it is used)."""
     kit = _SPARE.pop((n2, nlut), None)
     if kit is None:
-        kit = (*(zero_pages(n2, np.int32) for _ in range(3)), zero_pages(nlut, np.float32), np.empty(FILL_LOG, np.int64))
+        kit = (zero_pages(n2, np.int32), zero_pages(H.pool_size(n2), np.int32), zero_pages(n2, np.int32),
+               zero_pages(nlut, np.float32), np.empty(FILL_LOG, np.int64))
     return kit
 
 
@@ -161,7 +163,7 @@ class _Search:
         else:
             self.win = int((math.sqrt(LUT_CAP / self.H) - 1) // 2)
             nlut = (2 * self.win + 1) ** 2 * self.H
-        self.d2, self.nxt2, self.prv2, self.lut, self.filled = _arrays(len(self.free2), nlut)
+        self.d2, self.pool2, self.seen2, self.lut, self.filled = _arrays(len(self.free2), nlut)
         self.head2 = np.empty(H.H2_RING + 1, np.int32)
         self.state = S.new_state()  # the search's counters (planner.lattice.state)
         goal = problem.goal
@@ -171,7 +173,7 @@ class _Search:
         q = problem.start
         self.scx, self.scy = int(math.floor((q[0] - self.ox) / self.res)), int(math.floor((q[1] - self.oy) / self.res))
         self.s2 = self._h2(self.scx, self.scy)
-        H.h2_init(self.free2, self.d2, self.nxt2, self.prv2, self.head2, self.state, self._h2(self.gcx, self.gcy),
+        H.h2_init(self.free2, self.d2, self.pool2, self.seen2, self.head2, self.state, self._h2(self.gcx, self.gcy),
                   self.s2, self.nx2)
         # the cheap refusal of colliding start edges and analytic expansions (grid maps only)
         self.refusal = SampledRefusal(sf, ctx.world)
@@ -205,7 +207,7 @@ class _Search:
         return math.inf if d == math.inf else max(0.0, d / H.OCTILE - self.slack) * self.unit
 
     def _dist2(self, c: int) -> float:
-        return H.h2_query(self.free2, self.nx2, self.res * self.block, self.d2, self.nxt2, self.prv2, self.head2,
+        return H.h2_query(self.free2, self.nx2, self.res * self.block, self.d2, self.pool2, self.seen2, self.head2,
                           self.state, c)
 
     def heuristic(self, key: int) -> float:
@@ -213,7 +215,7 @@ class _Search:
         k = (key // self.G) % self.H
         iy, ix = divmod(key // (self.G * self.H), self.nx)
         return float(H.state_h(ix, iy, k, self.nx, self.H, self.res, self.ox, self.oy, self.headings, self.free2,
-                               self.nx2, self.block, self.d2, self.nxt2, self.prv2, self.head2, self.state, self.slack, self.unit,
+                               self.nx2, self.block, self.d2, self.pool2, self.seen2, self.head2, self.state, self.slack, self.unit,
                                self.code, self.kp, self.goal, self.win, self.lut, self.filled, self.gcx, self.gcy, np.zeros(5),
                                np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4)))
 
@@ -276,7 +278,7 @@ class _Search:
 
     def unreachable(self) -> str:
         """Why the goal cannot be reached, if the grid heuristic has proved it (its search ended short of the start)."""
-        while self.state["heap2"][0] > 0 and self.prv2[self.s2] != H.SETTLED:
+        while self.state["heap2"][0] > 0 and self.seen2[self.s2] != H.SETTLED:
             self._dist2(self.s2)
         if self._dist2(self.s2) == math.inf:
             return (f"the goal cannot be reached: no corridor wide enough for the footprint's inscribed radius "
@@ -391,7 +393,7 @@ class _Search:
                      self.state,
                      self.occ, self.clear, self.nx, self.ny, self.H, self.G, self.res, self.ox, self.oy, self.headings,
                      L.hptr, L.pdx, L.pdy, L.pend, self.pcost, L.pdir, L.pbox, L.sptr, L.scells, L.dptr, L.dcells, L.drad,
-                     self.gear_penalty, self.free2, self.nx2, self.block, self.d2, self.nxt2, self.prv2, self.head2,
+                     self.gear_penalty, self.free2, self.nx2, self.block, self.d2, self.pool2, self.seen2, self.head2,
                      self.slack, self.unit, self.code, self.kp, self.goal,
                      self.problem.goal_tolerance[0], self.problem.goal_tolerance[1],
                      self.win, self.lut, self.filled, self.gcx, self.gcy, CHUNK, analytic,
@@ -449,9 +451,9 @@ class _Search:
         if n > len(self.filled):
             return
         self.lut[self.filled[:n]] = 0.0
-        self.prv2[:] = H.UNSEEN  # d2 and nxt2 are read only where prv2 says a cell was seen
+        self.seen2[:] = H.UNSEEN  # d2 and pool2 are read only where seen2 says a cell was seen
         _SPARE.clear()
-        _SPARE[(len(self.prv2), len(self.lut))] = (self.d2, self.nxt2, self.prv2, self.lut, self.filled)
+        _SPARE[(len(self.seen2), len(self.lut))] = (self.d2, self.pool2, self.seen2, self.lut, self.filled)
 
     def plan(self) -> tuple:
         """The plan in hand, as the lattice's keys and primitives (Q.chain's, goal first) and the analytic

@@ -33,6 +33,7 @@ STATE = np.dtype([
     ("goal_kind", np.int64),  # 1: the best plan ends by analytic expansion; 0: at a lattice state
     ("pops2", np.int64),  # the grid search's pops since it last yielded
     ("cur2", np.int64),  # the grid search's current bucket
+    ("top2", np.int64),  # the grid search's pool entries used
     ("sx2", np.int64),  # the start's block, x
     ("sy2", np.int64),  # and y
     ("filled", np.int64),  # the steering-cost table's entries logged
