@@ -363,6 +363,39 @@ def small_graph(tmp_path_factory):
     return problem, s, lat, world, edges, analytic_costs(s, world, free_states)
 
 
+def test_the_grid_search_settles_every_block_at_its_dijkstra_distance_from_the_goal():
+    """The lazy grid search (resumed query after query, its open list's entries pushed again as distances fall)
+    against Dijkstra's search written here over the same blocks and steps, on a grid of random obstacles."""
+    rng = np.random.default_rng(5)
+    occ = rng.random((60, 70)) < 0.3
+    occ[:, 0] = occ[:, -1] = occ[0, :] = occ[-1, :] = True
+    occ[2:5, 2:5] = occ[-5:-2, -5:-2] = False
+    m = maps.Map.from_grid(occ, 0.1)
+    robot = Robot("diff-drive", {}, Footprint.circle(0.04))
+    s = ready(Problem(m, robot, (0.35, 0.35, 0.0), (6.65, 5.65, 0.0), planner="lattice", headings=8))[0]
+    free, w = s.free2, s.nx2 + 2
+    goal = s._h2(s.gcx, s.gcy)
+    dist = {goal: 0}
+    heap = [(0, goal)]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if d > dist[u]:
+            continue
+        for dx, dy, c in ((1, 0, 29), (-1, 0, 29), (0, 1, 29), (0, -1, 29), (1, 1, 41), (-1, 1, 41), (1, -1, 41),
+                          (-1, -1, 41)):
+            v = u + dx + dy * w
+            if free[v] and d + c < dist.get(v, math.inf):
+                dist[v] = d + c
+                heapq.heappush(heap, (d + c, v))
+    assert len(dist) > 1000
+    unit = s.res * s.block / 29
+    for c in np.flatnonzero(free)[::-1]:  # far from the start first: many a query resumes the search
+        d = s._dist2(int(c))
+        while s.seen2[c] != LS.H.SETTLED and s.state["heap2"][0] > 0:
+            d = s._dist2(int(c))
+        assert (d == math.inf) if c not in dist else math.isclose(d, dist[c] * unit, rel_tol=1e-12), (c, d)
+
+
 @pytest.mark.parametrize("block", [None, 2, 3])
 def test_the_heuristic_never_exceeds_the_true_cost_to_go(small_graph, monkeypatch, block):
     """Also with the grid heuristic's blocks of 2 x 2 and 3 x 3 cells (None: the size it takes here)."""
