@@ -415,10 +415,10 @@ class _Search:
     def iterate(self, term: Termination, on_plan, analytic: bool = True) -> tuple[Outcome, str] | None:
         """Run the current iteration to its end or until ``on_plan()`` (called whenever the kernel stops) says
         to stop (None), or until ``term`` or a limit stops it: (TIMEOUT or CANCELLED, what stopped it)."""
-        stop = term.stop()  # before a step too: a set-up that took the whole limit leaves none for the search
-        if stop is not None:
-            return stop, "ran out of time" if stop == Outcome.TIMEOUT else "cancelled"
         while True:
+            stop = term.stop()  # before the first step too: a set-up that took the whole limit leaves no search
+            if stop is not None:
+                return stop, "ran out of time" if stop == Outcome.TIMEOUT else "cancelled"
             code = self.step(analytic)
             self.expanded = int(self.state["expanded"][0])
             if code == S.REQUEST:
@@ -440,9 +440,6 @@ class _Search:
                 return Outcome.TIMEOUT, f"stopped at the cap of {self.cap} lattice states (max_states)"
             if code in (S.DONE, S.EMPTY):
                 return None
-            stop = term.stop()
-            if stop is not None:
-                return stop, "ran out of time" if stop == Outcome.TIMEOUT else "cancelled"
 
     def release(self) -> None:
         """Hand this search's arrays on to the next search of the same sizes, made zero again (the grid
@@ -575,9 +572,9 @@ def _searched(s: _Search, problem, ctx: Context, readied: float, first: bool = F
             if readied > 0.1 * problem.time_limit:
                 setup.append(f"generating this robot's primitives and their swept cells took {readied:.2g} s of the "
                              "limit (they are kept for its next plans)")
-            first = f" ({'; '.join(setup)})" if setup else ""
+            took = f" ({'; '.join(setup)})" if setup else ""
             return Found.none(stopped[0], f"{problem.planner} found no path: {stopped[1]} after {s.expanded} "
-                                          f"expansions{first}")
+                                          f"expansions{took}")
         # the search ran to its end: the lattice holds no path (the grid bound may say why)
         return Found.none(Outcome.NO_VALID_PATH, s.unreachable() or f"{problem.planner} found no path: the lattice "
                           f"holds none from the start to the goal ({s.expanded} expansions)")

@@ -27,7 +27,7 @@ STATE = np.dtype([
     ("since", np.int64),  # expansions since the last analytic expansion
     ("goal_key", np.int64),  # the best plan's last state
     ("req_key", np.int64),  # the state whose analytic expansion is asked for
-    ("heap2", np.int64),  # the grid search's open cells
+    ("heap2", np.int64),  # the grid search's open-list entries (those of cells settled since too)
     ("limit", np.int64),  # the iteration limit
     ("cap", np.int64),  # the state cap
     ("goal_kind", np.int64),  # 1: the best plan ends by analytic expansion; 0: at a lattice state
