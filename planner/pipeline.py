@@ -28,6 +28,7 @@ from wheelplan.planner.registry import OMPL_PLANNERS
 from wheelplan.planner.shortcut import leg_costs, shortcut
 from wheelplan.planner.subdivision import subdivide
 from wheelplan.planner.termination import Termination
+from wheelplan.planner.via_poses import via_poses
 from wheelplan.steering.path import Path, concatenate
 
 #: the module holding each planner's ``search`` (imported when first asked for: OMPL loads in a second)
@@ -102,15 +103,23 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
     found: Found = search_of(problem.planner)(problem, ctx)
     if not found.states:
         return done(found.outcome or Outcome.FAILED, found.reason)
-    exact, path, before = _polished(found.states, found.legs, problem, sf, world, stats, ctx.deadline)
+    exact, path, legs, before = _polished(found.states, found.legs, problem, sf, world, stats, ctx.deadline)
     # other plans the search found on the way (the anytime lattice's earlier ones) can shortcut to a cheaper path
     # than its best: each is polished the same way while time is left, and the cheapest kept
-    for states, legs in found.alternatives[:ALTERNATIVES]:
+    for other_states, other_legs in found.alternatives[:ALTERNATIVES]:
         if time.perf_counter() >= ctx.deadline:
             break
-        other = _polished(states, legs, problem, sf, world, stats, ctx.deadline)
+        other = _polished(other_states, other_legs, problem, sf, world, stats, ctx.deadline)
         if other[0] >= exact and other[1].cost < path.cost - 1e-9 * max(1.0, path.cost):
-            exact, path = other[0], other[1]
+            exact, path, legs = other[0], other[1], other[2]
+    if _anytime(problem) and sf.gear_change_penalty == 0 and time.perf_counter() < ctx.deadline:
+        # the lattice's discretization shows in its plan after shortcutting too (its gears, cusps and where it
+        # turns): poses off the path, sampled until they stop gaining or the limit comes (the anytime contract)
+        states = [legs[0].start] + [leg.end for leg in legs]
+        _, via_legs = via_poses(states, legs, sf, world, np.random.default_rng(problem.seed), ctx.deadline)
+        via = concatenate(via_legs)
+        if via.cost < path.cost - 1e-9 * max(1.0, path.cost):
+            path = via
     stats.shortcut_gain = max(0.0, before - path.cost)
     contact = world.first_collision(path)
     if contact is not None:
@@ -128,10 +137,10 @@ ALTERNATIVES = 8
 
 
 def _polished(states: list, legs, problem: Problem, sf, world: CollisionWorld, stats: Stats,
-              deadline: float) -> tuple[bool, Path, float]:
+              deadline: float) -> tuple[bool, Path, list[Path], float]:
     """A search's waypoints (and legs) made one path: joined to the goal if they end short of it, optionally
-    smoothed, shortcut, and through the last subdivision pass; (whether it reaches the goal, the path, the cost
-    before shortcutting)."""
+    smoothed, shortcut, and through the last subdivision pass; (whether it reaches the goal, the path, its legs, the
+    cost before shortcutting)."""
     states = list(states)
     legs = list(legs) if legs is not None and not hasattr(legs, "place") else legs
     exact = goal_reached(states[-1], problem.goal, problem.goal_tolerance)
@@ -154,29 +163,39 @@ def _polished(states: list, legs, problem: Problem, sf, world: CollisionWorld, s
     states, legs, checks = shortcut(states, legs, sf, world, deadline,
                                     rng=np.random.default_rng(problem.seed) if problem.shortcut == "random" else None)
     stats.motion_checks += checks
-    path = concatenate(legs) if legs else sf.path(states[0], states[0])
+    legs = list(legs) if legs else [sf.path(states[0], states[0])]
     if LAST_SUBDIVISION and problem.smooth is None and problem.planner != "subdivision":
-        path = _subdivided_if_cheaper(path, sf, world, stats, deadline)
-    return exact, path, before
+        legs = _subdivided_if_cheaper(legs, sf, world, stats, deadline)
+    return exact, concatenate(legs), legs, before
 
+
+#: the via-pose search on the anytime lattice's best path at the end (planner.via_poses; a sampling planner's
+#: users and a fixed weight's want the plan at once; the cars' gear-change penalty is charged in the legs, not
+#: at the poses joining them)
+VIA_POSES = True
+
+
+def _anytime(problem: Problem) -> bool:
+    return VIA_POSES and problem.planner == "lattice" and problem.heuristic_weight == 1.0
 
 #: poses every SUBDIVISION_STEP m along the shortcut path are the last pass's reference
 LAST_SUBDIVISION, SUBDIVISION_STEP = True, 0.05
 
 
-def _subdivided_if_cheaper(path, sf, world, stats: Stats, deadline: float):
-    """The last pass: the subdivision smoother along the shortcut path, shortcut again; kept only if cheaper."""
+def _subdivided_if_cheaper(legs: list[Path], sf, world, stats: Stats, deadline: float) -> list[Path]:
+    """The last pass: the subdivision smoother along the shortcut path, shortcut again; the legs of the path
+    kept, the new ones only if cheaper."""
+    path = concatenate(legs)
     if time.perf_counter() >= deadline or len(path.segments) < 2:
-        return path
+        return legs
     sub = subdivide(path.sample(SUBDIVISION_STEP), sf, world, path.start, path.end, deadline=deadline)
     stats.motion_checks += sub.checks
     if not sub.ok or len(sub.states) < 3:
-        return path
-    legs = [sf.path(a, b) for a, b in zip(sub.states, sub.states[1:])]
-    _, legs, checks = shortcut(sub.states, legs, sf, world, deadline)
+        return legs
+    new = [sf.path(a, b) for a, b in zip(sub.states, sub.states[1:])]
+    _, new, checks = shortcut(sub.states, new, sf, world, deadline)
     stats.motion_checks += checks
-    smoothed = concatenate(legs)
-    return smoothed if smoothed.cost < path.cost - 1e-9 * max(1.0, path.cost) else path
+    return list(new) if concatenate(new).cost < path.cost - 1e-9 * max(1.0, path.cost) else legs
 
 
 def preload(problem: Problem, world: CollisionWorld) -> bool:

@@ -81,7 +81,7 @@ def _refined(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, wo
         if time.perf_counter() >= deadline or cost <= 0 or stale == len(DENSE_POSES):
             break
         length = sum(p.length for p in legs)
-        dense, dense_legs, made = _densified(states, legs, sf, world, max(length / DENSE_POSES[k % len(DENSE_POSES)],
+        dense, dense_legs, made = densified(states, legs, sf, world, max(length / DENSE_POSES[k % len(DENSE_POSES)],
                                                                           1e-3), deadline)
         checks += made
         joined, joined_legs, made = _farthest_joins(dense, dense_legs, sf, world, sampled, deadline)
@@ -94,7 +94,7 @@ def _refined(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, wo
     return states, list(legs), checks
 
 
-def _densified(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, world: CollisionWorld,
+def densified(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, world: CollisionWorld,
                spacing: float, deadline: float) -> tuple[list[tuple], list[Path], int]:
     """The same path with poses every ``spacing`` m or so along each leg as waypoints, each piece the steering
     path between them: a leg is split only where its pieces are collision-free by the exact check and cost no

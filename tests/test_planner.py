@@ -131,6 +131,64 @@ def test_the_shortcut_is_never_costlier_joins_only_free_paths_and_is_a_fixed_poi
     assert (late, late_legs, late_checks, looked) == (states, legs, 0, [])
 
 
+def test_via_poses_bring_a_detour_to_the_free_space_optimum():
+    """In free space the optimum is the steering function's own path: a detour through two far-off poses comes
+    back to its cost (the closed forms of Reeds and Shepp's and Balkcom and Mason's, not the sampler's)."""
+    from wheelplan.maps.collision import CollisionWorld
+    from wheelplan.planner.via_poses import via_poses
+    from wheelplan.steering import DiffDrive, ReedsShepp
+
+    world = CollisionWorld(maps.Map.from_grid(np.zeros((150, 200), dtype=bool), 0.1), Footprint.box(0.6, 0.4))
+    states = [(3.0, 3.0, 0.0), (9.0, 11.0, 2.0), (13.0, 4.0, -1.0), (17.0, 5.0, 0.5)]
+    for sf in (ReedsShepp(1.0), DiffDrive(0.5, 1.0)):
+        legs = [sf.path(a, b) for a, b in zip(states, states[1:])]
+        out, out_legs = via_poses(states, legs, sf, world, np.random.default_rng(1))
+        assert out[0] == states[0] and out[-1] == states[-1]
+        assert sum(p.cost for p in out_legs) == pytest.approx(sf.distance(states[0], states[-1]), rel=1e-6)
+        # the same seed, the same path
+        again, _ = via_poses(states, legs, sf, world, np.random.default_rng(1))
+        assert again == out
+
+
+def test_via_poses_among_obstacles_are_never_costlier_and_collide_nowhere():
+    from wheelplan.maps.collision import CollisionWorld
+    from wheelplan.planner.grid_route import reference_path
+    from wheelplan.planner.shortcut import shortcut
+    from wheelplan.planner.via_poses import via_poses
+    from wheelplan.steering import DiffDrive, ReedsShepp
+    from wheelplan.steering.path import concatenate
+
+    m = lot()
+    fp, corners = Footprint.box(1.0, 0.6, rear=0.3), box_corners(1.0, 0.6, 0.3)
+    start, goal = (1.8, 8.0, 0.0), (15.85, 2.5, -math.pi / 2)
+    xy = reference_path(m, start, goal, 0.7)  # the grid route's corners, each heading along the next straight
+    heading = np.arctan2(np.diff(xy[:, 1]), np.diff(xy[:, 0]))
+    states = [start] + [(float(x), float(y), float(t)) for (x, y), t in zip(xy[1:-1], heading[1:])] + [goal]
+    for model, sf in (("reeds-shepp", ReedsShepp(1.0)), ("diff-drive", DiffDrive(0.5, 1.0))):
+        world = CollisionWorld(m, fp)
+        legs = [sf.path(a, b) for a, b in zip(states, states[1:])]
+        assert all(world.path_free(p) for p in legs)
+        out, out_legs = via_poses(states, legs, sf, world, np.random.default_rng(2))
+        assert out[0] == states[0] and out[-1] == states[-1]
+        cost = sum(p.cost for p in out_legs)
+        assert cost < 0.98 * sum(p.cost for p in legs)  # the grid route's corners turned about closer
+        for a, b in zip(out_legs, out_legs[1:]):
+            assert np.allclose(a.end, b.start, atol=1e-9)
+        problem = Problem(m, Robot(model, {"turning_radius": 1.0} if model == "reeds-shepp" else
+                                   {"v_max": 0.5, "omega_max": 1.0}, fp), start, goal)
+        check_poses(m, corners, concatenate(out_legs).sample(0.02), problem, 0.02)
+        # after the shortcut, never costlier than it
+        cut, cut_legs, _ = shortcut(states, legs, sf, world)
+        _, again = via_poses(cut, cut_legs, sf, world, np.random.default_rng(2))
+        assert sum(p.cost for p in again) <= sum(p.cost for p in cut_legs)
+        # past its deadline it hands the path back as it is, and computes no distance
+        looked = []
+        cls = type(sf)
+        sf.distance_many = lambda a, b: looked.append(len(b)) or cls.distance_many(sf, a, b)
+        late, late_legs = via_poses(states, legs, sf, world, np.random.default_rng(2), deadline=0.0)
+        assert (late, late_legs, looked) == (states, legs, [])
+
+
 @needs_shared
 @pytest.mark.parametrize("mapfile,start,goal", [
     ("ros/depot.yaml", (2.0, 2.0, 0.0), (28.0, 13.0, 1.57)),

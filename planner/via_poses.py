@@ -1,0 +1,77 @@
+"""Via poses: a path made cheaper by joining two of its poses through a new pose sampled near it.
+
+The shortcut (planner.shortcut) joins poses the path already has; a lattice
+plan's poses keep the lattice's headings, gears and cusps, so where the
+continuous optimum drives another gear or makes fewer cusps no join of them
+finds it.  Here a pose is sampled near the path (its position and heading
+perturbed at a random scale, sometimes turned about to the other gear) and the
+path between two of its poses replaced by the two steering paths through it
+where that is cheaper and collision-free by the exact check; again and again,
+until STALL rounds in a row gain nothing or the deadline comes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from wheelplan.maps.collision import CollisionWorld
+from wheelplan.maps.refusal import SampledRefusal
+from wheelplan.planner.shortcut import densified, leg_costs
+from wheelplan.steering import Path, SteeringFunction
+
+#: rounds in a row without a gain that end the search; poses sampled a round; the cheapest of them tried
+STALL, BATCH, TRIED = 1000, 64, 4
+#: the share of rounds whose join starts at the path's start (or ends at its goal): a start's or goal's turn can
+#: only change there
+END_SHARE = 0.2
+#: the share of sampled poses turned about (the other gear); the scales of the perturbation, log-uniform (m, rad)
+TURNED, XY_SCALE, HEADING_SCALE = 0.15, (0.0005, 0.5), (0.0005, 1.0)
+#: poses along the path at the start, about one per this share of its length
+POSES = 64
+
+
+def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world: CollisionWorld,
+              rng: np.random.Generator, deadline: float = math.inf, stall: int | None = None) -> tuple[list[tuple], list[Path]]:
+    """The same start and goal, never a costlier path (the legs are the steering paths between the poses)."""
+    stall = STALL if stall is None else stall
+    given = list(states), list(legs)
+    sampled = SampledRefusal(sf, world)
+    spacing = max(sum(p.length for p in legs) / POSES, 1e-3)
+    states, legs, _ = densified(*given, sf, world, spacing, deadline)
+    costs = list(leg_costs(legs))
+    gained = False
+    stale = 0
+    while stale < stall and len(states) > 2 and time.perf_counter() < deadline:
+        stale += 1
+        n = len(states)
+        i = 0 if rng.random() < END_SHARE else int(rng.integers(0, n - 2))
+        j = n - 1 if rng.random() < END_SHARE else int(rng.integers(i + 2, n))
+        base = np.asarray(states[int(rng.integers(i + 1, j))])
+        sxy = math.exp(rng.uniform(*np.log(XY_SCALE)))
+        sth = math.exp(rng.uniform(*np.log(HEADING_SCALE)))
+        via = np.empty((BATCH, 3))
+        via[:, :2] = base[:2] + rng.normal(0.0, sxy, (BATCH, 2))
+        via[:, 2] = base[2] + rng.normal(0.0, sth, BATCH) + math.pi * (rng.random(BATCH) < TURNED)
+        via[:, 2] = (via[:, 2] + math.pi) % (2 * math.pi) - math.pi
+        qi, qj = np.asarray(states[i]), np.asarray(states[j])
+        cost = sf.distance_many(qi, via) + sf.distance_many(via, qj)
+        old = math.fsum(costs[i:j])
+        for k in np.argsort(cost)[:TRIED]:
+            if cost[k] >= old - 1e-9 * max(1.0, old):
+                break
+            s = tuple(float(v) for v in via[k])
+            if sampled.refuses(states[i], s) or sampled.refuses(s, states[j]):
+                continue
+            a, b = sf.path(states[i], s), sf.path(s, states[j])
+            if world.path_free(a) and world.path_free(b):
+                new, new_legs, _ = densified([states[i], s, states[j]], [a, b], sf, world, spacing, deadline)
+                states = states[:i] + new + states[j + 1:]
+                legs = legs[:i] + new_legs + legs[j:]
+                costs = costs[:i] + list(leg_costs(new_legs)) + costs[j:]
+                stale, gained = 0, True
+                break
+    return (states, legs) if gained else given
+
