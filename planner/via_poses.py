@@ -22,24 +22,29 @@ from wheelplan.maps.refusal import SampledRefusal
 from wheelplan.planner.shortcut import densified, leg_costs
 from wheelplan.steering import Path, SteeringFunction
 
-#: rounds in a row without a gain that end the search; poses sampled a round; the cheapest of them tried
+#: rounds in a row without a gain that end the search; poses sampled a round; the cheapest of them tried.  On
+#: tb3_sandbox, depot and Denver_1_256 (95 problems, bench/lattice.py's) the plans at or below BITstar's (10 s)
+#: were 71 without via poses, 78 with perturbations of at least 5 mm and 5 mrad and 82 with 0.5 mm and 0.5 mrad
+#: (1,000 rounds), at a median planning time of 0.6 - 2.7 s a map and robot instead of 0.3 - 0.6 s
 STALL, BATCH, TRIED = 1000, 64, 4
 #: the share of rounds whose join starts at the path's start (or ends at its goal): a start's or goal's turn can
 #: only change there
 END_SHARE = 0.2
 #: the share of sampled poses turned about (the other gear); the scales of the perturbation, log-uniform (m, rad)
 TURNED, XY_SCALE, HEADING_SCALE = 0.15, (0.0005, 0.5), (0.0005, 1.0)
-#: poses along the path at the start, about one per this share of its length
+#: poses along the path to start from: about this many, evenly spaced (each leg split where its pieces are free)
 POSES = 64
 
 
 def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world: CollisionWorld,
               rng: np.random.Generator, deadline: float = math.inf, stall: int | None = None) -> tuple[list[tuple], list[Path]]:
-    """The same start and goal, never a costlier path (the legs are the steering paths between the poses)."""
+    """The same start and goal, never a costlier path, its legs the steering paths between its poses (or
+    ``legs`` as given, where nothing gained); ``deadline``: time.perf_counter() seconds."""
     stall = STALL if stall is None else stall
     given = list(states), list(legs)
     sampled = SampledRefusal(sf, world)
     spacing = max(sum(p.length for p in legs) / POSES, 1e-3)
+    xy_scale = np.log(XY_SCALE)
     states, legs, _ = densified(*given, sf, world, spacing, deadline)
     costs = list(leg_costs(legs))
     gained = False
@@ -50,7 +55,7 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
         i = 0 if rng.random() < END_SHARE else int(rng.integers(0, n - 2))
         j = n - 1 if rng.random() < END_SHARE else int(rng.integers(i + 2, n))
         base = np.asarray(states[int(rng.integers(i + 1, j))])
-        sxy = math.exp(rng.uniform(*np.log(XY_SCALE)))
+        sxy = math.exp(rng.uniform(*xy_scale))
         sth = math.exp(rng.uniform(*np.log(HEADING_SCALE)))
         via = np.empty((BATCH, 3))
         via[:, :2] = base[:2] + rng.normal(0.0, sxy, (BATCH, 2))
