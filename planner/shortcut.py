@@ -94,6 +94,14 @@ def _refined(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, wo
     return states, list(legs), checks
 
 
+def merged(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, world: CollisionWorld,
+           deadline: float = float("inf")) -> tuple[list[tuple], list[Path]]:
+    """The same path (its cost no higher by more than round-off) in as few legs as farthest joins that cost no
+    more make of it: pieces of one motion become one leg again."""
+    states, legs, _ = _farthest_joins(states, legs, sf, world, SampledRefusal(sf, world), deadline, merge=True)
+    return states, legs
+
+
 def densified(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, world: CollisionWorld,
                spacing: float, deadline: float) -> tuple[list[tuple], list[Path], int]:
     """The same path with poses every ``spacing`` m or so along each leg as waypoints, each piece the steering
@@ -123,8 +131,9 @@ def densified(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, w
 
 
 def _farthest_joins(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, world: CollisionWorld,
-                    sampled: SampledRefusal, deadline: float) -> tuple[list[tuple], list[Path], int]:
-    """The deterministic pass of :func:`shortcut`.  One pass is all it takes: a pair the pass went by
+                    sampled: SampledRefusal, deadline: float, merge: bool = False) -> tuple[list[tuple], list[Path], int]:
+    """The deterministic pass of :func:`shortcut` (``merge``: joins that cost no more, not only those that gain,
+    to make one leg of pieces of one motion).  One pass is all it takes: a pair the pass went by
     (from a kept pose, every later pose beyond the one it jumped to) was refused by samples, failed the
     exact check, or was no cheaper direct than through the poses between, and a second pass would find
     the same of it (the poses between only get cheaper to go through)."""
@@ -132,6 +141,8 @@ def _farthest_joins(states: list[tuple], legs: Sequence[Path], sf: SteeringFunct
     if n <= 2:
         return states, list(legs), 0
     prefix = np.concatenate([[0.0], np.cumsum(leg_costs(legs))])
+    # a join must gain, or with ``merge`` cost no more (by round-off): one motion for pieces that make one
+    slack = 1e-12 * max(1.0, prefix[-1]) if merge else -1e-9
     arr = np.array(states)
     out, out_legs = [states[0]], []
     checks = 0
@@ -145,7 +156,7 @@ def _farthest_joins(states: list[tuple], legs: Sequence[Path], sf: SteeringFunct
         # the farthest later pose the direct path to which is cheaper and not refused by samples
         wanted = np.zeros(n, dtype=bool)
         if i + 2 < n:
-            wanted[i + 2:] = sf.distance_many(arr[i], arr[i + 2:]) < prefix[i + 2:] - prefix[i] - 1e-9
+            wanted[i + 2:] = sf.distance_many(arr[i], arr[i + 2:]) < prefix[i + 2:] - prefix[i] + slack
         j = n
         while time.perf_counter() < deadline:
             j = sampled.last_unrefused(arr[i], arr, wanted, i + 2, j)

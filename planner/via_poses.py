@@ -19,7 +19,7 @@ import numpy as np
 
 from wheelplan.maps.collision import CollisionWorld
 from wheelplan.maps.refusal import SampledRefusal
-from wheelplan.planner.shortcut import densified, leg_costs
+from wheelplan.planner.shortcut import densified, leg_costs, merged
 from wheelplan.steering import Path, SteeringFunction
 
 #: rounds in a row without a gain that end the search; poses sampled a round; the cheapest of them tried.  On
@@ -27,6 +27,9 @@ from wheelplan.steering import Path, SteeringFunction
 #: were 71 without via poses, 78 with perturbations of at least 5 mm and 5 mrad and 82 with 0.5 mm and 0.5 mrad
 #: (1,000 rounds), at a median planning time of 0.6 - 2.7 s a map and robot instead of 0.3 - 0.6 s
 STALL, BATCH, TRIED = 1000, 64, 4
+#: a round gains (and the count of rounds without a gain starts again) when it lowers the cost by more than this
+#: share of it; smaller gains are kept all the same
+STALL_GAIN = 1e-6
 #: the share of rounds whose join starts at the path's start (or ends at its goal): a start's or goal's turn can
 #: only change there
 END_SHARE = 0.2
@@ -47,6 +50,7 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
     xy_scale = np.log(XY_SCALE)
     states, legs, _ = densified(*given, sf, world, spacing, deadline)
     costs = list(leg_costs(legs))
+    least = STALL_GAIN * max(1.0, math.fsum(costs))
     gained = False
     stale = 0
     while stale < stall and len(states) > 2 and time.perf_counter() < deadline:
@@ -76,7 +80,10 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
                 states = states[:i] + new + states[j + 1:]
                 legs = legs[:i] + new_legs + legs[j:]
                 costs = costs[:i] + list(leg_costs(new_legs)) + costs[j:]
-                stale, gained = 0, True
+                if old - cost[k] > least:
+                    stale = 0
+                gained = True
                 break
-    return (states, legs) if gained else given
+    # the pieces the poses were taken from, and those the joins were split into, made whole again
+    return merged(states, legs, sf, world, deadline) if gained else given
 

@@ -16,10 +16,12 @@ def test_the_readme_python_blocks_run_and_plan_as_they_say(monkeypatch):
         exec(compile(block, "README.md", "exec"), scope)
     result = scope["result"]
     assert result.status == "exact", result.reason
-    assert round(result.path.cost, 2) == 20.31 and result.path.cusps == 1  # as the README's comment says
+    # as the README's comments say (the plan's last pass, via poses, goes on until it stops gaining or the limit
+    # comes, so the cost depends a little on the machine's speed)
+    assert 20.2 <= result.path.cost <= 20.32 and result.path.cusps == 1
     sim = scope["sim"]  # the "Following a plan" block
-    assert round(scope["traj"].duration, 2) == 26.17
+    assert 26.0 <= scope["traj"].duration <= 26.2
     err = sim.tracking_error()["position"]
-    assert round(err["max"], 3) == 0.224 and round(err["final"] * 1000) == 3
-    assert round(sim.odometry_drift()["final"] * 1000) == 3
+    assert round(err["max"], 3) == 0.224 and 2 <= err["final"] * 1000 <= 4  # the initial offset (0.2, 0.1) at first
+    assert 2 <= sim.odometry_drift()["final"] * 1000 <= 4
     assert sim.collision_free is False and round(sim.first_contact[0], 1) == 6.8
