@@ -103,20 +103,23 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
     found: Found = search_of(problem.planner)(problem, ctx)
     if not found.states:
         return done(found.outcome or Outcome.FAILED, found.reason)
-    exact, path, legs, before = _polished(found.states, found.legs, problem, sf, world, stats, ctx.deadline)
+    # the polish ends a little before the limit: its last exact check, and the certification of a path it made,
+    # take time it cannot cut
+    polish_deadline = ctx.deadline - min(CERTIFY_RESERVE * problem.time_limit, CERTIFY_RESERVE_MAX)
+    exact, path, legs, before = _polished(found.states, found.legs, problem, sf, world, stats, polish_deadline)
     # other plans the search found on the way (the anytime lattice's earlier ones) can shortcut to a cheaper path
     # than its best: each is polished the same way while time is left, and the cheapest kept
     for other_states, other_legs in found.alternatives[:ALTERNATIVES]:
-        if time.perf_counter() >= ctx.deadline:
+        if time.perf_counter() >= polish_deadline:
             break
-        other = _polished(other_states, other_legs, problem, sf, world, stats, ctx.deadline)
+        other = _polished(other_states, other_legs, problem, sf, world, stats, polish_deadline)
         if other[0] >= exact and other[1].cost < path.cost - 1e-9 * max(1.0, path.cost):
             exact, path, legs = other[0], other[1], other[2]
-    if _anytime(problem) and sf.gear_change_penalty == 0 and time.perf_counter() < ctx.deadline:
+    if _anytime(problem) and sf.gear_change_penalty == 0 and time.perf_counter() < polish_deadline:
         # the lattice's discretization shows in its plan after shortcutting too (its gears, cusps and where it
         # turns): poses off the path, sampled until they stop gaining or the limit comes (the anytime contract)
         states = [legs[0].start] + [leg.end for leg in legs]
-        _, via_legs = via_poses(states, legs, sf, world, np.random.default_rng(problem.seed), ctx.deadline)
+        _, via_legs = via_poses(states, legs, sf, world, np.random.default_rng(problem.seed), polish_deadline)
         via = concatenate(via_legs)
         if via.cost < path.cost - 1e-9 * max(1.0, path.cost):
             path = via
@@ -129,6 +132,10 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
     return done(Outcome.APPROXIMATE, f"{problem.planner} reached {tuple(round(v, 3) for v in path.end)}, "
                                      f"not the goal, in {problem.time_limit:g} s", path)
 
+
+#: the share of the time limit (at most CERTIFY_RESERVE_MAX s) the polish leaves before it: at a 0.5 s limit on
+#: tb3_sandbox the via poses' last exact check ended up to 49 ms past their deadline, and a certification took 31 ms
+CERTIFY_RESERVE, CERTIFY_RESERVE_MAX = 0.05, 0.05
 
 #: the search's other plans polished besides its best, most recent first (all of the anytime lattice's, as a rule: on
 #: tb3_sandbox they brought the plans at or below BITstar's from 6 to 11 of 18 for the diff drive and from 10 to 11

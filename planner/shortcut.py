@@ -118,8 +118,8 @@ def densified(states: list[tuple], legs: Sequence[Path], sf: SteeringFunction, w
             pieces = [sf.path(tuple(a), tuple(b)) for a, b in zip(q[:-1], q[1:])]
             checks += len(pieces)
             if sum(p.cost for p in pieces) > leg.cost + 1e-9 * max(1.0, leg.cost) or \
-                    not all(world.path_free(p) for p in pieces):
-                pieces = None
+                    not all(time.perf_counter() < deadline and world.path_free(p) for p in pieces):
+                pieces = None  # (at the deadline the leg stays whole: a long leg's pieces take many checks)
         if pieces is None:
             out.append(states[i + 1])
             out_legs.append(leg)

@@ -69,7 +69,7 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
         cost = sf.distance_many(qi, via) + sf.distance_many(via, qj)
         old = math.fsum(costs[i:j])
         for k in np.argsort(cost)[:TRIED]:
-            if cost[k] >= old - 1e-9 * max(1.0, old):
+            if cost[k] >= old - 1e-9 * max(1.0, old) or time.perf_counter() >= deadline:
                 break
             s = tuple(float(v) for v in via[k])
             if sampled.refuses(states[i], s) or sampled.refuses(s, states[j]):
