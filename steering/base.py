@@ -101,7 +101,7 @@ def _pose_array(q, name: str) -> np.ndarray:
         a = a.reshape(1, -1)
     if a.ndim != 2 or a.shape[1] != 3:
         raise SteeringError(f"{name} must have shape (N, 3), got {np.shape(q)}")
-    return a
+    return np.ascontiguousarray(a)  # one layout: the kernel the warm-up loaded, never one compiled in a plan
 
 
 def _checked(a: np.ndarray, n: int, name: str) -> np.ndarray:
