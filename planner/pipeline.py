@@ -7,8 +7,8 @@ between waypoints when that is not the steering function's own (lattice
 primitives).  Everything else is here, the same for all of them: the start
 and goal are checked, the direct steering path is tried first, the waypoints
 are joined by exact steering paths, optionally smoothed by recursive subdivision, shortcut (never worse),
-and the whole path is certified by the exact continuous check before it is
-returned.  Runs in a worker process (wheelplan.planner.pool_client), or in the caller's.
+the anytime lattice's plan made cheaper by via poses (planner.via_poses), and the whole path is certified by
+the exact continuous check before it is returned.  Runs in a worker process (wheelplan.planner.pool_client), or in the caller's.
 """
 
 from __future__ import annotations
@@ -184,6 +184,7 @@ VIA_POSES = True
 
 def _anytime(problem: Problem) -> bool:
     return VIA_POSES and problem.planner == "lattice" and problem.heuristic_weight == 1.0
+
 
 #: poses every SUBDIVISION_STEP m along the shortcut path are the last pass's reference
 LAST_SUBDIVISION, SUBDIVISION_STEP = True, 0.05

@@ -19,6 +19,7 @@ from wheelplan.planner.pipeline import plan
 from wheelplan.planner.problem import Problem
 from wheelplan.planner.grid_route import reference_path
 from wheelplan.planner.robot import Robot
+from wheelplan.planner.via_poses import via_poses
 from wheelplan.steering import MODELS
 
 
@@ -48,8 +49,15 @@ def _lattice_warm_up() -> None:
     """The lattice planner's kernels: a tiny plan, a sweep, a table growth."""
     occ = np.zeros((24, 24), dtype=bool)
     occ[8:16, 12] = True
-    plan(Problem(Map.from_grid(occ, 0.1), Robot("reeds-shepp", {"turning_radius": 0.3}, Footprint.box(0.3, 0.2)),
-                 (0.5, 1.2, 0.0), (2.0, 1.2, 0.0), planner="lattice", time_limit=5.0, headings=8))
+    m = Map.from_grid(occ, 0.1)
+    robot = Robot("reeds-shepp", {"turning_radius": 0.3}, Footprint.box(0.3, 0.2))
+    # a fixed weight: the same kernels as the anytime search, without the via poses' second of rounds (a warm
+    # process that takes it keeps the first command waiting); those rounds' few, after it
+    plan(Problem(m, robot, (0.5, 1.2, 0.0), (2.0, 1.2, 0.0), planner="lattice", time_limit=5.0, headings=8,
+                 heuristic_weight=1.5))
+    sf, states = robot.steering, [(0.5, 0.5, 0.0), (1.2, 2.0, 1.0), (2.0, 0.5, 0.0)]
+    via_poses(states, [sf.path(a, b) for a, b in zip(states, states[1:])], sf, CollisionWorld(m, robot.footprint),
+              np.random.default_rng(1), stall=5)
     pieces, counts = pack_pieces(Footprint.box(0.3, 0.2))
     _sweep(np.zeros((2, 3)), 0.01, pieces, counts, -1.0, 0.1, 4)
     keys = np.full(4, -1, np.int64)
