@@ -119,7 +119,8 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
         # the lattice's discretization shows in its plan after shortcutting too (its gears, cusps and where it
         # turns): poses off the path, sampled until they stop gaining or the limit comes (the anytime contract)
         states = [legs[0].start] + [leg.end for leg in legs]
-        _, via_legs = via_poses(states, legs, sf, world, np.random.default_rng(problem.seed), polish_deadline)
+        _, via_legs = via_poses(states, legs, sf, world, np.random.default_rng(problem.seed), polish_deadline,
+                                cancel=cancel)
         via = concatenate(via_legs)
         if via.cost < path.cost - 1e-9 * max(1.0, path.cost):
             path = via

@@ -13,6 +13,7 @@ until STALL rounds in a row gain nothing or the deadline comes.
 from __future__ import annotations
 
 import math
+import threading
 import time
 
 import numpy as np
@@ -41,9 +42,11 @@ POSES = 64
 
 
 def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world: CollisionWorld,
-              rng: np.random.Generator, deadline: float = math.inf, stall: int | None = None) -> tuple[list[tuple], list[Path]]:
+              rng: np.random.Generator, deadline: float = math.inf, stall: int | None = None,
+              cancel: threading.Event | None = None) -> tuple[list[tuple], list[Path]]:
     """The same start and goal, never a costlier path, its legs the steering paths between its poses (or
-    ``legs`` as given, where nothing gained); ``deadline``: time.perf_counter() seconds."""
+    ``legs`` as given, where nothing gained); ``deadline``: time.perf_counter() seconds; ``cancel``: when set, the
+    rounds stop (a cancelled plan's worker is free at once, not at its limit)."""
     stall = STALL if stall is None else stall
     given = list(states), list(legs)
     sampled = SampledRefusal(sf, world)
@@ -54,7 +57,7 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
     least = STALL_GAIN * max(1.0, math.fsum(costs))
     gained = False
     stale = 0
-    while stale < stall and len(states) > 2 and time.perf_counter() < deadline:
+    while stale < stall and len(states) > 2 and time.perf_counter() < deadline and not (cancel and cancel.is_set()):
         stale += 1
         n = len(states)
         i = 0 if rng.random() < END_SHARE else int(rng.integers(0, n - 2))
