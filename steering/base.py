@@ -10,6 +10,7 @@ import math
 from abc import ABC, abstractmethod
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 
 if TYPE_CHECKING:
@@ -71,8 +72,27 @@ def as_pose(q, name: str = "pose") -> tuple[float, float, float]:
     return (x, y, wrap_angle(th))
 
 
-def as_poses(q, name: str = "poses") -> np.ndarray:
-    """``q`` as a float64 (N, 3) array with theta wrapped; a single pose becomes (1, 3)."""
+@numba.njit(cache=True)
+def _checked_poses(a: np.ndarray, n: int) -> tuple[np.ndarray, int]:
+    """(n, 3) copies of the rows of ``a`` (one row repeated when ``a`` has one), theta wrapped as
+    :func:`wrap_angle` does; and the first row with a value not finite, or -1.  One pass: the planners' hot
+    loops call the steering functions' batched distances with short arrays, where numpy's checks cost more than
+    the distances."""
+    out = np.empty((n, 3))
+    for i in range(a.shape[0]):
+        x, y, th = a[i, 0], a[i, 1], a[i, 2]
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th)):
+            return out, i
+        if not (-math.pi <= th < math.pi):
+            th = (th + math.pi) % TWO_PI - math.pi
+        out[i, 0], out[i, 1], out[i, 2] = x, y, th
+    if a.shape[0] == 1:
+        for i in range(1, n):
+            out[i, 0], out[i, 1], out[i, 2] = out[0, 0], out[0, 1], out[0, 2]
+    return out, -1
+
+
+def _pose_array(q, name: str) -> np.ndarray:
     try:
         a = np.asarray(q, dtype=np.float64)
     except (TypeError, ValueError):
@@ -81,25 +101,29 @@ def as_poses(q, name: str = "poses") -> np.ndarray:
         a = a.reshape(1, -1)
     if a.ndim != 2 or a.shape[1] != 3:
         raise SteeringError(f"{name} must have shape (N, 3), got {np.shape(q)}")
-    if not np.isfinite(a).all():
-        bad = int(np.argwhere(~np.isfinite(a))[0, 0])
+    return np.ascontiguousarray(a)  # one layout: the kernel the warm-up loaded, never one compiled in a plan
+
+
+def _checked(a: np.ndarray, n: int, name: str) -> np.ndarray:
+    out, bad = _checked_poses(a, n)
+    if bad >= 0:
         raise SteeringError(f"{name}[{bad}] is not finite: {a[bad].tolist()}")
-    out = a.copy()
-    out[:, 2] = wrap_angles(out[:, 2])
     return out
+
+
+def as_poses(q, name: str = "poses") -> np.ndarray:
+    """``q`` as a float64 (N, 3) array with theta wrapped; a single pose becomes (1, 3)."""
+    a = _pose_array(q, name)
+    return _checked(a, len(a), name)
 
 
 def pose_pairs(q0, q1) -> tuple[np.ndarray, np.ndarray]:
     """Two pose arrays broadcast to a common (N, 3) shape (one side may be a single pose)."""
-    a, b = as_poses(q0, "Q0"), as_poses(q1, "Q1")
-    if len(a) != len(b):
-        if len(a) == 1:
-            a = np.broadcast_to(a, b.shape)
-        elif len(b) == 1:
-            b = np.broadcast_to(b, a.shape)
-        else:
-            raise SteeringError(f"Q0 and Q1 must have the same length, got {len(a)} and {len(b)}")
-    return np.ascontiguousarray(a), np.ascontiguousarray(b)
+    a, b = _pose_array(q0, "Q0"), _pose_array(q1, "Q1")
+    if len(a) != len(b) and len(a) != 1 and len(b) != 1:
+        raise SteeringError(f"Q0 and Q1 must have the same length, got {len(a)} and {len(b)}")
+    n = max(len(a), len(b))
+    return _checked(a, n, "Q0"), _checked(b, n, "Q1")
 
 
 class SteeringFunction(ABC):
