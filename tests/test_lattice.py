@@ -576,8 +576,8 @@ def test_a_search_hands_on_its_arrays_zeroed_and_the_next_plans_as_from_fresh_on
             found = LS.search(p, Context(sf, world, Stats(), Termination(1e18)))
             assert found.reason == ""
             states, legs = found.states, found.legs
-            d2, pool2, seen2, lut, filled = LS._SPARE[(len(s.seen2), len(s.lut))]
-            assert not seen2.any() and not lut.any()  # handed on as zero as fresh pages
+            d2, pool2, seen2, lut, pages = LS._SPARE[(len(s.seen2), len(s.lut))]
+            assert not seen2.any() and not lut.any() and not pages.any()  # handed on as zero as fresh pages
             out.append((states, [p.cost for p in legs]))
         return out
 

@@ -187,10 +187,10 @@ def lut_index(jx, jy, k, nx, H, win, gcx, gcy):
 
 @numba.njit(cache=True)
 def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, s2, d2, pool2, seen2, head2, state,
-            slack, unit, code, kp, goal, win, lut, filled, gcx, gcy, raw, bk, bl, spin, val):
+            slack, unit, code, kp, goal, win, lut, pages, gcx, gcy, raw, bk, bl, spin, val):
     """The heuristic of lattice state (column jx, row jy, heading k): the largest of the lower bounds
-    of the module text (the steering cost computed and kept in ``lut`` if it is not yet, its entry logged
-    in ``filled``: :func:`lut_fill`), inf when the goal is out of reach.  The search's loop does the same in
+    of the module text (the steering cost computed and kept in ``lut`` if it is not yet, its page marked
+    in ``pages``: :func:`lut_fill`), inf when the goal is out of reach.  The search's loop does the same in
     line."""
     x, y = ox + (jx + 0.5) * res, oy + (jy + 0.5) * res
     h = cheap_h(h2_query(free2, nx2, res * s2, d2, pool2, seen2, head2, state, h2_cell(jx, jy, nx2, s2)), x, y,
@@ -200,20 +200,23 @@ def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, s2, d2, pool2, 
         return h
     if lut[li] == 0.0:
         lut_fill(lut, li, steer_bound(code, kp, x, y, headings[k], goal[0], goal[1], goal[2], raw, bk, bl, spin, val),
-              filled, state)
+              pages, state)
     return max(h, lut[li])
 
 
+#: entries of the steering-cost table to a page of its memory (4 KiB of float32), the unit in which a search
+#: marks what it wrote, so that the table is made zero again by clearing those pages only
+LUT_PAGE = 1024
+
+
 @numba.njit(cache=True, inline="always")
-def lut_fill(lut, li, bound, filled, state):
-    """Keep the steering-cost bound of ``lut`` entry li (:func:`_kept`) and log li in ``filled`` (its first
-    state[0].filled entries, while they fit: state[0].filled counts on), so the table can be made zero again by
-    clearing those entries only (planner.lattice.search reuses it)."""
+def lut_fill(lut, li, bound, pages, state):
+    """Keep the steering-cost bound of ``lut`` entry li (:func:`_kept`), mark its page (LUT_PAGE entries) in
+    ``pages`` and count it in state[0].filled, so that the table can be made zero again by clearing the pages
+    written only (planner.lattice.search reuses it)."""
     lut[li] = _kept(bound)
-    n = state[0].filled
-    if n < filled.shape[0]:
-        filled[n] = li
-    state[0].filled = n + 1
+    pages[li // LUT_PAGE] = 1
+    state[0].filled += 1
 
 
 @numba.njit(cache=True, inline="always")

@@ -40,7 +40,7 @@ def run(keys, g, par, prim, hv, ep, hf, hg, hk, inc, state,
         occ, clear, nx, ny, H, G, res, ox, oy, headings,
         hptr, pdx, pdy, pend, pcost, pdir, pbox, sptr, scells, dptr, dcells, drad, gear_penalty,
         free2, nx2, s2, d2, pool2, seen2, head2, slack, unit,
-        code, kp, goal, tol_pos, tol_head, win, lut, filled, gcx, gcy,
+        code, kp, goal, tol_pos, tol_head, win, lut, pages, gcx, gcy,
         chunk, analytic, bounds, pieces, counts, radius, masks, mcounts, reach, prefilter):
     """Expand states until the open list is empty (EMPTY) or no open state's f can improve on the goal
     (DONE): one iteration of ARA*, whose weight and number are ``state.weight`` and ``state.epoch``; or
@@ -93,7 +93,7 @@ def run(keys, g, par, prim, hv, ep, hf, hg, hk, inc, state,
         if li >= 0 and hf_full < INF:
             if lut[li] == 0.0:
                 lut_fill(lut, li, steer_bound(code, kp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val),
-                      filled, state)
+                      pages, state)
             hf_full = max(hf_full, lut[li])
         hv[s] = max(hv[s], hf_full)
         if gp + w * hf_full > f + 1e-12:

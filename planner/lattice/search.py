@@ -70,9 +70,6 @@ LUT_CAP = 16_000_000
 #: search is most of a first plan's work (a block half the size made the first plan on a 4-million-cell
 #: map twice as slow, at the same cost at the limit; docs/benchmarks.md)
 H2_BLOCK = 1.0
-#: the steering-cost table's entries a search logs as it fills them; a search that fills more hands no arrays
-#: on (:meth:`_Search.release`)
-FILL_LOG = 1 << 16
 #: the last search's arrays, made zero again, for the next one of the same sizes (a warm worker plans job after
 #: job, and fresh zeroed pages cost a fault each where a search first touches them); at most one set is kept
 _SPARE: dict = {}
@@ -90,12 +87,14 @@ def zero_pages(n: int, dtype) -> np.ndarray:
 
 def _arrays(n2: int, nlut: int) -> tuple:
     """A search's zeroed arrays: the grid search's d2 and seen2 (n2 each) and its open list's pool
-    (heuristic.pool_size), the steering-cost table (nlut) and its fill log: the last search's if it had these
-    sizes (:meth:`_Search.release`), else fresh pages (the pool's are touched only as far as it is used)."""
-    kit = _SPARE.pop((n2, nlut), None)
+    (heuristic.pool_size), the steering-cost table (nlut entries, rounded up to whole heuristic.LUT_PAGE pages)
+    and the marks of its pages written: the last search's if it had these sizes (:meth:`_Search.release`),
+    else fresh pages (the pool's and the table's are touched only as far as they are used)."""
+    npages = -(-nlut // H.LUT_PAGE)
+    kit = _SPARE.pop((n2, npages * H.LUT_PAGE), None)
     if kit is None:
         kit = (zero_pages(n2, np.int32), zero_pages(H.pool_size(n2), np.int32), zero_pages(n2, np.int32),
-               zero_pages(nlut, np.float32), np.empty(FILL_LOG, np.int64))
+               zero_pages(npages * H.LUT_PAGE, np.float32), np.zeros(npages, np.uint8))
     return kit
 
 
@@ -163,7 +162,7 @@ class _Search:
         else:
             self.win = int((math.sqrt(LUT_CAP / self.H) - 1) // 2)
             nlut = (2 * self.win + 1) ** 2 * self.H
-        self.d2, self.pool2, self.seen2, self.lut, self.filled = _arrays(len(self.free2), nlut)
+        self.d2, self.pool2, self.seen2, self.lut, self.pages = _arrays(len(self.free2), nlut)
         self.head2 = np.empty(H.H2_RING + 1, np.int32)
         self.state = S.new_state()  # the search's counters (planner.lattice.state)
         goal = problem.goal
@@ -216,7 +215,7 @@ class _Search:
         iy, ix = divmod(key // (self.G * self.H), self.nx)
         return float(H.state_h(ix, iy, k, self.nx, self.H, self.res, self.ox, self.oy, self.headings, self.free2,
                                self.nx2, self.block, self.d2, self.pool2, self.seen2, self.head2, self.state, self.slack, self.unit,
-                               self.code, self.kp, self.goal, self.win, self.lut, self.filled, self.gcx, self.gcy, np.zeros(5),
+                               self.code, self.kp, self.goal, self.win, self.lut, self.pages, self.gcx, self.gcy, np.zeros(5),
                                np.zeros(5), np.zeros(5), np.zeros(4, dtype=np.bool_), np.zeros(4)))
 
     def start_edges(self) -> str:
@@ -396,7 +395,7 @@ class _Search:
                      self.gear_penalty, self.free2, self.nx2, self.block, self.d2, self.pool2, self.seen2, self.head2,
                      self.slack, self.unit, self.code, self.kp, self.goal,
                      self.problem.goal_tolerance[0], self.problem.goal_tolerance[1],
-                     self.win, self.lut, self.filled, self.gcx, self.gcy, CHUNK, analytic,
+                     self.win, self.lut, self.pages, self.gcx, self.gcy, CHUNK, analytic,
                      *self.refusal.kernel_args())
 
     def try_analytic(self) -> None:
@@ -443,14 +442,15 @@ class _Search:
 
     def release(self) -> None:
         """Hand this search's arrays on to the next search of the same sizes, made zero again (the grid
-        search's states, and the steering-cost table's entries it logged), unless the log overflowed."""
-        n = int(self.state["filled"][0])
-        if n > len(self.filled):
-            return
-        self.lut[self.filled[:n]] = 0.0
+        search's states, and the pages of the steering-cost table it wrote): a fresh page costs a fault where a
+        search first touches it, which made maze512's first plans twice as slow (docs/lattice.md, Memory),
+        while zeroing the pages written costs at most a memset of the table (under 1.1 ms there)."""
+        written = np.flatnonzero(self.pages)
+        self.lut.reshape(-1, H.LUT_PAGE)[written] = 0.0
+        self.pages[written] = 0
         self.seen2[:] = H.UNSEEN  # d2 and pool2 are read only where seen2 says a cell was seen
         _SPARE.clear()
-        _SPARE[(len(self.seen2), len(self.lut))] = (self.d2, self.pool2, self.seen2, self.lut, self.filled)
+        _SPARE[(len(self.seen2), len(self.lut))] = (self.d2, self.pool2, self.seen2, self.lut, self.pages)
 
     def plan(self) -> tuple:
         """The plan in hand, as the lattice's keys and primitives (Q.chain's, goal first) and the analytic
