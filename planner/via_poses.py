@@ -22,6 +22,7 @@ from wheelplan.maps.collision import CollisionWorld
 from wheelplan.maps.refusal import SampledRefusal
 from wheelplan.planner.shortcut import densified, leg_costs, merged
 from wheelplan.steering import Path, SteeringFunction
+from wheelplan.steering.path import concatenate
 
 #: rounds in a row without a gain that end the search; poses sampled a round; the cheapest of them tried.  On
 #: tb3_sandbox, depot and Denver_1_256 (95 problems, bench/lattice.py's) the plans at or below BITstar's (10 s)
@@ -39,6 +40,9 @@ END_SHARE = 0.2
 TURNED, XY_SCALE, HEADING_SCALE = 0.15, (0.0005, 0.5), (0.0005, 1.0)
 #: poses along the path to start from: about this many, evenly spaced (each leg split where its pieces are free)
 POSES = 64
+#: the share of the cost a via pose must gain to add gear changes: the README's plan once came back with a wiggle of
+#: two cusps a fraction of a millimetre long for no gain in its first four digits, which is no better a plan for a robot
+CUSP_GAIN = 1e-4
 
 
 def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world: CollisionWorld,
@@ -55,6 +59,7 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
     states, legs, _ = densified(*given, sf, world, spacing, deadline)
     costs = list(leg_costs(legs))
     least = STALL_GAIN * max(1.0, math.fsum(costs))
+    cusp_gain = CUSP_GAIN * max(1.0, math.fsum(costs))
     gained = False
     stale = 0
     while stale < stall and len(states) > 2 and time.perf_counter() < deadline and not (cancel and cancel.is_set()):
@@ -79,6 +84,9 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
             if sampled.refuses(states[i], s) or sampled.refuses(s, states[j]):
                 continue
             a, b = sf.path(states[i], s), sf.path(s, states[j])
+            if old - cost[k] <= cusp_gain and _cusps(legs[max(i - 1, 0):i] + [a, b] + legs[j:j + 1]) > \
+                    _cusps(legs[max(i - 1, 0):j + 1]):
+                continue
             if world.path_free(a) and world.path_free(b):
                 new, new_legs, _ = densified([states[i], s, states[j]], [a, b], sf, world, spacing, deadline)
                 states = states[:i] + new + states[j + 1:]
@@ -91,3 +99,7 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
     # the pieces the poses were taken from, and those the joins were split into, made whole again
     return merged(states, legs, sf, world, deadline) if gained else given
 
+
+def _cusps(legs: list[Path]) -> int:
+    # the gear changes within and between consecutive legs
+    return concatenate(legs).cusps
