@@ -22,8 +22,8 @@ def test_the_readme_python_blocks_run_and_plan_as_they_say(monkeypatch):
     sim = scope["sim"]  # the "Following a plan" block
     assert 26.0 <= scope["traj"].duration <= 26.2
     err = sim.tracking_error()["position"]
-    # the initial offset (0.2, 0.1) at first; at the end millimetres, which vary with the plan (0.6 to 2.7 mm over
-    # three runs on one machine, both figures)
+    # the initial offset (0.2, 0.1) at first; at the end millimetres, which vary with the plan (0.6 to 3.5 mm over
+    # six runs on one machine, both figures)
     assert round(err["max"], 3) == 0.224 and err["final"] * 1000 < 5
     assert sim.odometry_drift()["final"] * 1000 < 5
     assert sim.collision_free is False and round(sim.first_contact[0], 1) == 6.8
