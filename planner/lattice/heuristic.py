@@ -200,7 +200,7 @@ def state_h(jx, jy, k, nx, H, res, ox, oy, headings, free2, nx2, s2, d2, pool2, 
         return h
     if lut[li] == 0.0:
         lut_fill(lut, li, steer_bound(code, kp, x, y, headings[k], goal[0], goal[1], goal[2], raw, bk, bl, spin, val),
-              pages, state)
+              pages)
     return max(h, lut[li])
 
 
@@ -210,13 +210,12 @@ LUT_PAGE = 1024
 
 
 @numba.njit(cache=True, inline="always")
-def lut_fill(lut, li, bound, pages, state):
-    """Keep the steering-cost bound of ``lut`` entry li (:func:`_kept`), mark its page (LUT_PAGE entries) in
-    ``pages`` and count it in state[0].filled, so that the table can be made zero again by clearing the pages
-    written only (planner.lattice.search reuses it)."""
+def lut_fill(lut, li, bound, pages):
+    """Keep the steering-cost bound of ``lut`` entry li (:func:`_kept`) and mark its page (LUT_PAGE entries) in
+    ``pages``, so that the table can be made zero again by clearing the pages written only
+    (planner.lattice.search reuses it)."""
     lut[li] = _kept(bound)
     pages[li // LUT_PAGE] = 1
-    state[0].filled += 1
 
 
 @numba.njit(cache=True, inline="always")

@@ -93,7 +93,7 @@ def run(keys, g, par, prim, hv, ep, hf, hg, hk, inc, state,
         if li >= 0 and hf_full < INF:
             if lut[li] == 0.0:
                 lut_fill(lut, li, steer_bound(code, kp, x, y, th, goal[0], goal[1], goal[2], raw, bk, bl, spin, val),
-                      pages, state)
+                      pages)
             hf_full = max(hf_full, lut[li])
         hv[s] = max(hv[s], hf_full)
         if gp + w * hf_full > f + 1e-12:

@@ -36,7 +36,6 @@ STATE = np.dtype([
     ("top2", np.int64),  # the grid search's pool entries used
     ("sx2", np.int64),  # the start's block, x
     ("sy2", np.int64),  # and y
-    ("filled", np.int64),  # the steering-cost table's entries computed
     ("epoch", np.int64),  # the anytime search's iteration (ARA*'s): a state expanded in it is closed
     ("incons", np.int64),  # states improved after their expansion in this iteration (ARA*'s INCONS)
     ("goal_cost", np.float64),  # the best plan's cost (inf: none yet)
