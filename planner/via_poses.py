@@ -58,8 +58,8 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
     xy_scale = np.log(XY_SCALE)
     states, legs, _ = densified(*given, sf, world, spacing, deadline)
     costs = list(leg_costs(legs))
-    least = STALL_GAIN * max(1.0, math.fsum(costs))
-    cusp_gain = CUSP_GAIN * max(1.0, math.fsum(costs))
+    scale = max(1.0, math.fsum(costs))
+    least, cusp_gain = STALL_GAIN * scale, CUSP_GAIN * scale
     gained = False
     stale = 0
     while stale < stall and len(states) > 2 and time.perf_counter() < deadline and not (cancel and cancel.is_set()):
