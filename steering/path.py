@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from wheelplan.steering.base import SteeringError, positive
-from wheelplan.steering.twist import twist_poses
+from wheelplan.steering.twist import segment_poses, twist_poses
 
 Pose = tuple[float, float, float]
 
@@ -76,28 +76,25 @@ class Path:
         ``step`` radians apart in heading while spinning or twisting.  Arcs are
         integrated exactly.
         """
-        step = positive(step, "step")
+        counts = self._sample_counts(step)
         if not self.segments:
             return np.array([self.start], dtype=np.float64)
-        parts = [np.array([self.start], dtype=np.float64)]
-        for seg in self.segments:
-            extent = seg.length
-            if seg.kind in ("spin", "twist"):
-                extent = max(extent, abs(seg.angle))
-            n = max(1, math.ceil(extent / step - 1e-12))
-            ts = np.linspace(0.0, seg.duration, n + 1)[1:]
-            x, y, th = seg.start
-            parts.append(twist_poses(x, y, th, seg.twist[0], seg.twist[1], seg.twist[2], ts))
-        return np.concatenate(parts)
+        segs = self.segments
+        body = segment_poses(np.array([s.start for s in segs], dtype=np.float64),
+                             np.array([s.twist for s in segs], dtype=np.float64), counts,
+                             np.array([s.duration for s in segs], dtype=np.float64))
+        return np.concatenate([np.array([self.start], dtype=np.float64), body])
 
     def sample_count(self, step: float) -> int:
         """How many poses :meth:`sample` returns for ``step``, without making them."""
+        return 1 + int(self._sample_counts(step).sum())
+
+    def _sample_counts(self, step: float) -> np.ndarray:
+        # per segment, the samples after its start: its length (or turn, in place) over the step, rounded up
         step = positive(step, "step")
-        n = 1
-        for seg in self.segments:
-            extent = max(seg.length, abs(seg.angle)) if seg.kind in ("spin", "twist") else seg.length
-            n += max(1, math.ceil(extent / step - 1e-12))
-        return n
+        extent = np.array([max(s.length, abs(s.angle)) if s.kind in ("spin", "twist") else s.length
+                           for s in self.segments], dtype=np.float64)
+        return np.maximum(1, np.ceil(extent / step - 1e-12)).astype(np.int64)
 
     def controls(self) -> np.ndarray:
         """(K, 4) per segment: body twist (v_x, v_y, omega) and duration, in m/s, rad/s, s.

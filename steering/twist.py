@@ -54,6 +54,26 @@ def twist_poses(x: float, y: float, th: float, vx: float, vy: float, w: float, t
 
 
 @numba.njit(cache=True)
+def segment_poses(starts: np.ndarray, twists: np.ndarray, counts: np.ndarray, durations: np.ndarray) -> np.ndarray:
+    """(sum(counts), 3): per segment k (start pose starts[k], body twist twists[k] for durations[k] s), the
+    poses at counts[k] evenly spaced times after its start, its end last (exactly at its duration)."""
+    out = np.empty((int(counts.sum()), 3))
+    i = 0
+    for k in range(starts.shape[0]):
+        n = counts[k]
+        dt = durations[k] / n
+        for j in range(1, n + 1):
+            t = durations[k] if j == n else j * dt
+            px, py, pt = twist_pose(starts[k, 0], starts[k, 1], starts[k, 2], twists[k, 0], twists[k, 1],
+                                    twists[k, 2], t)
+            out[i, 0] = px
+            out[i, 1] = py
+            out[i, 2] = pt
+            i += 1
+    return out
+
+
+@numba.njit(cache=True)
 def relative_pose(x0: float, y0: float, t0: float, x1: float, y1: float, t1: float):
     """Pose 1 expressed in the frame of pose 0: (dx, dy, dtheta), dtheta wrapped to [-pi, pi)."""
     dx, dy = x1 - x0, y1 - y0
