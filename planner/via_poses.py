@@ -28,8 +28,11 @@ from wheelplan.steering.path import concatenate
 #: tb3_sandbox, depot and Denver_1_256 (95 problems, bench/lattice.py's) the plans at or below BITstar's (10 s)
 #: were 71 without via poses, 78 with perturbations of at least 5 mm and 5 mrad and 82 with 0.5 mm and 0.5 mrad
 #: (1,000 rounds, any gain counting), at a median planning time of 0.6 - 2.7 s a map and robot instead of 0.3 -
-#: 0.6 s; counting only gains over STALL_GAIN, on Denver_1_256 30 of 33 (31) in 1.1 and 0.6 s (2.7 and 1.6 s)
-STALL, BATCH, TRIED = 1000, 64, 4
+#: 0.6 s; counting only gains over STALL_GAIN, on Denver_1_256 30 of 33 (31) in 1.1 and 0.6 s (2.7 and 1.6 s).  With
+#: 10,000 rounds instead of 1,000 on the three maps at a 5 s limit, 91 of 95 instead of 78, at a median planning time
+#: of 1.6 - 4.8 s instead of 0.3 - 1.0 s: the rounds that turn a car's plan to one cusp instead of three, or a diff
+#: drive's to drive forward where it backed, are rare draws
+STALL, BATCH, TRIED = 10000, 64, 4
 #: a round gains (and the count of rounds without a gain starts again) when it lowers the cost by more than this
 #: share of it; smaller gains are kept all the same
 STALL_GAIN = 1e-6

@@ -142,11 +142,12 @@ def test_via_poses_bring_a_detour_to_the_free_space_optimum():
     states = [(3.0, 3.0, 0.0), (9.0, 11.0, 2.0), (13.0, 4.0, -1.0), (17.0, 5.0, 0.5)]
     for sf in (ReedsShepp(1.0), DiffDrive(0.5, 1.0)):
         legs = [sf.path(a, b) for a, b in zip(states, states[1:])]
-        out, out_legs = via_poses(states, legs, sf, world, np.random.default_rng(1))
+        # a tenth of a plan's rounds: what is asserted holds for any number of them
+        out, out_legs = via_poses(states, legs, sf, world, np.random.default_rng(1), stall=1000)
         assert out[0] == states[0] and out[-1] == states[-1]
         assert sum(p.cost for p in out_legs) == pytest.approx(sf.distance(states[0], states[-1]), rel=1e-6)
         # the same seed, the same path
-        again, _ = via_poses(states, legs, sf, world, np.random.default_rng(1))
+        again, _ = via_poses(states, legs, sf, world, np.random.default_rng(1), stall=1000)
         assert again == out
 
 
@@ -168,7 +169,7 @@ def test_via_poses_among_obstacles_are_never_costlier_and_collide_nowhere():
         world = CollisionWorld(m, fp)
         legs = [sf.path(a, b) for a, b in zip(states, states[1:])]
         assert all(world.path_free(p) for p in legs)
-        out, out_legs = via_poses(states, legs, sf, world, np.random.default_rng(2))
+        out, out_legs = via_poses(states, legs, sf, world, np.random.default_rng(2), stall=1000)
         assert out[0] == states[0] and out[-1] == states[-1]
         cost = sum(p.cost for p in out_legs)
         assert cost < 0.98 * sum(p.cost for p in legs)  # the grid route's corners turned about closer
@@ -179,7 +180,7 @@ def test_via_poses_among_obstacles_are_never_costlier_and_collide_nowhere():
         check_poses(m, corners, concatenate(out_legs).sample(0.02), problem, 0.02)
         # after the shortcut, never costlier than it
         cut, cut_legs, _ = shortcut(states, legs, sf, world)
-        _, again = via_poses(cut, cut_legs, sf, world, np.random.default_rng(2))
+        _, again = via_poses(cut, cut_legs, sf, world, np.random.default_rng(2), stall=1000)
         assert sum(p.cost for p in again) <= sum(p.cost for p in cut_legs)
         # past its deadline it hands the path back as it is, and computes no distance
         looked = []
