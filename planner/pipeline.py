@@ -62,25 +62,29 @@ def occupied_end(problem: Problem, world: CollisionWorld) -> tuple[Outcome, str]
 
 
 def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: float = 0.0,
-         cancel: threading.Event | None = None) -> Result:
-    """Solve ``problem`` in this process; the time limit counts from this call.
+         cancel: threading.Event | None = None, started: float | None = None) -> Result:
+    """Solve ``problem`` in this process; the time limit counts from this call, or from ``started``.
 
     world: the collision world of the problem's map and footprint when the caller has it built already
     (wheelplan.planner.pool_server keeps them); setup_time: seconds the caller spent building it for this
-    plan, counted in stats.planning_time; cancel: when set, the search stops with Outcome.CANCELLED.
+    plan, counted in stats.planning_time; cancel: when set, the search stops with Outcome.CANCELLED;
+    started: the time.perf_counter() second (the system's monotonic clock, the same in every process) the
+    plan's time counts from when that is before this call and its caller's set-up (a worker's job counts from
+    its client's call: the hand-over of the map to the worker is part of the plan's time).
     """
     t0 = time.perf_counter()
+    origin = t0 - setup_time if started is None else min(started, t0 - setup_time)
     robot = problem.robot
     sf = robot.steering
     stats = Stats()
 
     def done(status: Outcome, reason="", path=None):
-        stats.planning_time = time.perf_counter() - t0 + setup_time
         r = Result(status, reason, path, problem.planner, stats)
         if path is not None:
             if world is not None:
                 r.clearance = clearance_profile(path, world)
             r.metrics = path_metrics(path, world, r.clearance)
+        stats.planning_time = time.perf_counter() - origin  # the answer complete, its figures included
         return r
 
     outside = outside_map(problem)  # before the world is built: an end off the map needs none
@@ -88,10 +92,10 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
         return done(*outside)
     if world is None:
         world = CollisionWorld(problem.map, robot.footprint)
-        setup_time, t0 = setup_time + time.perf_counter() - t0, time.perf_counter()
+        setup_time += time.perf_counter() - t0
     stats.setup_time = setup_time
-    term = Termination(t0 - setup_time + problem.time_limit, problem.max_iterations, cancel)  # set-up counts
-    ctx = Context(sf, world, stats, term, started=t0 - setup_time)
+    term = Termination(origin + problem.time_limit, problem.max_iterations, cancel)  # set-up counts
+    ctx = Context(sf, world, stats, term, started=origin)
     bad = occupied_end(problem, world)
     if bad is not None:
         return done(*bad)

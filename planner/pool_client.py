@@ -5,7 +5,8 @@ done and compiled kernels loaded once), so a plan costs a fork, not a start-up;
 such a child plans once and exits, so OMPL's seed always takes effect (it does
 only before the RNG's first use).  The planners that use no OMPL (the lattice,
 subdivision) run in the zygote's warm workers, which plan job after job.  The
-time limit counts from when the process starts planning; one that crashes
+time limit counts from when the job is sent (the map's hand-over to the
+worker and its world's building count against it); one that crashes
 gives Outcome.CRASHED naming the signal, one that overruns its time limit by
 GRACE seconds is killed and gives Outcome.TIMEOUT.  The zygote is started on first
 use (or by :func:`start`) and restarted if it dies.
@@ -42,7 +43,7 @@ BUILT = b"B"
 #: map's obstacles and distance field, the footprint's masks: no part of it polls a clock) is answered TIMEOUT,
 #: its worker left to finish the building for the next plans until GRACE past the limit
 GRACE = 2.0
-SETUP_GRACE = 0.05
+SETUP_GRACE = 0.03
 #: seconds the zygote may take to start (imports, and compiling kernels on a fresh clone's first run)
 STARTUP = 300.0
 
@@ -231,20 +232,24 @@ def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | No
     z = None
     try:
         z = _ready_zygote(cancel)
+        # the plan's time counts from here (a zygote's start is the process's, not the plan's): the hand-over
+        # of a large map to the worker is part of it; perf_counter is the system's monotonic clock, the
+        # worker's too
+        sent = time.perf_counter()
         with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
             conn.connect(z["path"])
-            job = pickle.dumps((problem, _fault))
+            job = pickle.dumps((problem, _fault, sent))
             conn.sendall(struct.pack("<Q", len(job)) + job)
             head = _read(conn, 8, time.perf_counter() + 60.0, cancel)
             if not head or len(head) < 8:
                 raise RuntimeError("the planning zygote did not take the job")
             pid = struct.unpack("<Q", head)[0]
-            began, built = time.perf_counter(), False
-            deadline = began + problem.time_limit + SETUP_GRACE
+            built = False
+            deadline = sent + problem.time_limit + SETUP_GRACE
             data = _read(conn, 1, deadline, cancel)
             while data in (NEW_PID, BUILT):
                 if data == BUILT:
-                    built, deadline = True, began + problem.time_limit + GRACE
+                    built, deadline = True, sent + problem.time_limit + GRACE
                 else:  # an OMPL plan's own fork of the warm worker that took the job
                     more = _read(conn, 8, deadline, cancel)
                     if more is None or len(more) < 8:
@@ -256,7 +261,7 @@ def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | No
                 rest = _read(conn, None, deadline, cancel)
                 data = None if rest is None else data + rest
             if data is None and not built:  # the answer now; the building goes on a while for the next plans
-                threading.Thread(target=_finish_building, args=(conn.dup(), pid, began + problem.time_limit + GRACE),
+                threading.Thread(target=_finish_building, args=(conn.dup(), pid, sent + problem.time_limit + GRACE),
                                  daemon=True).start()
                 why = (f"building the collision world of this map and footprint took longer than the "
                        f"{problem.time_limit:g} s limit: its planning worker goes on building it for up to {GRACE:g} s "

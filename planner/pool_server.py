@@ -8,7 +8,8 @@ the forks may run parallel kernels the zygote ran while it warmed up.
 
 Protocol: once warm, the zygote listens on the Unix socket SOCKET and writes
 READY to stdout.  Per connection it reads one job (an 8-byte length and the
-pickled (problem, fault)) and hands it, with its connection, to a warm
+pickled (problem, fault, sent): sent, the client's time.perf_counter() second its plan's time counts
+from) and hands it, with its connection, to a warm
 worker.  The process planning it writes its pid (8 bytes) first, and BUILT
 once it holds the job's collision world; it may replace its pid later by
 NEW_PID and another pid (8 bytes); then it writes the pickled Result, and
@@ -81,13 +82,15 @@ def _recv_exact(conn: socket.socket, n: int) -> bytes:
 
 
 def _job(conn: socket.socket):
-    """(the (problem, fault) the client sent, its pickle), or None if it sent none."""
+    """(the (problem, fault, sent) the client sent, its pickle), or None if it sent none (or something else)."""
     try:
         conn.settimeout(JOB_TIMEOUT)
         n = struct.unpack("<Q", _recv_exact(conn, 8))[0]
         raw = _recv_exact(conn, n)
         job = pickle.loads(raw)
         conn.settimeout(None)
+        if not (isinstance(job, tuple) and len(job) == 3 and isinstance(job[2], float)):
+            return None
         return job, raw
     except Exception:  # a client that went away or sent no job: nothing to plan
         return None
@@ -126,8 +129,8 @@ def world_for(problem):
     return world, made
 
 
-def _plan(conn: socket.socket, problem, fault, world, built: float) -> None:
-    """The plan of one job, its pickled Result written to its connection."""
+def _plan(conn: socket.socket, problem, fault, sent: float, world, built: float) -> None:
+    """The plan of one job, its pickled Result written to its connection; its time counts from ``sent``."""
     from wheelplan.planner import pipeline
     from wheelplan.planner.outcome import Outcome
     from wheelplan.planner.problem import Result
@@ -137,7 +140,7 @@ def _plan(conn: socket.socket, problem, fault, world, built: float) -> None:
     if fault == "hang":
         time.sleep(3600)
     try:
-        result = pipeline.plan(problem, world, built)
+        result = pipeline.plan(problem, world, built, started=sent)
     except Exception as e:  # a planner's failure is a result, not a crash
         result = Result(Outcome.FAILED, f"{type(e).__name__}: {e}", None, problem.planner)
     try:
@@ -170,16 +173,16 @@ def _job_world(conn: socket.socket, problem, fault):
     return got
 
 
-def _child(conn: socket.socket, problem, fault) -> None:
+def _child(conn: socket.socket, problem, fault, sent: float) -> None:
     """A fork of the zygote's own for one job (every warm worker busy): it builds the job's world itself."""
     try:
         if _send_pid(conn):
-            _plan(conn, problem, fault, *_job_world(conn, problem, fault))
+            _plan(conn, problem, fault, sent, *_job_world(conn, problem, fault))
     finally:
         os._exit(0)
 
 
-def _worker_job(conn: socket.socket, ctl: socket.socket, path: str, problem, fault) -> None:
+def _worker_job(conn: socket.socket, ctl: socket.socket, path: str, problem, fault, sent: float) -> None:
     """One job in a warm worker.  Its pid goes first, so the client's clock (and its kill on overrun) covers
     the building of a world the worker does not hold yet; then a plan of WARM_PLANNERS here, or an OMPL
     plan in a fork of this worker that inherits its worlds and replaces its pid at the client.  DONE goes
@@ -190,7 +193,7 @@ def _worker_job(conn: socket.socket, ctl: socket.socket, path: str, problem, fau
         return
     world, built = _job_world(conn, problem, fault)
     if getattr(problem, "planner", None) in WARM_PLANNERS:
-        _plan(conn, problem, fault, world, built)
+        _plan(conn, problem, fault, sent, world, built)
         ctl.sendall(DONE)
         return
     try:
@@ -201,7 +204,7 @@ def _worker_job(conn: socket.socket, ctl: socket.socket, path: str, problem, fau
         try:
             _die_with_parent()
             if _send_pid(conn, NEW_PID):
-                _plan(conn, problem, fault, world, built)
+                _plan(conn, problem, fault, sent, world, built)
             ctl.sendall(DONE)  # the worker is free again once this fork's answer is written
         finally:
             os._exit(0)
@@ -234,11 +237,11 @@ def _worker(ctl: socket.socket, path: str) -> None:
         conn = socket.socket(fileno=fds[0])
         try:
             try:
-                problem, fault = pickle.loads(raw)
+                problem, fault, sent = pickle.loads(raw)
             except Exception:
                 ctl.sendall(DONE)
                 continue
-            _worker_job(conn, ctl, path, problem, fault)
+            _worker_job(conn, ctl, path, problem, fault, sent)
         except OSError:
             break
         finally:

@@ -89,9 +89,9 @@ class Problem:
 
 @dataclass
 class Stats:
-    planning_time: float = 0.0  # s, in the planner: set-up, search, shortcutting and certification
+    planning_time: float = 0.0  # s, from the job's sending to its answer's being ready: set-up, search, polish, figures
     setup_time: float = 0.0  # s of planning_time spent building the collision world (0: the process held it)
-    wall_time: float = 0.0  # s, the caller's whole wait: planning_time plus handing the job to a worker and back
+    wall_time: float = 0.0  # s, the caller's whole wait: planning_time plus the worker's start and the answer's way back
     states: int = 0  # vertices in the planner's graph
     collision_checks: int = 0  # pose checks
     motion_checks: int = 0  # exact steering-path checks

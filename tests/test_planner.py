@@ -272,8 +272,9 @@ def test_worker_crash_and_hang_are_survived():
     assert solve(p).status == "exact"  # and the caller plans on
 
 
-def _zygote_job(problem):
-    """(the pid that answered, the Result) for one job sent by the zygote's socket protocol."""
+def _zygote_job(problem, sent: float | None = None):
+    """(the pid that answered, the Result) for one job sent by the zygote's socket protocol (``sent``: the
+    time.perf_counter() second its plan's time counts from; now by default)."""
     import pickle
     import socket
     import struct
@@ -283,7 +284,7 @@ def _zygote_job(problem):
     z = pool_client._ready_zygote()
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
         conn.connect(z["path"])
-        job = pickle.dumps((problem, None))
+        job = pickle.dumps((problem, None, time.perf_counter() if sent is None else sent))
         conn.sendall(struct.pack("<Q", len(job)) + job)
         data = b""
         while True:
@@ -318,6 +319,19 @@ def test_lattice_jobs_go_to_a_warm_worker_and_plan_as_in_process():
     rrt = [_zygote_job(Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), seed=3, time_limit=2.0, planner="RRTConnect"))[0]
            for _ in range(2)]
     assert rrt[0] != rrt[1] and answers[0][0] not in rrt
+
+
+def test_a_job_s_time_counts_from_its_sending_not_from_its_worker_s_start():
+    """The hand-over of a large map to a worker is the plan's time: a job sent (by its client's clock) longer
+    ago than its limit has none left when the worker starts it."""
+    m = lot()
+    robot = Robot("reeds-shepp", {"turning_radius": 1.5}, Footprint.box(1.0, 0.6))
+    p = Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), planner="lattice", time_limit=1.0, headings=8,
+                heuristic_weight=1.5)
+    _, late = _zygote_job(p, sent=time.perf_counter() - 3.0)
+    assert late.status == "timeout" and late.path is None and late.stats.planning_time >= 3.0
+    _, now = _zygote_job(p)
+    assert now.status == "exact" and now.stats.planning_time < 3.0
 
 
 def test_a_warm_worker_s_crash_and_hang_are_survived_and_jobs_at_once_all_planned():
