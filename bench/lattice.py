@@ -8,10 +8,13 @@ For each map (each in a process of its own, so that its peak memory is its
 own), `--pairs` start/goal pairs of free poses (bench/ompl_plan.py's, seed 42)
 for a 0.6 x 0.4 m box, a Reeds-Shepp car (0.5 m radius) and a diff drive
 (0.5 m/s, 1 rad/s).  The planners: the lattice planner (anytime, the default;
-with a fixed weight of 1.5; and anytime again with `--short-limit` s) run in this process by planner.pipeline.plan,
+and with a fixed weight of 1.5) run in this process by planner.pipeline.plan,
 as a warm worker runs them, the map's collision world built inside the first
 plan's time (as a worker does for a new map); OMPL's RRTConnect with our
-shortcutting and BITstar with `--bit-limit` s through planner.solve.  Printed per map and robot:
+shortcutting and BITstar with `--bit-limit` s through planner.solve.  The anytime lattice with
+`--short-limit` s also goes through planner.solve, as a caller's plan does, timed by the caller's whole wait
+(stats.wall_time): the planning workers build the map's collision world in the first plan's time (the zygote
+they fork from started before, on a map of its own).  Printed per map and robot:
 problems solved, median planning time of the first plan (the lattice's first
 improvement) and of the whole plan, the largest overrun of the time limit,
 the lattice's cost over BITstar's on the problems both solved whose direct
@@ -97,15 +100,17 @@ def lattice_runs(m, robot, problems, limit, **options):
     return out
 
 
-def solve_runs(m, world, robot, problems, planner, limit):
-    return [row(solve(Problem(m, robot, a, b, planner=planner, time_limit=limit, seed=k + 1)), world, limit)
+def solve_runs(m, world, robot, problems, planner, limit, wall: bool = False):
+    """Through planner.solve, in the planning workers; ``wall``: the time is the caller's whole wait."""
+    return [row(solve(Problem(m, robot, a, b, planner=planner, time_limit=limit, seed=k + 1)), world, limit, wall)
             for k, (a, b) in enumerate(problems)]
 
 
-def row(r, world, limit) -> dict:
+def row(r, world, limit, wall: bool = False) -> dict:
     ok = r.status == "exact"
-    first = r.stats.improvements[0]["time"] if r.stats.improvements else r.stats.planning_time
-    return {"ok": ok, "time": r.stats.planning_time, "first": first, "over": r.stats.planning_time - limit,
+    took = r.stats.wall_time if wall else r.stats.planning_time
+    first = r.stats.improvements[0]["time"] if r.stats.improvements else took
+    return {"ok": ok, "time": took, "first": first, "over": took - limit,
             "cost": r.cost if ok else math.nan, "colliding": ok and not world.path_free(r.path),
             "bound": r.stats.suboptimality_bound}
 
@@ -116,16 +121,22 @@ def one_map(name: str, args) -> None:
     world = CollisionWorld(m, FOOTPRINT)
     problems = pairs(m, world, args.pairs, np.random.default_rng(42))
     made = time.perf_counter() - t0
+    # the planning workers' zygote started (once a process, not a plan's time), on a map of its own
+    solve(Problem(maps.Map.from_grid(np.zeros((20, 20), dtype=bool), 0.1), ROBOTS["reeds-shepp"], (0.5, 0.5, 0.0),
+                  (1.5, 1.5, 0.0), planner="lattice", time_limit=5.0))
     dump = {}
     for rname in args.robots.split(","):
         robot = ROBOTS[rname]
         # a problem whose direct steering path is free needs no search: every planner returns that path
         direct = [world.path_free(robot.steering.path(a, b)) for a, b in problems]
-        rows = {"lattice": lattice_runs(m, robot, problems, args.limit),
-                "lattice w=1.5": lattice_runs(m, robot, problems, args.limit, heuristic_weight=1.5),
-                "RRTConnect+sc": solve_runs(m, world, robot, problems, "RRTConnect", args.limit)}
-        if args.short_limit > 0:  # the limit honoured when the pipeline's polish, not the search, fills it
-            rows[f"lattice {args.short_limit:g} s"] = lattice_runs(m, robot, problems, args.short_limit)
+        rows = {}
+        if args.short_limit > 0:  # the limit as a caller of solve() sees it, first: the workers build the map's
+            # world in the first plan's time; then the polish, not the search, fills the limit
+            rows[f"lattice {args.short_limit:g} s"] = solve_runs(m, world, robot, problems, "lattice", args.short_limit,
+                                                                  wall=True)
+        rows.update({"lattice": lattice_runs(m, robot, problems, args.limit),
+                     "lattice w=1.5": lattice_runs(m, robot, problems, args.limit, heuristic_weight=1.5),
+                     "RRTConnect+sc": solve_runs(m, world, robot, problems, "RRTConnect", args.limit)})
         if args.bit_limit > 0:
             rows["BITstar"] = solve_runs(m, world, robot, problems, "BITstar", args.bit_limit)
         bit = [r["cost"] for r in rows.get("BITstar", [{"cost": math.nan}] * len(problems))]
