@@ -17,13 +17,13 @@ def test_the_readme_python_blocks_run_and_plan_as_they_say(monkeypatch):
     result = scope["result"]
     assert result.status == "exact", result.reason
     # as the README's comments say (the plan's last pass, via poses, goes on until it stops gaining or the limit
-    # comes, so the cost depends a little on the machine's speed)
-    assert 20.2 <= result.path.cost <= 20.32 and result.path.cusps == 1
+    # comes, which it does here, so the cost depends a little on the machine's speed: 20.116 - 20.241 m in nine runs)
+    assert 20.1 <= result.path.cost <= 20.32 and result.path.cusps == 1
     sim = scope["sim"]  # the "Following a plan" block
-    assert 26.0 <= scope["traj"].duration <= 26.2
+    assert 25.9 <= scope["traj"].duration <= 26.2
     err = sim.tracking_error()["position"]
-    # the initial offset (0.2, 0.1) at first; at the end millimetres, which vary with the plan (0.6 to 3.5 mm over
-    # six runs on one machine, both figures)
-    assert round(err["max"], 3) == 0.224 and err["final"] * 1000 < 5
-    assert sim.odometry_drift()["final"] * 1000 < 5
+    # the initial offset (0.2, 0.1) at first; at the end millimetres, which vary with the plan (1.0 to 3.6 mm, and a
+    # drift of 1.2 to 5.2 mm, over nine runs on one machine)
+    assert round(err["max"], 3) == 0.224 and err["final"] * 1000 < 10
+    assert sim.odometry_drift()["final"] * 1000 < 10
     assert sim.collision_free is False and round(sim.first_contact[0], 1) == 6.8
