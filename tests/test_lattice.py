@@ -619,8 +619,9 @@ def test_lattice_plans_pass_the_independent_checks(model, planner):
 def test_lattice_through_the_worker_and_the_same_result_twice():
     m = lot()
     p = Problem(m, Robot("reeds-shepp", {"turning_radius": 1.0}, Footprint.box(1.0, 0.6, rear=0.3)),
-                (1.8, 8.0, 0.0), (15.85, 2.5, -math.pi / 2), planner="Lattice", time_limit=3.0)
+                (1.8, 8.0, 0.0), (15.85, 2.5, -math.pi / 2), planner="Lattice", time_limit=60.0)
     assert p.planner == "lattice"
+    # a limit that does not cut the via poses' rounds (they end in 6 - 9 s here): then the plan is the same plan
     a, b = solve(p), solve(p)
     assert a.status == b.status == "exact" and a.cost == b.cost and len(a.path.segments) == len(b.path.segments)
 

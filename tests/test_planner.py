@@ -306,7 +306,8 @@ def test_lattice_jobs_go_to_a_warm_worker_and_plan_as_in_process():
 
     m = lot()
     robot = Robot("reeds-shepp", {"turning_radius": 1.5}, Footprint.box(1.0, 0.6))
-    probs = [Problem(m, robot, (2.0, 8.0, 0.0), goal, planner="lattice", time_limit=10.0, headings=8,
+    # a limit the anytime plan's via poses end well within (about 3 s here): the worker's plan is the same plan
+    probs = [Problem(m, robot, (2.0, 8.0, 0.0), goal, planner="lattice", time_limit=30.0, headings=8,
                      heuristic_weight=w) for goal, w in (((21.0, 6.5, 0.0), 1.0), ((15.0, 2.0, 1.5), 1.1),
                                                          ((21.0, 6.5, 0.0), 1.1))]
     answers = [_zygote_job(p) for p in probs]
@@ -346,7 +347,10 @@ def test_a_warm_worker_s_crash_and_hang_are_survived_and_jobs_at_once_all_planne
     assert r.status == "crashed" and "SIGSEGV" in r.reason
     r = solve(p, _fault="hang")
     assert r.status == "timeout" and "stopped" in r.reason
-    p = Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), planner="lattice", time_limit=10.0, headings=8)
+    # a fixed weight: the same plan however busy the cores (the anytime plan's via poses take about 3 s here,
+    # which five plans at once on two cores could stretch to the limit)
+    p = Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), planner="lattice", time_limit=10.0, headings=8,
+                heuristic_weight=1.5)
     first = solve(p)
     assert first.status == "exact"
     # more jobs at once than warm workers: those that find every worker busy get a fork of their own
