@@ -22,6 +22,7 @@ import signal
 import socket
 import struct
 import sys
+import threading
 import time
 
 from wheelplan.api.entry import IDLE_ENV, recv_exact
@@ -87,10 +88,12 @@ def _run(conn: socket.socket, job: dict, fds: list[int], listener: socket.socket
         conn.sendall(struct.pack("<Q", os.getpid()))
         from wheelplan.api.cli import main
 
+        threading.Thread(target=_end_with_caller, args=(conn,), daemon=True).start()
         try:
             code = main(job["argv"])
         except SystemExit as e:  # argparse's --help and usage errors
             code = e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # done: a caller leaving now interrupts nothing
         for f in (sys.stdout, sys.stderr):
             try:
                 f.flush()
@@ -99,6 +102,18 @@ def _run(conn: socket.socket, job: dict, fds: list[int], listener: socket.socket
         conn.sendall(struct.pack("<i", int(code)))
     finally:
         os._exit(0)  # not the warm process's exit handlers (they would stop its planning workers)
+
+
+def _end_with_caller(conn: socket.socket) -> None:
+    """In the fork, beside the command: the caller sends nothing after the command, so the connection's end is
+    the caller's (killed, say, with SIGKILL); the command is then interrupted as if by Ctrl-C, not left running
+    to its time limit with nobody to answer."""
+    try:
+        while conn.recv(1):
+            pass
+    except OSError:
+        pass
+    signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)  # its blocking call interrupted too
 
 
 def main() -> None:

@@ -91,31 +91,44 @@ def _through(path: str, argv: list[str]) -> int | None:
     except OSError:
         conn.close()
         return None
+    pid, pending = None, []
+
+    def forward(signum, _frame):
+        # a signal before the command's process is known waits for it: on a loaded machine the warm process
+        # may take a while to answer, and the command must end with its caller's interrupt all the same
+        if pid is None:
+            pending.append(signum)
+            return
+        try:
+            os.kill(pid, signum)
+        except OSError:
+            pass
+
+    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(s, forward)
     with conn:
         job = json.dumps({"argv": argv, "cwd": os.getcwd(), "env": dict(os.environ)}).encode()
         try:
             socket.send_fds(conn, [struct.pack("<Q", len(job))], [0, 1, 2])
             conn.sendall(job)
         except OSError:
-            return None
+            return _interrupted() if pending else None
         head = recv_exact(conn, 8)
-        if head is None:
-            return None  # it went away before it took the command: nothing ran
+        if head is None:  # it went away before it took the command: nothing ran
+            return _interrupted() if pending else None
         pid = struct.unpack("<Q", head)[0]
-
-        def forward(signum, _frame):
-            try:
-                os.kill(pid, signum)
-            except OSError:
-                pass
-
-        for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-            signal.signal(s, forward)
+        for signum in pending:
+            forward(signum, None)
         code = recv_exact(conn, 4)
     if code is None:
         print("wheelplan: error: the command's process died before it finished", file=sys.stderr)
         return 1
     return struct.unpack("<i", code)[0]
+
+
+def _interrupted() -> int:
+    print("wheelplan: interrupted", file=sys.stderr)
+    return 130
 
 
 #: seconds a warm process may take to start before another command starts one again

@@ -80,12 +80,52 @@ def test_commands_through_the_warm_process_are_the_commands_run_here(daemon_env,
     os.kill(pid, 0)
 
 
+def _children(pid: int) -> set[int]:
+    """The pids of ``pid``'s children (the warm process's: a command's fork, its planning zygote)."""
+    kids = set()
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                kids.add(int(entry))
+    return kids
+
+
+def _command_fork(pid: int, before: set[int], polls: int = 600) -> int:
+    """The fork the warm process ``pid`` made for a command: a child it did not have ``before`` (polled on a budget)."""
+    for _ in range(polls):
+        new = _children(pid) - before
+        if new:
+            return new.pop()
+        time.sleep(0.05)
+    raise AssertionError("the warm process made no fork for the command")
+
+
+def _gone(pid: int, polls: int) -> bool:
+    for _ in range(polls):
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                if f.read().rsplit(")", 1)[1].split()[0] == "Z":
+                    return True  # ended, not yet reaped
+        except OSError:
+            return True
+        time.sleep(0.1)
+    return False
+
+
 def test_an_interrupt_reaches_the_command_and_a_stale_socket_is_replaced(daemon_env, tmp_path):
     run(daemon_env, "demo")
     pid = wait_warm(daemon_env)
+    before = _children(pid)
     proc = subprocess.Popen(_command() + ["solve", LOT, *DD, "--planner", "bitstar", "--time-limit", "60"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=daemon_env)
-    time.sleep(1.0)  # planning by now
+    # as soon as the command's process exists: its caller may not know its pid yet, and forwards the interrupt
+    # once it does
+    _command_fork(pid, before)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=30)  # not the 60 s of the plan
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
@@ -94,6 +134,25 @@ def test_an_interrupt_reaches_the_command_and_a_stale_socket_is_replaced(daemon_
     r = run(daemon_env, "demo")
     assert r.returncode == 0 and "FRB" in r.stdout
     assert wait_warm(daemon_env, other_than=pid) != pid
+
+
+def test_a_command_ends_with_its_caller_killed(daemon_env):
+    # SIGKILL cannot be forwarded: the command's process sees its caller's connection end, and stops, not at the
+    # 60 s of its plan
+    run(daemon_env, "demo")
+    pid = wait_warm(daemon_env)
+    before = _children(pid)
+    proc = subprocess.Popen(_command() + ["solve", LOT, *DD, "--planner", "bitstar", "--time-limit", "60"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=daemon_env)
+    fork = _command_fork(pid, before)
+    time.sleep(0.5)  # planning, or about to
+    proc.kill()
+    proc.wait(timeout=30)
+    assert _gone(fork, polls=300)
+    # and the warm process goes on taking commands
+    r = run(daemon_env, "demo")
+    assert r.returncode == 0 and "FRB" in r.stdout
+    assert wait_warm(daemon_env) == pid
 
 
 def test_the_socket_folder_must_be_this_user_s_alone(tmp_path):
@@ -128,19 +187,8 @@ def test_a_warm_process_that_dies_on_taking_the_command_leaves_it_to_run_here(da
     import socket
     import threading
 
-    from wheelplan.api import entry
-
-    old = os.environ.get("WHEELPLAN_DAEMON_DIR")
-    os.environ["WHEELPLAN_DAEMON_DIR"] = daemon_env["WHEELPLAN_DAEMON_DIR"]
-    try:
-        path = entry.socket_path()
-    finally:
-        if old is None:
-            os.environ.pop("WHEELPLAN_DAEMON_DIR")
-        else:
-            os.environ["WHEELPLAN_DAEMON_DIR"] = old
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    listener.bind(path)
+    listener.bind(_socket_of(daemon_env))
     listener.listen(1)
 
     def die_on_accept():
@@ -154,3 +202,59 @@ def test_a_warm_process_that_dies_on_taking_the_command_leaves_it_to_run_here(da
     r = run(daemon_env, "demo")
     t.join(timeout=30)
     assert r.returncode == 0 and "FRB: cost 4.7491" in r.stdout and "Traceback" not in r.stderr, r.stderr
+
+
+def _socket_of(env) -> str:
+    """The warm process's socket path for ``env``'s socket folder, as the command computes it."""
+    from wheelplan.api import entry
+
+    old = os.environ.get("WHEELPLAN_DAEMON_DIR")
+    os.environ["WHEELPLAN_DAEMON_DIR"] = env["WHEELPLAN_DAEMON_DIR"]
+    try:
+        return entry.socket_path()
+    finally:
+        if old is None:
+            os.environ.pop("WHEELPLAN_DAEMON_DIR")
+        else:
+            os.environ["WHEELPLAN_DAEMON_DIR"] = old
+
+
+def test_an_interrupt_before_the_warm_process_answers_is_forwarded_once_it_does(daemon_env):
+    # a slow warm process (a loaded machine): the caller is interrupted after sending the command and before it
+    # learns the command's pid; it forwards the interrupt when it does, and exits with the command's status
+    import socket
+    import struct
+    import threading
+
+    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    listener.bind(_socket_of(daemon_env))
+    listener.listen(1)
+    connected, signalled = threading.Event(), threading.Event()
+    command = subprocess.Popen(["sleep", "60"])  # stands for the command's process
+
+    def slow_warm_process():
+        conn, _ = listener.accept()
+        with conn:
+            connected.set()
+            conn.recv(1 << 16)
+            signalled.wait(30)
+            conn.sendall(struct.pack("<Q", command.pid))
+            command.wait(timeout=30)
+            conn.sendall(struct.pack("<i", 130 if command.returncode == -signal.SIGINT else 1))
+        listener.close()
+
+    t = threading.Thread(target=slow_warm_process, daemon=True)
+    t.start()
+    proc = subprocess.Popen(_command() + ["demo"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=daemon_env)
+    try:
+        assert connected.wait(60)
+        time.sleep(0.2)  # the command sent
+        proc.send_signal(signal.SIGINT)
+        signalled.set()
+        out, err = proc.communicate(timeout=30)
+        assert command.wait(timeout=30) == -signal.SIGINT
+        assert proc.returncode == 130 and "Traceback" not in err, err
+    finally:
+        command.kill()
+        proc.kill()
