@@ -16,6 +16,7 @@ import time
 from typing import Sequence
 
 from wheelplan import steering
+from wheelplan.api.entry import interrupted
 from wheelplan.steering import MODELS, DiffDrive, Path
 
 # maps (and matplotlib for pictures) load only for the commands that need them: `steer` stays quick
@@ -737,8 +738,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except KeyboardInterrupt:
-        print("wheelplan: interrupted", file=sys.stderr)
-        return 130
+        return interrupted()
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ import sys
 import threading
 import time
 
-from wheelplan.api.entry import IDLE_ENV, recv_exact
+from wheelplan.api.entry import IDLE_ENV, interrupted, recv_exact
 
 #: seconds without a command before the process leaves
 IDLE = 900.0
@@ -71,6 +71,9 @@ def _run(conn: socket.socket, job: dict, fds: list[int], listener: socket.socket
     """In the fork: become the caller's process as far as the command can tell, and run it."""
     try:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a command ends on SIGTERM as it would in its own process
+        # and on SIGINT as Python's own process does, whatever this process was started with (a warm process
+        # started from a shell's background job inherits SIGINT ignored, and would pass that on to every command)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         listener.close()
         for target, fd in enumerate(fds):
             os.dup2(fd, target)
@@ -85,14 +88,16 @@ def _run(conn: socket.socket, job: dict, fds: list[int], listener: socket.socket
         sys.stdout = open(1, "w", buffering=1 if os.isatty(1) else -1, closefd=False)
         sys.stderr = open(2, "w", buffering=1, errors="backslashreplace", closefd=False)
         sys.argv = ["wheelplan", *job["argv"]]
-        conn.sendall(struct.pack("<Q", os.getpid()))
         from wheelplan.api.cli import main
 
-        threading.Thread(target=_end_with_caller, args=(conn,), daemon=True).start()
         try:
+            conn.sendall(struct.pack("<Q", os.getpid()))
+            threading.Thread(target=_end_with_caller, args=(conn,), daemon=True).start()
             code = main(job["argv"])
         except SystemExit as e:  # argparse's --help and usage errors
             code = e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
+        except KeyboardInterrupt:  # the caller's Ctrl-C, passed on before the command's own handling began
+            code = interrupted()
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # done: a caller leaving now interrupts nothing
         for f in (sys.stdout, sys.stderr):
             try:

@@ -105,17 +105,18 @@ def _through(path: str, argv: list[str]) -> int | None:
             pass
 
     for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(s, forward)
+        if signal.getsignal(s) is not signal.SIG_IGN:  # one this process ignores (nohup's) the command ignores too
+            signal.signal(s, forward)
     with conn:
         job = json.dumps({"argv": argv, "cwd": os.getcwd(), "env": dict(os.environ)}).encode()
         try:
             socket.send_fds(conn, [struct.pack("<Q", len(job))], [0, 1, 2])
             conn.sendall(job)
         except OSError:
-            return _interrupted() if pending else None
+            return interrupted() if pending else None
         head = recv_exact(conn, 8)
         if head is None:  # it went away before it took the command: nothing ran
-            return _interrupted() if pending else None
+            return interrupted() if pending else None
         pid = struct.unpack("<Q", head)[0]
         for signum in pending:
             forward(signum, None)
@@ -126,7 +127,8 @@ def _through(path: str, argv: list[str]) -> int | None:
     return struct.unpack("<i", code)[0]
 
 
-def _interrupted() -> int:
+def interrupted() -> int:
+    """The exit status of a command its user interrupted, its line on stderr said."""
     print("wheelplan: interrupted", file=sys.stderr)
     return 130
 

@@ -7,6 +7,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 
 import pytest
@@ -80,6 +81,30 @@ def test_commands_through_the_warm_process_are_the_commands_run_here(daemon_env,
     os.kill(pid, 0)
 
 
+def _interruptible() -> None:
+    """In a command's process before it starts: SIGINT as a terminal's Ctrl-C gives it (the suite run from a
+    background job has it ignored, and a command honours that, as one run in its own process does)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def test_a_command_started_with_sigint_ignored_ignores_it_and_its_warm_process_does_not(daemon_env):
+    # the warm process started by a command of a shell's background job (SIGINT ignored) gives the next
+    # commands' processes SIGINT as their own process would have it
+    ignoring = {**daemon_env}
+    r = subprocess.run(_command() + ["demo"], capture_output=True, text=True, timeout=120, env=ignoring,
+                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    assert r.returncode == 0 and "FRB" in r.stdout
+    pid = wait_warm(daemon_env)
+    before = _children(pid)
+    proc = subprocess.Popen(_command() + ["solve", LOT, *DD, "--planner", "bitstar", "--time-limit", "60"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=daemon_env,
+                            preexec_fn=_interruptible)
+    _command_fork(pid, before)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)  # not the 60 s of the plan
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+
+
 def _children(pid: int) -> set[int]:
     """The pids of ``pid``'s children (the warm process's: a command's fork, its planning zygote)."""
     kids = set()
@@ -122,7 +147,8 @@ def test_an_interrupt_reaches_the_command_and_a_stale_socket_is_replaced(daemon_
     pid = wait_warm(daemon_env)
     before = _children(pid)
     proc = subprocess.Popen(_command() + ["solve", LOT, *DD, "--planner", "bitstar", "--time-limit", "60"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=daemon_env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=daemon_env,
+                            preexec_fn=_interruptible)
     # as soon as the command's process exists: its caller may not know its pid yet, and forwards the interrupt
     # once it does
     _command_fork(pid, before)
@@ -230,7 +256,9 @@ def test_an_interrupt_before_the_warm_process_answers_is_forwarded_once_it_does(
     listener.bind(_socket_of(daemon_env))
     listener.listen(1)
     connected, signalled = threading.Event(), threading.Event()
-    command = subprocess.Popen(["sleep", "60"])  # stands for the command's process
+    # stands for the command's process (SIGINT ends it, whatever the tests' process was started with)
+    command = subprocess.Popen([sys.executable, "-c", "import signal, time; signal.signal(signal.SIGINT, "
+                                "signal.SIG_DFL); time.sleep(60)"])
 
     def slow_warm_process():
         conn, _ = listener.accept()
@@ -246,7 +274,7 @@ def test_an_interrupt_before_the_warm_process_answers_is_forwarded_once_it_does(
     t = threading.Thread(target=slow_warm_process, daemon=True)
     t.start()
     proc = subprocess.Popen(_command() + ["demo"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=daemon_env)
+                            env=daemon_env, preexec_fn=_interruptible)
     try:
         assert connected.wait(60)
         time.sleep(0.2)  # the command sent
