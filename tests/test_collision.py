@@ -119,6 +119,10 @@ def random_path(rng, start):
     return Omni.four_mecanum(0.05, 0.3, 0.2, 10.0).path(start, (x + d * math.cos(a), y + d * math.sin(a), th + rng.uniform(-2, 2)))
 
 
+#: samples checked at once by first_sampled_hit
+HIT_CHUNK = 256
+
+
 def first_sampled_hit(path, ref, reach):
     """Time (s) of the first footprint sample in collision, sampling every 1 mm of the fastest point's travel."""
     t0 = 0.0
@@ -136,9 +140,10 @@ def first_sampled_hit(path, ref, reach):
         x0, y0, th0 = seg.start
         q = np.column_stack([x0 + math.cos(th0) * dxb - math.sin(th0) * dyb,
                              y0 + math.sin(th0) * dxb + math.cos(th0) * dyb, th0 + wt])
-        hit = np.flatnonzero(ref.collides(q))
-        if len(hit):
-            return t0 + ts[hit[0]], speed
+        for k in range(0, n, HIT_CHUNK):  # in time order, so that a colliding motion stops at its first hit
+            hit = np.flatnonzero(ref.collides(q[k:k + HIT_CHUNK]))
+            if len(hit):
+                return t0 + ts[k + hit[0]], speed
         t0 += seg.duration
     return None, None
 
