@@ -1,5 +1,6 @@
 """The state-lattice planner: primitives, imports and exports, swept cells, heuristics, optimality, limits."""
 
+import dataclasses
 import heapq
 import json
 import math
@@ -604,12 +605,11 @@ def test_weighted_astar_stays_within_its_bound(small_graph, monkeypatch, weight)
 # ---- plans ----------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("model", list(ROBOTS))
-@pytest.mark.parametrize("planner", ["lattice", "lattice-anytime"])
-def test_lattice_plans_pass_the_independent_checks(model, planner):
+def test_lattice_plans_pass_the_independent_checks(model):
     m = lot()
     robot = Robot(model, dict(ROBOTS[model].params, **({"turning_radius": 1.0} if "turning_radius" in ROBOTS[model].params else {})),
                   Footprint.box(1.0, 0.6, rear=0.3))
-    p = Problem(m, robot, (1.8, 8.0, 0.0), (15.85, 2.5, -math.pi / 2), planner=planner, time_limit=2.0)
+    p = Problem(m, robot, (1.8, 8.0, 0.0), (15.85, 2.5, -math.pi / 2), planner="lattice", time_limit=2.0)
     r = plan(p)
     check_plan(m, box_corners(1.0, 0.6, 0.3), r, p)
     assert r.stats.expansions > 0  # the lattice did the work, not the direct path
@@ -621,6 +621,7 @@ def test_lattice_through_the_worker_and_the_same_result_twice():
     p = Problem(m, Robot("reeds-shepp", {"turning_radius": 1.0}, Footprint.box(1.0, 0.6, rear=0.3)),
                 (1.8, 8.0, 0.0), (15.85, 2.5, -math.pi / 2), planner="Lattice", time_limit=60.0)
     assert p.planner == "lattice"
+    assert dataclasses.replace(p, planner="lattice-anytime").planner == "lattice"  # the name it had, the same planner
     # a limit that does not cut the via poses' rounds (they end in 6 - 9 s here): then the plan is the same plan
     a, b = solve(p), solve(p)
     assert a.status == b.status == "exact" and a.cost == b.cost and len(a.path.segments) == len(b.path.segments)

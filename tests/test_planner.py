@@ -509,7 +509,7 @@ m = maps.load(sys.argv[1])
 for model, params in (("reeds-shepp", {"turning_radius": 0.5}), ("dubins", {"turning_radius": 0.5}),
                       ("diff-drive", {}), ("omni", {})):
     robot = Robot(model, params, Footprint.box(0.6, 0.4))
-    for planner in ("rrtconnect", "lattice", "lattice-anytime", "subdivision"):
+    for planner in ("rrtconnect", "lattice", "subdivision"):  # lattice-anytime is the lattice
         r = plan(Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), planner=planner, time_limit=10.0, seed=1))
         assert r.status == "exact" and r.stats.motion_checks > 1, (model, planner, r.status, r.reason)
 after = signatures()
