@@ -532,22 +532,14 @@ def warm_up() -> None:
     world._candidates(seg, 0.0, 1.0)
 
 
-def map_digest(m: Map) -> str:
-    """A digest of all of a map a CollisionWorld is built from: its bounds, grid and polygons."""
+def world_key(m: Map, footprint: Footprint) -> str:
+    """A digest of all a CollisionWorld is built from: the map's bounds, grid and polygons, and the footprint."""
     h = hashlib.blake2b(digest_size=16)
     h.update(repr((tuple(m.bounds), m.resolution, m.origin, None if m.occupied is None else m.occupied.shape)).encode())
     if m.occupied is not None:
         h.update(np.packbits(m.occupied).tobytes())
     for p in m.polygons:
         h.update(p.wkb)
-    return h.hexdigest()
-
-
-def world_key(m: Map | None, footprint: Footprint, digest: str | None = None) -> str:
-    """A digest of all a CollisionWorld is built from: the map (``digest``, its :func:`map_digest` when the
-    caller has it) and the footprint."""
-    h = hashlib.blake2b(digest_size=16)
-    h.update((map_digest(m) if digest is None else digest).encode())
     h.update(footprint.key())
     return h.hexdigest()
 
@@ -564,4 +556,4 @@ def clearance_field(m: Map) -> np.ndarray:
     return distance_transform_edt(~m.occupied) * m.resolution - math.sqrt(2.0) * m.resolution
 
 
-__all__ = ["CollisionWorld", "Contact", "MapFormatError", "map_digest", "world_key"]
+__all__ = ["CollisionWorld", "Contact", "MapFormatError", "world_key"]

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import atexit
 import glob
-import io
 import os
 import pickle
 import select
@@ -39,9 +38,6 @@ READY = b"R"
 #: what a plan's process writes once it holds the job's collision world; a Result's pickle starts with neither
 NEW_PID = b"P"
 BUILT = b"B"
-
-#: the zygote's answer to a job's head: it holds the job's map (sent by an earlier job), or needs it sent now
-MAP_HAVE, MAP_NEED = b"H", b"N"
 
 #: seconds past the time limit before a plan is killed; before a plan still building its collision world (the
 #: map's obstacles and distance field, the footprint's masks: no part of it polls a clock) is answered TIMEOUT,
@@ -96,60 +92,6 @@ def _start_zygote() -> dict:
     proc = subprocess.Popen([sys.executable, "-m", "wheelplan.planner.pool_server", path], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     return {"proc": proc, "path": path, "dir": tmp, "ready": False, "owner": os.getpid()}
-
-
-class _WithoutMap(pickle.Pickler):
-    """A problem's pickle with its map left out (a persistent id): the map goes once, not with every job."""
-
-    def __init__(self, f, m):
-        super().__init__(f, protocol=pickle.HIGHEST_PROTOCOL)
-        self._map = m
-
-    def persistent_id(self, obj):
-        return "map" if obj is self._map else None
-
-
-class _WithMap(pickle.Unpickler):
-    def __init__(self, f, m):
-        super().__init__(f)
-        self._map = m
-
-    def persistent_load(self, pid):
-        if pid != "map":
-            raise pickle.UnpicklingError(f"unknown persistent id {pid!r}")
-        return self._map
-
-
-def problem_bytes(problem: Problem) -> bytes:
-    """``problem`` pickled without its map (:func:`load_problem` puts one back)."""
-    buf = io.BytesIO()
-    _WithoutMap(buf, problem.map).dump(problem)
-    return buf.getvalue()
-
-
-def load_problem(raw: bytes, m) -> Problem:
-    """The problem of :func:`problem_bytes`, with the map ``m`` (None where only its robot is wanted)."""
-    return _WithMap(io.BytesIO(raw), m).load()
-
-
-def send_job(conn: socket.socket, problem: Problem, fault: str | None, sent: float, deadline: float,
-             cancel=None) -> bool:
-    """Send a job on a connection to the zygote (planner.pool_server's protocol): its head (the map's digest,
-    the fault, ``sent``, the problem without its map), then the map, pickled, if the zygote asks for it (it
-    keeps the maps it was sent: a large map goes once, not with each plan on it); whether the map went.
-    RuntimeError if the zygote does not answer by ``deadline``."""
-    from wheelplan.maps.collision import map_digest
-
-    head = pickle.dumps((map_digest(problem.map), fault, sent, problem_bytes(problem)))
-    conn.sendall(struct.pack("<Q", len(head)) + head)
-    answer = _read(conn, 1, deadline, cancel)
-    if answer == MAP_NEED:
-        raw = pickle.dumps(problem.map, protocol=pickle.HIGHEST_PROTOCOL)
-        conn.sendall(struct.pack("<Q", len(raw)) + raw)
-        return True
-    if answer != MAP_HAVE:
-        raise RuntimeError("the planning zygote did not take the job")
-    return False
 
 
 def _ready_zygote(cancel=None) -> dict:
@@ -296,7 +238,8 @@ def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | No
         sent = time.perf_counter()
         with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
             conn.connect(z["path"])
-            send_job(conn, problem, _fault, sent, time.perf_counter() + 60.0, cancel)
+            job = pickle.dumps((problem, _fault, sent))
+            conn.sendall(struct.pack("<Q", len(job)) + job)
             head = _read(conn, 8, time.perf_counter() + 60.0, cancel)
             if not head or len(head) < 8:
                 raise RuntimeError("the planning zygote did not take the job")

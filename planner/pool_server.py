@@ -7,15 +7,10 @@ the fork-safe workqueue (planner.pool_client sets NUMBA_THREADING_LAYER), so
 the forks may run parallel kernels the zygote ran while it warmed up.
 
 Protocol: once warm, the zygote listens on the Unix socket SOCKET and writes
-READY to stdout.  Per connection it reads one job's head (an 8-byte length and
-the pickled (map digest, fault, sent, problem without its map):
-planner.pool_client.send_job; sent, the client's time.perf_counter() second its
-plan's time counts from), answers MAP_HAVE when it holds that map (it keeps the
-last MAPS it was sent, pickled) or MAP_NEED, and then reads the pickled map
-(an 8-byte length first); and hands the job, with its connection, to a warm
-worker, with the map only if that worker does not hold it already (a worker
-keeps the last MAPS maps it was given; a warehouse of 4 million cells is 4 MB
-that would otherwise be copied twice for each plan).  The process planning it writes its pid (8 bytes) first, and BUILT
+READY to stdout.  Per connection it reads one job (an 8-byte length and the
+pickled (problem, fault, sent): sent, the client's time.perf_counter() second its plan's time counts
+from) and hands it, with its connection, to a warm
+worker.  The process planning it writes its pid (8 bytes) first, and BUILT
 once it holds the job's collision world; it may replace its pid later by
 NEW_PID and another pid (8 bytes); then it writes the pickled Result, and
 the connection closes.  A client kills the pid it holds on overrun (of the
@@ -59,7 +54,7 @@ import sys
 import time
 from collections import OrderedDict
 
-from wheelplan.planner.pool_client import BUILT, MAP_HAVE, MAP_NEED, NEW_PID, load_problem
+from wheelplan.planner.pool_client import BUILT, NEW_PID
 
 #: collision worlds the zygote keeps, most recently used last
 WORLDS = 4
@@ -73,11 +68,7 @@ WORKER_JOBS = 2000
 JOB_TIMEOUT = 10.0
 #: what a warm worker writes to the zygote when it has finished a job
 DONE = b"D"
-#: maps the zygote keeps (pickled) and each warm worker keeps (loaded), most recently used last: twice the
-#: worlds, since a map has a world per footprint
-MAPS = 2 * WORLDS
 _worlds: OrderedDict = OrderedDict()
-_maps: OrderedDict = OrderedDict()  # the zygote's: digest -> the map's pickle; a worker's: digest -> the Map
 
 
 def _recv_exact(conn: socket.socket, n: int) -> bytes:
@@ -90,55 +81,25 @@ def _recv_exact(conn: socket.socket, n: int) -> bytes:
     return data
 
 
-def _job(conn: socket.socket) -> dict | None:
-    """The job a client sent (planner.pool_client.send_job): {"digest", "fault", "sent", "raw" (the problem
-    without its map), "problem" (that problem with no map, for its footprint)}, its map now in _maps; None if
-    it sent none (or something else)."""
+def _job(conn: socket.socket):
+    """(the (problem, fault, sent) the client sent, its pickle), or None if it sent none (or something else)."""
     try:
         conn.settimeout(JOB_TIMEOUT)
         n = struct.unpack("<Q", _recv_exact(conn, 8))[0]
-        digest, fault, sent, raw = pickle.loads(_recv_exact(conn, n))
-        if not (isinstance(digest, str) and isinstance(sent, float) and isinstance(raw, bytes)):
-            return None
-        problem = load_problem(raw, None)
-        if digest in _maps:
-            _maps.move_to_end(digest)
-            conn.sendall(MAP_HAVE)
-        else:
-            conn.sendall(MAP_NEED)
-            n = struct.unpack("<Q", _recv_exact(conn, 8))[0]
-            _maps[digest] = _recv_exact(conn, n)
-            while len(_maps) > MAPS:
-                _maps.popitem(last=False)
+        raw = _recv_exact(conn, n)
+        job = pickle.loads(raw)
         conn.settimeout(None)
-        return {"digest": digest, "fault": fault, "sent": sent, "raw": raw, "problem": problem}
+        if not (isinstance(job, tuple) and len(job) == 3 and isinstance(job[2], float)):
+            return None
+        return job, raw
     except Exception:  # a client that went away or sent no job: nothing to plan
         return None
 
 
-def _loaded(digest: str, pickled: bytes | None):
-    """In a worker: the job's map, loaded from ``pickled`` (checked against its digest) and kept, or the one
-    kept; None if neither (the plan then fails, saying so)."""
-    from wheelplan.maps.collision import map_digest
-
-    if pickled is not None:
-        m = pickle.loads(pickled)
-        if map_digest(m) != digest:
-            return None
-        _maps[digest] = m
-    m = _maps.get(digest)
-    if m is not None:
-        _maps.move_to_end(digest)
-        while len(_maps) > MAPS:
-            _maps.popitem(last=False)
-    return m
-
-
-def world_for(problem, digest: str | None = None):
+def world_for(problem):
     """(the collision world of the problem's map and footprint, with what its search keeps for them
     (wheelplan.planner.pipeline.preload); seconds spent making them now, 0 when this process held them); (None, 0)
-    when the world cannot be built here (the plan then builds it, and reports what is wrong); ``digest``: the
-    map's (maps.collision.map_digest), when the caller has it."""
+    when the world cannot be built here (the plan then builds it, and reports what is wrong)."""
     from wheelplan.maps.collision import CollisionWorld, world_key
     from wheelplan.planner.pipeline import outside_map, preload
 
@@ -146,7 +107,7 @@ def world_for(problem, digest: str | None = None):
     if outside_map(problem) is not None:
         return None, 0.0  # the plan ends at its first check, with no world
     try:
-        key = world_key(problem.map, problem.robot.footprint, digest)
+        key = world_key(problem.map, problem.robot.footprint)
         held = key in _worlds
         if held:
             _worlds.move_to_end(key)
@@ -196,15 +157,15 @@ def _send_pid(conn: socket.socket, prefix: bytes = b"") -> bool:
         return False
 
 
-def _job_world(conn: socket.socket, problem, fault, digest: str | None = None):
+def _job_world(conn: socket.socket, problem, fault):
     """world_for the job, then BUILT to its client (which answers a building that overruns the limit, and
     kills it GRACE past the limit); the faults "hang-world" and "slow-world" (tests only) are a building that
     never ends and one that takes a second longer (when it builds: a world it holds is not slow)."""
     if fault == "hang-world":
         time.sleep(3600)
-    if fault == "slow-world" and _key(problem, digest) not in _worlds:
+    if fault == "slow-world" and _key(problem) not in _worlds:
         time.sleep(1.0)
-    got = world_for(problem, digest)
+    got = world_for(problem)
     try:
         conn.sendall(BUILT)
     except OSError:
@@ -212,45 +173,16 @@ def _job_world(conn: socket.socket, problem, fault, digest: str | None = None):
     return got
 
 
-def _child(conn: socket.socket, job: dict) -> None:
+def _child(conn: socket.socket, problem, fault, sent: float) -> None:
     """A fork of the zygote's own for one job (every warm worker busy): it builds the job's world itself."""
     try:
-        pickled = _maps.get(job["digest"])
-        _maps.clear()  # the zygote's pickles: this process keeps loaded maps, as a worker does
-        problem = _problem(job["raw"], _loaded(job["digest"], pickled))
         if _send_pid(conn):
-            if isinstance(problem, str):
-                _refuse(conn, problem)
-            else:
-                _plan(conn, problem, job["fault"], job["sent"],
-                      *_job_world(conn, problem, job["fault"], job["digest"]))
+            _plan(conn, problem, fault, sent, *_job_world(conn, problem, fault))
     finally:
         os._exit(0)
 
 
-def _problem(raw: bytes, m):
-    """The job's problem with its map ``m``, or why there is none (a sentence)."""
-    if m is None:
-        return "the planning worker was not given the job's map, or it was not the map the job named"
-    try:
-        return load_problem(raw, m)
-    except Exception as e:
-        return f"the job's problem could not be read: {type(e).__name__}: {e}"
-
-
-def _refuse(conn: socket.socket, why: str) -> None:
-    """A job that cannot be planned answered as a failed plan (its pid sent before)."""
-    from wheelplan.planner.outcome import Outcome
-    from wheelplan.planner.problem import Result
-
-    try:
-        conn.sendall(pickle.dumps(Result(Outcome.FAILED, why, None, "")))
-    except OSError:
-        pass
-
-
-def _worker_job(conn: socket.socket, ctl: socket.socket, path: str, problem, fault, sent: float,
-                digest: str | None = None) -> None:
+def _worker_job(conn: socket.socket, ctl: socket.socket, path: str, problem, fault, sent: float) -> None:
     """One job in a warm worker.  Its pid goes first, so the client's clock (and its kill on overrun) covers
     the building of a world the worker does not hold yet; then a plan of WARM_PLANNERS here, or an OMPL
     plan in a fork of this worker that inherits its worlds and replaces its pid at the client.  DONE goes
@@ -259,11 +191,7 @@ def _worker_job(conn: socket.socket, ctl: socket.socket, path: str, problem, fau
     if not _send_pid(conn):
         ctl.sendall(DONE)
         return
-    if isinstance(problem, str):
-        _refuse(conn, problem)
-        ctl.sendall(DONE)
-        return
-    world, built = _job_world(conn, problem, fault, digest)
+    world, built = _job_world(conn, problem, fault)
     if getattr(problem, "planner", None) in WARM_PLANNERS:
         _plan(conn, problem, fault, sent, world, built)
         ctl.sendall(DONE)
@@ -293,10 +221,8 @@ def _worker_job(conn: socket.socket, ctl: socket.socket, path: str, problem, fau
 
 def _worker(ctl: socket.socket, path: str) -> None:
     """A warm worker's loop: jobs from the zygote on ``ctl`` (8 bytes of length with the client's
-    connection attached, then the pickled (digest, fault, sent, problem without its map, the map's pickle or
-    None when this worker holds it)), DONE back after each; it leaves when the zygote goes away or after
-    WORKER_JOBS jobs."""
-    _maps.clear()  # the zygote's pickles, inherited: this worker keeps the maps it is given, loaded
+    connection attached, then the pickled job), DONE back after each; it leaves when the zygote goes away or
+    after WORKER_JOBS jobs."""
     for _ in range(WORKER_JOBS):
         try:
             head, fds, _, _ = socket.recv_fds(ctl, 8, 1)
@@ -311,12 +237,11 @@ def _worker(ctl: socket.socket, path: str) -> None:
         conn = socket.socket(fileno=fds[0])
         try:
             try:
-                digest, fault, sent, problem_raw, pickled = pickle.loads(raw)
-                problem = _problem(problem_raw, _loaded(digest, pickled))
+                problem, fault, sent = pickle.loads(raw)
             except Exception:
                 ctl.sendall(DONE)
                 continue
-            _worker_job(conn, ctl, path, problem, fault, sent, digest)
+            _worker_job(conn, ctl, path, problem, fault, sent)
         except OSError:
             break
         finally:
@@ -340,7 +265,7 @@ def _fork_worker(listener: socket.socket, conn: socket.socket, workers: dict, pa
         finally:
             os._exit(0)
     theirs.close()
-    workers[pid] = w = {"ctl": ours, "idle": False, "worlds": OrderedDict(), "maps": OrderedDict()}
+    workers[pid] = w = {"ctl": ours, "idle": False, "worlds": OrderedDict()}
     return w
 
 
@@ -366,51 +291,42 @@ def _die_with_parent() -> None:
         pass
 
 
-def _hand_over(w: dict, conn: socket.socket, job: dict, key: str | None) -> bool:
-    """Give worker ``w`` the job and its connection, with its map unless the worker holds it; False if it
-    has gone."""
-    digest = job["digest"]
-    msg = pickle.dumps((digest, job["fault"], job["sent"], job["raw"],
-                        None if digest in w["maps"] else _maps[digest]), protocol=pickle.HIGHEST_PROTOCOL)
+def _hand_over(w: dict, conn: socket.socket, raw: bytes, key: str | None) -> bool:
+    """Give worker ``w`` the job ``raw`` and its connection; False if it has gone."""
     try:
-        socket.send_fds(w["ctl"], [struct.pack("<Q", len(msg))], [conn.fileno()])
-        w["ctl"].sendall(msg)
+        socket.send_fds(w["ctl"], [struct.pack("<Q", len(raw))], [conn.fileno()])
+        w["ctl"].sendall(raw)
     except OSError:
         return False
     w["idle"] = False
-    _kept(w["maps"], digest, MAPS)  # what the worker holds after this job, as _loaded and world_for keep them
-    if key is not None:
-        _kept(w["worlds"], key, WORLDS)
+    if key is not None:  # what the worker will hold after this job, as world_for keeps them
+        w["worlds"][key] = True
+        w["worlds"].move_to_end(key)
+        while len(w["worlds"]) > WORLDS:
+            w["worlds"].popitem(last=False)
     return True
 
 
-def _kept(held: OrderedDict, key: str, most: int) -> None:
-    held[key] = True
-    held.move_to_end(key)
-    while len(held) > most:
-        held.popitem(last=False)
-
-
-def _key(problem, digest: str | None = None) -> str | None:
+def _key(problem) -> str | None:
     from wheelplan.maps.collision import world_key
 
     try:
-        return world_key(problem.map, problem.robot.footprint, digest)
+        return world_key(problem.map, problem.robot.footprint)
     except Exception:  # the worker meets it again, and reports it
         return None
 
 
-def _to_worker(job: dict, conn: socket.socket, listener: socket.socket, workers: dict, path: str) -> bool:
+def _to_worker(problem, conn: socket.socket, raw: bytes, listener: socket.socket, workers: dict, path: str) -> bool:
     """Whether the job went to a warm worker: an idle one that holds its world, else any idle one, else a
     new one if there may be more."""
-    key = _key(job["problem"], job["digest"])
+    key = _key(problem)
     idle = sorted((w for w in workers.values() if w["idle"]), key=lambda w: key not in w["worlds"])
     for w in idle:
-        if _hand_over(w, conn, job, key):
+        if _hand_over(w, conn, raw, key):
             return True
     if len(workers) < MAX_WORKERS:
         w = _fork_worker(listener, conn, workers, path)
-        return w is not None and _hand_over(w, conn, job, key)
+        return w is not None and _hand_over(w, conn, raw, key)
     return False
 
 
@@ -471,12 +387,13 @@ def main() -> None:
             break  # the parent went away
         if listener in ready:
             conn, _ = listener.accept()
-            job = _job(conn)
-            if job is not None:
-                if not _to_worker(job, conn, listener, workers, path):
+            got = _job(conn)
+            if got is not None:
+                job, raw = got
+                if not _to_worker(job[0], conn, raw, listener, workers, path):
                     if os.fork() == 0:
                         _close_inherited(listener, workers)
-                        _child(conn, job)
+                        _child(conn, *job)
             conn.close()
     for w in workers.values():
         w["ctl"].close()  # a worker leaves when its line closes

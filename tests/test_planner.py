@@ -10,7 +10,6 @@ import pytest
 import shapely
 
 from wheelplan import maps
-from wheelplan.maps.collision import CollisionWorld
 from wheelplan.maps.footprint import Footprint
 from wheelplan.planner import PlannerError, Problem, Robot, solve
 
@@ -273,20 +272,9 @@ def test_worker_crash_and_hang_are_survived():
     assert solve(p).status == "exact"  # and the caller plans on
 
 
-def _all_of(conn) -> bytes:
-    """What the connection gives until it closes."""
-    chunks = []
-    while True:
-        b = conn.recv(1 << 16)
-        if not b:
-            return b"".join(chunks)
-        chunks.append(b)
-
-
-def _zygote_job(problem, sent: float | None = None, map_sent: list | None = None):
+def _zygote_job(problem, sent: float | None = None):
     """(the pid that answered, the Result) for one job sent by the zygote's socket protocol (``sent``: the
-    time.perf_counter() second its plan's time counts from; now by default; ``map_sent`` gets whether the
-    zygote asked for the map)."""
+    time.perf_counter() second its plan's time counts from; now by default)."""
     import pickle
     import socket
     import struct
@@ -296,11 +284,14 @@ def _zygote_job(problem, sent: float | None = None, map_sent: list | None = None
     z = pool_client._ready_zygote()
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
         conn.connect(z["path"])
-        went = pool_client.send_job(conn, problem, None, time.perf_counter() if sent is None else sent,
-                                    time.perf_counter() + 60.0)
-        if map_sent is not None:
-            map_sent.append(went)
-        data = _all_of(conn)
+        job = pickle.dumps((problem, None, time.perf_counter() if sent is None else sent))
+        conn.sendall(struct.pack("<Q", len(job)) + job)
+        data = b""
+        while True:
+            b = conn.recv(1 << 16)
+            if not b:
+                break
+            data += b
     pid, data = struct.unpack("<Q", data[:8])[0], data[8:]
     while data[:1] in (pool_client.NEW_PID, pool_client.BUILT):  # the world built; an OMPL plan's own fork
         if data[:1] == pool_client.BUILT:
@@ -329,52 +320,6 @@ def test_lattice_jobs_go_to_a_warm_worker_and_plan_as_in_process():
     rrt = [_zygote_job(Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), seed=3, time_limit=2.0, planner="RRTConnect"))[0]
            for _ in range(2)]
     assert rrt[0] != rrt[1] and answers[0][0] not in rrt
-
-
-def test_a_map_goes_to_the_zygote_once_and_a_changed_map_again():
-    # the map is named by a digest of its content: the same map (another object, or the same one again) is not
-    # sent again; one changed in place is, and its plan is planned on the change
-    grid = np.zeros((60, 100), dtype=bool)
-    grid[0, :] = grid[-1, :] = True
-    grid[10:50, 3] = np.random.default_rng(7).random(40) < 0.5  # a map no other test sends
-    m = maps.Map.from_grid(grid, 0.1)
-    robot = Robot("diff-drive", {}, Footprint.circle(0.2))
-    p = Problem(m, robot, (1.0, 3.0, 0.0), (9.0, 3.0, 0.0), planner="lattice", heuristic_weight=1.5, time_limit=30.0)
-    went = []
-    _, first = _zygote_job(p, map_sent=went)
-    _, again = _zygote_job(Problem(maps.Map.from_grid(grid.copy(), 0.1), robot, p.start, p.goal, planner="lattice",
-                                   heuristic_weight=1.5, time_limit=30.0), map_sent=went)
-    assert went == [True, False]
-    assert first.status == again.status == "exact" and first.cost == again.cost
-    m.occupied[1:59, 50] = True  # a wall across the direct line, but for a gap near the top
-    m.occupied[50:58, 50] = False
-    _, walled = _zygote_job(p, map_sent=went)
-    assert went == [True, False, True]
-    assert walled.status == "exact" and walled.path.length > first.path.length + 1.0
-    assert CollisionWorld(m, robot.footprint).path_free(walled.path)
-
-
-def test_a_job_naming_another_map_than_it_sends_is_refused():
-    # a client whose digest is not its map's: the worker plans on no map but the one named
-    import pickle
-    import socket
-    import struct
-
-    from wheelplan.planner import pool_client
-
-    m = maps.Map.from_grid(np.zeros((30, 30), dtype=bool), 0.1)
-    p = Problem(m, Robot("diff-drive", {}, Footprint.circle(0.2)), (0.5, 0.5, 0.0), (2.5, 2.5, 1.0), planner="lattice")
-    z = pool_client._ready_zygote()
-    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as conn:
-        conn.connect(z["path"])
-        head = pickle.dumps(("0" * 32, None, time.perf_counter(), pool_client.problem_bytes(p)))
-        conn.sendall(struct.pack("<Q", len(head)) + head)
-        assert conn.recv(1) == pool_client.MAP_NEED
-        raw = pickle.dumps(m)
-        conn.sendall(struct.pack("<Q", len(raw)) + raw)
-        data = _all_of(conn)
-    r = pickle.loads(data[8:])
-    assert r.status == "failed" and "not the map the job named" in r.reason and r.path is None
 
 
 def test_a_job_s_time_counts_from_its_sending_not_from_its_worker_s_start():
