@@ -164,7 +164,7 @@ def test_a_run_killed_halfway_resumes_to_the_full_count_with_no_duplicates(tmp_p
 def test_the_same_experiment_on_a_dask_cluster(tmp_path, dask_cluster):
     run_experiment(experiment(runs=1), str(tmp_path / "local"), "local")
     frame = run_experiment(experiment(runs=1), str(tmp_path / "out"), dask_cluster)
-    assert len(frame) == 6 and frame["solved"].all()
+    assert len(frame) == 6 and frame["solved"].all(), frame[["key", "outcome", "reason"]].to_string()
     # the same runs everywhere: keys, problems and seeds
     def tasks(folder):
         rows = [json.loads(line) for line in (tmp_path / folder / "runs.jsonl").read_text().splitlines()]

@@ -90,14 +90,18 @@ def _interruptible() -> None:
 def test_a_command_started_with_sigint_ignored_ignores_it_and_its_warm_process_does_not(daemon_env):
     # the warm process started by a command of a shell's background job (SIGINT ignored) gives the next
     # commands' processes SIGINT as their own process would have it
-    ignoring = {**daemon_env}
-    r = subprocess.run(_command() + ["demo"], capture_output=True, text=True, timeout=120, env=ignoring,
+    r = subprocess.run(_command() + ["demo"], capture_output=True, text=True, timeout=120, env=daemon_env,
                        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     assert r.returncode == 0 and "FRB" in r.stdout
-    pid = wait_warm(daemon_env)
+    _interrupt_a_plan(daemon_env, wait_warm(daemon_env))
+
+
+def _interrupt_a_plan(env, pid: int) -> None:
+    """A 60 s plan through the warm process ``pid``, interrupted as soon as the command's process exists (its
+    caller may not know its pid yet, and passes the interrupt on once it does): it ends with 130."""
     before = _children(pid)
     proc = subprocess.Popen(_command() + ["solve", LOT, *DD, "--planner", "bitstar", "--time-limit", "60"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=daemon_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
                             preexec_fn=_interruptible)
     _command_fork(pid, before)
     proc.send_signal(signal.SIGINT)
@@ -145,16 +149,7 @@ def _gone(pid: int, polls: int) -> bool:
 def test_an_interrupt_reaches_the_command_and_a_stale_socket_is_replaced(daemon_env, tmp_path):
     run(daemon_env, "demo")
     pid = wait_warm(daemon_env)
-    before = _children(pid)
-    proc = subprocess.Popen(_command() + ["solve", LOT, *DD, "--planner", "bitstar", "--time-limit", "60"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=daemon_env,
-                            preexec_fn=_interruptible)
-    # as soon as the command's process exists: its caller may not know its pid yet, and forwards the interrupt
-    # once it does
-    _command_fork(pid, before)
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=30)  # not the 60 s of the plan
-    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    _interrupt_a_plan(daemon_env, pid)
     # a warm process killed without cleaning up leaves its socket: the next command runs here and starts another
     os.kill(pid, signal.SIGKILL)
     r = run(daemon_env, "demo")
