@@ -104,19 +104,27 @@ def _through(path: str, argv: list[str]) -> int | None:
         except OSError:
             pass
 
-    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        if signal.getsignal(s) is not signal.SIG_IGN:  # one this process ignores (nohup's) the command ignores too
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    for s, handler in before.items():
+        if handler is not signal.SIG_IGN:  # one this process ignores (nohup's) the command ignores too
             signal.signal(s, forward)
+
+    def not_taken() -> int | None:
+        # nothing ran there: the command runs here, with this process's own handling of the signals
+        for s, handler in before.items():
+            signal.signal(s, handler)
+        return interrupted() if pending else None
+
     with conn:
         job = json.dumps({"argv": argv, "cwd": os.getcwd(), "env": dict(os.environ)}).encode()
         try:
             socket.send_fds(conn, [struct.pack("<Q", len(job))], [0, 1, 2])
             conn.sendall(job)
         except OSError:
-            return interrupted() if pending else None
+            return not_taken()
         head = recv_exact(conn, 8)
-        if head is None:  # it went away before it took the command: nothing ran
-            return interrupted() if pending else None
+        if head is None:  # it went away before it took the command
+            return not_taken()
         pid = struct.unpack("<Q", head)[0]
         for signum in pending:
             forward(signum, None)

@@ -99,29 +99,33 @@ def test_a_command_started_with_sigint_ignored_ignores_it_and_its_warm_process_d
 def _interrupt_a_plan(env, pid: int) -> None:
     """A 60 s plan through the warm process ``pid``, interrupted as soon as the command's process exists (its
     caller may not know its pid yet, and passes the interrupt on once it does): it ends with 130."""
-    before = _children(pid)
-    proc = subprocess.Popen(_command() + ["solve", LOT, *DD, "--planner", "bitstar", "--time-limit", "60"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            preexec_fn=_interruptible)
-    _command_fork(pid, before)
+    proc, _ = _long_plan(env, pid, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=_interruptible)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=30)  # not the 60 s of the plan
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
 
 
+def _stat(pid: int) -> list[str] | None:
+    """The fields of /proc/PID/stat after the process's name (state, parent's pid, ...); None once it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+
+
+def _long_plan(env, pid: int, **popen):
+    """(the process of a 60 s plan sent to the warm process ``pid``, the fork that runs it), once the fork exists."""
+    before = _children(pid)
+    proc = subprocess.Popen(_command() + ["solve", LOT, *DD, "--planner", "bitstar", "--time-limit", "60"], env=env,
+                            **popen)
+    return proc, _command_fork(pid, before)
+
+
 def _children(pid: int) -> set[int]:
     """The pids of ``pid``'s children (the warm process's: a command's fork, its planning zygote)."""
-    kids = set()
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as f:
-                    fields = f.read().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                kids.add(int(entry))
-    return kids
+    return {int(e) for e in os.listdir("/proc") if e.isdigit() and (_stat(int(e)) or [None, None])[1] == str(pid)}
 
 
 def _command_fork(pid: int, before: set[int], polls: int = 600) -> int:
@@ -136,11 +140,8 @@ def _command_fork(pid: int, before: set[int], polls: int = 600) -> int:
 
 def _gone(pid: int, polls: int) -> bool:
     for _ in range(polls):
-        try:
-            with open(f"/proc/{pid}/stat") as f:
-                if f.read().rsplit(")", 1)[1].split()[0] == "Z":
-                    return True  # ended, not yet reaped
-        except OSError:
+        fields = _stat(pid)
+        if fields is None or fields[0] == "Z":  # ended (a zombie: not yet reaped)
             return True
         time.sleep(0.1)
     return False
@@ -162,10 +163,7 @@ def test_a_command_ends_with_its_caller_killed(daemon_env):
     # 60 s of its plan
     run(daemon_env, "demo")
     pid = wait_warm(daemon_env)
-    before = _children(pid)
-    proc = subprocess.Popen(_command() + ["solve", LOT, *DD, "--planner", "bitstar", "--time-limit", "60"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=daemon_env)
-    fork = _command_fork(pid, before)
+    proc, fork = _long_plan(daemon_env, pid, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     time.sleep(0.5)  # planning, or about to
     proc.kill()
     proc.wait(timeout=30)
@@ -223,6 +221,37 @@ def test_a_warm_process_that_dies_on_taking_the_command_leaves_it_to_run_here(da
     r = run(daemon_env, "demo")
     t.join(timeout=30)
     assert r.returncode == 0 and "FRB: cost 4.7491" in r.stdout and "Traceback" not in r.stderr, r.stderr
+
+
+def test_a_command_run_here_after_its_warm_process_died_is_interrupted_as_here(daemon_env):
+    # the caller's forwarding of signals is undone when the command runs in its own process after all
+    import socket
+    import threading
+
+    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    listener.bind(_socket_of(daemon_env))
+    listener.listen(1)
+    died = threading.Event()
+
+    def die_on_accept():
+        conn, _ = listener.accept()
+        conn.recv(1, socket.MSG_PEEK)
+        conn.close()
+        listener.close()
+        died.set()
+
+    threading.Thread(target=die_on_accept, daemon=True).start()
+    proc = subprocess.Popen(_command() + ["solve", LOT, *DD, "--planner", "bitstar", "--time-limit", "60"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=daemon_env,
+                            preexec_fn=_interruptible)
+    try:
+        assert died.wait(60)
+        time.sleep(3.0)  # planning here by now (an interrupt before that is the command's too)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)  # not the 60 s of the plan
+        assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
+    finally:
+        proc.kill()
 
 
 def _socket_of(env) -> str:
