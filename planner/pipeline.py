@@ -13,6 +13,8 @@ the exact continuous check before it is returned.  Runs in a worker process (whe
 
 from __future__ import annotations
 
+import dataclasses
+import gc
 import importlib
 import threading
 import time
@@ -21,7 +23,7 @@ import numpy as np
 
 from wheelplan.maps.collision import CollisionWorld
 from wheelplan.planner.context import Context, Found
-from wheelplan.planner.metrics import clearance_profile, path_metrics
+from wheelplan.planner.metrics import CLEARANCE_STEP, clearance_profile, path_metrics
 from wheelplan.planner.outcome import Outcome
 from wheelplan.planner.problem import Problem, Result, Stats, goal_reached
 from wheelplan.planner.registry import OMPL_PLANNERS
@@ -72,18 +74,32 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
     plan's time counts from when that is before this call and its caller's set-up (a worker's job counts from
     its client's call: the hand-over of the map to the worker is part of the plan's time).
     """
+    # Python's collector does not run while a plan does: a full collection walks every object the process holds
+    # (on maze512's world about 127,000, 60 - 100 ms here, which pushed 0.5 s plans 50 - 80 ms past their limit),
+    # and a plan makes next to no cyclic garbage (161 objects in a 5 s maze512 plan)
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        return _plan(problem, world, setup_time, cancel, started)
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def _plan(problem: Problem, world: CollisionWorld | None, setup_time: float, cancel: threading.Event | None,
+          started: float | None) -> Result:
     t0 = time.perf_counter()
     origin = t0 - setup_time if started is None else min(started, t0 - setup_time)
     robot = problem.robot
     sf = robot.steering
     stats = Stats()
 
-    def done(status: Outcome, reason="", path=None):
+    def done(status: Outcome, reason="", path=None, made: _Figures | None = None):
         r = Result(status, reason, path, problem.planner, stats)
         if path is not None:
-            if world is not None:
-                r.clearance = clearance_profile(path, world)
-            r.metrics = path_metrics(path, world, r.clearance)
+            if made is None or made.path is not path:
+                made = _Figures.of(path, world)
+            r.clearance, r.metrics = made.clearance, made.metrics
         stats.planning_time = time.perf_counter() - origin  # the answer complete, its figures included
         return r
 
@@ -108,9 +124,12 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
     if not found.states:
         return done(found.outcome or Outcome.FAILED, found.reason)
     # the polish ends a little before the limit: its last exact check, and the certification of a path it made,
-    # take time it cannot cut
-    polish_deadline = ctx.deadline - min(CERTIFY_RESERVE * problem.time_limit, CERTIFY_RESERVE_MAX)
+    # take time it cannot cut, and so do the answer's figures (the path's clearance every few centimetres: tens of
+    # milliseconds on a long path), estimated on the search's waypoints
+    polish_deadline = ctx.deadline - min(CERTIFY_RESERVE * problem.time_limit, CERTIFY_RESERVE_MAX) - \
+        figures_seconds(found.states, world)
     exact, path, legs, before = _polished(found.states, found.legs, problem, sf, world, stats, polish_deadline)
+    made = _Figures.of(path, world)  # kept, for the answer, if it stays the path
     # other plans the search found on the way (the anytime lattice's earlier ones) can shortcut to a cheaper path
     # than its best: each is polished the same way while time is left, and the cheapest kept
     for other_states, other_legs in found.alternatives[:ALTERNATIVES]:
@@ -133,14 +152,50 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
     if contact is not None:
         return done(Outcome.FAILED, f"the solution failed certification at segment {contact.segment} ({contact.pose})")
     if exact:
-        return done(Outcome.EXACT, path=path)
+        return done(Outcome.EXACT, path=path, made=made)
     return done(Outcome.APPROXIMATE, f"{problem.planner} reached {tuple(round(v, 3) for v in path.end)}, "
-                                     f"not the goal, in {problem.time_limit:g} s", path)
+                                     f"not the goal, in {problem.time_limit:g} s", path, made)
 
 
-#: the share of the time limit (at most CERTIFY_RESERVE_MAX s) the polish leaves before it: at a 0.5 s limit on
-#: tb3_sandbox the via poses' last exact check ended up to 49 ms past their deadline, and a certification took 31 ms
-CERTIFY_RESERVE, CERTIFY_RESERVE_MAX = 0.05, 0.05
+#: the answer's figures' time over that of the clearances alone (the poses' sampling, the curvature and smoothness:
+#: about a third more on maze512's paths), with a margin for a path the polish makes longer in turns
+FIGURES_MARGIN, FIGURES_PROBE = 1.6, 128
+
+
+def figures_seconds(states: list, world: CollisionWorld) -> float:
+    """Seconds the answer's figures (:class:`_Figures`) of a path through ``states`` should take on this machine
+    now: the clearances of FIGURES_PROBE of the states, timed, for each pose the profile will take along the
+    path (its length and turns through the states, every CLEARANCE_STEP)."""
+    q = np.asarray(states, dtype=np.float64)
+    if len(q) < 2:
+        return 0.0
+    turn = np.abs(np.angle(np.exp(1j * np.diff(q[:, 2]))))
+    poses = 1 + (np.hypot(*np.diff(q[:, :2], axis=0).T) + turn).sum() / CLEARANCE_STEP
+    probe = q[np.linspace(0, len(q) - 1, min(len(q), FIGURES_PROBE)).astype(np.int64)]
+    t0 = time.perf_counter()
+    world.clearances(probe)
+    return FIGURES_MARGIN * (time.perf_counter() - t0) / len(probe) * poses
+
+
+@dataclasses.dataclass(frozen=True)
+class _Figures:
+    """A path's clearance profile and metrics (planner.metrics), and the seconds they took."""
+    path: Path
+    clearance: np.ndarray | None
+    metrics: dict
+    seconds: float
+
+    @classmethod
+    def of(cls, path: Path, world: CollisionWorld | None) -> "_Figures":
+        t0 = time.perf_counter()
+        clearance = clearance_profile(path, world) if world is not None else None
+        return cls(path, clearance, path_metrics(path, world, clearance), time.perf_counter() - t0)
+
+
+#: the share of the time limit (at most CERTIFY_RESERVE_MAX s) the polish leaves before it, for its last exact
+#: check's overrun and the certification (0.1 - 5 ms on tb3_sandbox's and maze512's paths with the collector
+#: still; its pauses of 60 - 100 ms were most of what a larger reserve had covered)
+CERTIFY_RESERVE, CERTIFY_RESERVE_MAX = 0.02, 0.02
 
 #: the search's other plans polished besides its best, most recent first (all of the anytime lattice's, as a rule: on
 #: tb3_sandbox they brought the plans at or below BITstar's from 6 to 11 of 18 for the diff drive and from 10 to 11

@@ -45,8 +45,10 @@ from wheelplan.planner.termination import Termination
 #: the anytime search's weights, iteration after iteration (ARA*'s epsilons): a first plan as fast as a strongly
 #: weighted search finds one, then each iteration at the next weight below both the last and the proven bound
 #: (measured in docs/benchmarks.md: 10 finds the first plan about twice as fast as 3 on large maps, at the same
-#: cost at the limit)
-ANYTIME_WEIGHTS = (10.0, 5.0, 3.0, 2.0, 1.5, 1.2, 1.0)
+#: cost at the limit).  The steps below 1.2 are there for large maps, where a first plan's proven bound is often
+#: under 1.2 and a search at 1 does not end in the limit: with them the warehouse's car plans at 5 s came to a
+#: geometric mean 0.15 % cheaper (docs/lattice.md)
+ANYTIME_WEIGHTS = (10.0, 5.0, 3.0, 2.0, 1.5, 1.2, 1.15, 1.1, 1.07, 1.05, 1.03, 1.02, 1.01, 1.0)
 #: the first iteration's weight (with heuristic_weight w > 1 too, when w is below it: its plan prunes the rest)
 GREEDY_WEIGHT = ANYTIME_WEIGHTS[0]
 #: expansions between looks at the clock
