@@ -131,6 +131,46 @@ def test_the_shortcut_is_never_costlier_joins_only_free_paths_and_is_a_fixed_poi
     assert (late, late_legs, late_checks, looked) == (states, legs, 0, [])
 
 
+def test_no_collection_inside_a_plan_and_its_figures_are_its_path_s(monkeypatch):
+    """A full garbage collection walks every object the process holds (60 - 100 ms with a large map's world): none
+    runs inside a plan, the caller's setting is back after it; and the figures the pipeline keeps from before the
+    polish ends are those of the path it returns, whether the polish changed the path (the anytime lattice's via
+    poses) or not (RRTConnect's shortcut within its limit)."""
+    import gc
+
+    from wheelplan.maps.collision import CollisionWorld
+    from wheelplan.planner import pipeline
+    from wheelplan.planner.metrics import clearance_profile, path_metrics
+
+    collecting = []
+    real = pipeline.search_of
+
+    def search_of(name):
+        def search(problem, ctx):
+            collecting.append(gc.isenabled())
+            return real(name)(problem, ctx)
+        return search
+
+    monkeypatch.setattr(pipeline, "search_of", search_of)
+    m = lot()
+    robot = Robot("reeds-shepp", {"turning_radius": 1.0}, Footprint.box(1.0, 0.6, rear=0.3))
+    world = CollisionWorld(m, robot.footprint)
+    start, goal = (1.8, 8.0, 0.0), (15.85, 2.5, -math.pi / 2)
+    assert gc.isenabled()
+    for planner, limit in (("lattice", 1.0), ("rrtconnect", 2.0)):
+        r = pipeline.plan(Problem(m, robot, start, goal, planner=planner, time_limit=limit, seed=3), world)
+        assert r.status == "exact", r.reason
+        assert collecting[-1] is False and gc.isenabled()
+        np.testing.assert_array_equal(r.clearance, clearance_profile(r.path, world))
+        assert r.metrics == path_metrics(r.path, world, r.clearance)
+    gc.disable()
+    try:
+        pipeline.plan(Problem(m, robot, start, goal, planner="lattice", heuristic_weight=2.0, time_limit=1.0), world)
+        assert not gc.isenabled()  # a caller who turned it off has it off
+    finally:
+        gc.enable()
+
+
 def test_via_poses_bring_a_detour_to_the_free_space_optimum():
     """In free space the optimum is the steering function's own path: a detour through two far-off poses comes
     back to its cost (the closed forms of Reeds and Shepp's and Balkcom and Mason's, not the sampler's)."""
