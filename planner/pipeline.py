@@ -172,6 +172,7 @@ def figures_seconds(states: list, world: CollisionWorld) -> float:
     turn = np.abs(np.angle(np.exp(1j * np.diff(q[:, 2]))))
     poses = 1 + (np.hypot(*np.diff(q[:, :2], axis=0).T) + turn).sum() / CLEARANCE_STEP
     probe = q[np.linspace(0, len(q) - 1, min(len(q), FIGURES_PROBE)).astype(np.int64)]
+    world.clearances(probe[:1])  # a process's first call loads the kernel: not the figures' time
     t0 = time.perf_counter()
     world.clearances(probe)
     return FIGURES_MARGIN * (time.perf_counter() - t0) / len(probe) * poses
@@ -179,17 +180,15 @@ def figures_seconds(states: list, world: CollisionWorld) -> float:
 
 @dataclasses.dataclass(frozen=True)
 class _Figures:
-    """A path's clearance profile and metrics (planner.metrics), and the seconds they took."""
+    """A path's clearance profile and metrics (planner.metrics), the answer's figures."""
     path: Path
     clearance: np.ndarray | None
     metrics: dict
-    seconds: float
 
     @classmethod
     def of(cls, path: Path, world: CollisionWorld | None) -> "_Figures":
-        t0 = time.perf_counter()
         clearance = clearance_profile(path, world) if world is not None else None
-        return cls(path, clearance, path_metrics(path, world, clearance), time.perf_counter() - t0)
+        return cls(path, clearance, path_metrics(path, world, clearance))
 
 
 #: the share of the time limit (at most CERTIFY_RESERVE_MAX s) the polish leaves before it, for its last exact
