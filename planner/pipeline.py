@@ -14,7 +14,6 @@ the exact continuous check before it is returned.  Runs in a worker process (whe
 from __future__ import annotations
 
 import dataclasses
-import gc
 import importlib
 import threading
 import time
@@ -22,6 +21,7 @@ import time
 import numpy as np
 
 from wheelplan.maps.collision import CollisionWorld
+from wheelplan.planner.collector import collector_held
 from wheelplan.planner.context import Context, Found
 from wheelplan.planner.metrics import CLEARANCE_STEP, clearance_profile, path_metrics
 from wheelplan.planner.outcome import Outcome
@@ -74,16 +74,8 @@ def plan(problem: Problem, world: CollisionWorld | None = None, setup_time: floa
     plan's time counts from when that is before this call and its caller's set-up (a worker's job counts from
     its client's call: the hand-over of the map to the worker is part of the plan's time).
     """
-    # Python's collector does not run while a plan does: a full collection walks every object the process holds
-    # (on maze512's world about 127,000, 60 - 100 ms here, which pushed 0.5 s plans 50 - 80 ms past their limit),
-    # and a plan makes next to no cyclic garbage (161 objects in a 5 s maze512 plan)
-    collecting = gc.isenabled()
-    gc.disable()
-    try:
+    with collector_held():  # a full collection took 60 - 100 ms: 0.5 s plans ended 50 - 80 ms past their limit
         return _plan(problem, world, setup_time, cancel, started)
-    finally:
-        if collecting:
-            gc.enable()
 
 
 def _plan(problem: Problem, world: CollisionWorld | None, setup_time: float, cancel: threading.Event | None,
@@ -192,9 +184,10 @@ class _Figures:
 
 
 #: the share of the time limit (at most CERTIFY_RESERVE_MAX s) the polish leaves before it, for its last exact
-#: check's overrun and the certification (0.1 - 5 ms on tb3_sandbox's and maze512's paths with the collector
-#: still; its pauses of 60 - 100 ms were most of what a larger reserve had covered)
-CERTIFY_RESERVE, CERTIFY_RESERVE_MAX = 0.02, 0.02
+#: check's overrun, the certification (0.1 - 5 ms on tb3_sandbox's and maze512's paths) and the answer's way
+#: back to a caller of planner.solve (at 2 %, at most 20 ms, a 0.5 s plan through solve on tb3_sandbox ended
+#: 35 ms past its limit by the caller's clock)
+CERTIFY_RESERVE, CERTIFY_RESERVE_MAX = 0.05, 0.05
 
 #: the search's other plans polished besides its best, most recent first (all of the anytime lattice's, as a rule: on
 #: tb3_sandbox they brought the plans at or below BITstar's from 6 to 11 of 18 for the diff drive and from 10 to 11

@@ -29,6 +29,7 @@ import tempfile
 import threading
 import time
 
+from wheelplan.planner.collector import collector_held
 from wheelplan.planner.outcome import Outcome
 from wheelplan.planner.problem import Problem, Result, Stats
 
@@ -227,6 +228,11 @@ def solve(problem: Problem, keep_warm: bool = True, cancel: threading.Event | No
     cancel: when set, the plan is stopped and its outcome is Outcome.CANCELLED.
     stats.wall_time is the wall-clock time of this call, start-up and hand-over included.
     """
+    with collector_held():  # the wait is the plan's time: no full collection of this process inside it
+        return _solve(problem, keep_warm, cancel, _fault)
+
+
+def _solve(problem: Problem, keep_warm: bool, cancel: threading.Event | None, _fault: str | None) -> Result:
     t0 = time.perf_counter()
     pid = None
     z = None

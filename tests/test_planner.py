@@ -171,6 +171,33 @@ def test_no_collection_inside_a_plan_and_its_figures_are_its_path_s(monkeypatch)
         gc.enable()
 
 
+def test_the_collector_is_held_while_any_plan_runs_and_back_after_the_last():
+    import gc
+    import threading
+
+    from wheelplan.planner.collector import collector_held
+
+    first_in, second_in, first_out = threading.Event(), threading.Event(), threading.Event()
+    seen = {}
+
+    def first():
+        with collector_held():
+            first_in.set()
+            second_in.wait(10)
+        seen["after first"] = gc.isenabled()  # the second still holds it
+        first_out.set()
+
+    t = threading.Thread(target=first)
+    t.start()
+    first_in.wait(10)
+    with collector_held():
+        second_in.set()
+        first_out.wait(10)
+        seen["inside second"] = gc.isenabled()
+    t.join(10)
+    assert seen == {"after first": False, "inside second": False} and gc.isenabled()
+
+
 def test_via_poses_bring_a_detour_to_the_free_space_optimum():
     """In free space the optimum is the steering function's own path: a detour through two far-off poses comes
     back to its cost (the closed forms of Reeds and Shepp's and Balkcom and Mason's, not the sampler's)."""
