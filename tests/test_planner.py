@@ -198,6 +198,25 @@ def test_the_collector_is_held_while_any_plan_runs_and_back_after_the_last():
     assert seen == {"after first": False, "inside second": False} and gc.isenabled()
 
 
+def test_plans_that_overlap_without_a_break_still_collect(monkeypatch):
+    import gc
+
+    from wheelplan.planner import collector
+
+    monkeypatch.setattr(collector, "HOLD_MAX", 0.0)
+    full = []
+    callback = lambda phase, info: full.append(info["generation"]) if phase == "start" else None  # noqa: E731
+    gc.callbacks.append(callback)
+    try:
+        with collector.collector_held():
+            with collector.collector_held():
+                pass
+            assert full == [2] and not gc.isenabled()  # the inner plan's end collected; the outer still holds it
+    finally:
+        gc.callbacks.remove(callback)
+    assert gc.isenabled()
+
+
 def test_via_poses_bring_a_detour_to_the_free_space_optimum():
     """In free space the optimum is the steering function's own path: a detour through two far-off poses comes
     back to its cost (the closed forms of Reeds and Shepp's and Balkcom and Mason's, not the sampler's)."""
