@@ -746,3 +746,22 @@ def test_a_cancel_event_stops_an_in_process_search_as_cancelled(monkeypatch):
     cancel.set()
     r = plan(problem, cancel=cancel)
     assert r.status == Outcome.CANCELLED and r.path is None and r.stats.expansions <= 1
+
+
+def test_a_step_no_clock_stops_is_not_begun_when_its_last_one_says_it_would_end_past_the_deadline():
+    """A table's rehash and the open list's reopening run to their end once begun: the search does not begin one
+    that the last of its kind, scaled to its size, says would end past the deadline, and ends with its best plan."""
+    import time
+
+    from wheelplan.planner.termination import Termination
+
+    s = LS._Search.__new__(LS._Search)  # the method needs only the rates it keeps
+    s.rates = {}
+    ran = []
+    soon = Termination(time.perf_counter() + 0.05)
+    assert s.unstoppable("table", 1000, soon, lambda: ran.append(1000)) and ran == [1000]  # no rate yet: it runs
+    s.rates["table"] = 1e-3  # a second per 1,000 elements, as if the last rehash had been that slow
+    assert not s.unstoppable("table", 2000, soon, lambda: ran.append(2000)) and ran == [1000]
+    later = Termination(time.perf_counter() + 1e6)
+    assert s.unstoppable("table", 2000, later, lambda: ran.append(2000)) and ran == [1000, 2000]
+    assert s.rates["table"] < 1e-3  # the step just made is the next one's measure

@@ -51,6 +51,9 @@ from wheelplan.planner.termination import Termination
 ANYTIME_WEIGHTS = (10.0, 5.0, 3.0, 2.0, 1.5, 1.2, 1.15, 1.1, 1.07, 1.05, 1.03, 1.02, 1.01, 1.0)
 #: the first iteration's weight (with heuristic_weight w > 1 too, when w is below it: its plan prunes the rest)
 GREEDY_WEIGHT = ANYTIME_WEIGHTS[0]
+#: a step the clock cannot stop (_Search.unstoppable) is not begun when the time left is less than this many times
+#: the last such step's time, scaled to its size
+UNSTOPPABLE_MARGIN = 2.0
 #: expansions between looks at the clock
 CHUNK = 2048
 #: analytic expansion every (grid cells to the goal) / RATIO expansions, every one within RATIO cells
@@ -188,6 +191,7 @@ class _Search:
         self.ringed = False
         self.analytic: dict = {}
         self.expanded = 0
+        self.rates: dict = {}  # seconds per element of the last step of each kind the clock cannot stop
 
     def _h2(self, ix: int, iy: int) -> int:
         # the grid search's index of the lattice cell nearest to column ix, row iy
@@ -356,6 +360,19 @@ class _Search:
         st["epoch"] += 1
         Q.reopen(self.keys, self.g, self.hv, self.hf, self.hg, self.hk, self.inc, self.state)
 
+    def unstoppable(self, kind: str, size: int, term: Termination, step) -> bool:
+        """Run ``step`` (a table's rehash or the open list's reopening, whose time grows with ``size`` and which
+        no clock stops), unless the last step of its kind, scaled to ``size``, says it would end past ``term``'s
+        deadline (False: then the search ends there, with its best plan).  In a planning worker's fork such a step
+        took up to 36 ms on maze512, the pages it writes being the fork's first copies."""
+        rate = self.rates.get(kind)
+        if rate is not None and term.left() < UNSTOPPABLE_MARGIN * rate * size:
+            return False
+        t0 = time.perf_counter()
+        step()
+        self.rates[kind] = (time.perf_counter() - t0) / max(size, 1)
+        return True
+
     def open_states(self) -> int:
         """States open or improved after their expansion (0: the search has nothing left to look at)."""
         return int(self.state["heap"][0] + self.state["incons"][0])
@@ -427,7 +444,8 @@ class _Search:
             if on_plan():
                 return None
             if code == S.GROW_TABLE:
-                self.grow_table()
+                if not self.unstoppable("table", 2 * len(self.keys), term, self.grow_table):
+                    return Outcome.TIMEOUT, "ran out of time"
             elif code == S.GROW_INCONS:
                 self.grow_incons()
             elif code == S.GROW_HEAP:
@@ -562,7 +580,9 @@ def _searched(s: _Search, problem, ctx: Context, readied: float, first: bool = F
         if bound <= target + 1e-9:
             break
         weight = next_weight(weight, bound, target)
-        s.reweight(weight)
+        if not s.unstoppable("reopen", s.open_states(), term, lambda: s.reweight(weight)):
+            stopped = Outcome.TIMEOUT, "ran out of time"
+            break
     ctx.stats.states = int(s.state["states"][0])
     ctx.stats.expansions = s.expanded
     if not best:
