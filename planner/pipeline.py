@@ -13,7 +13,6 @@ the exact continuous check before it is returned.  Runs in a worker process (whe
 
 from __future__ import annotations
 
-import dataclasses
 import importlib
 import threading
 import time
@@ -31,6 +30,7 @@ from wheelplan.planner.shortcut import leg_costs, shortcut
 from wheelplan.planner.subdivision import subdivide
 from wheelplan.planner.termination import Termination
 from wheelplan.planner.via_poses import via_poses
+from wheelplan.steering.base import wrap_angles
 from wheelplan.steering.path import Path, concatenate
 
 #: the module holding each planner's ``search`` (imported when first asked for: OMPL loads in a second)
@@ -86,12 +86,12 @@ def _plan(problem: Problem, world: CollisionWorld | None, setup_time: float, can
     sf = robot.steering
     stats = Stats()
 
-    def done(status: Outcome, reason="", path=None, made: _Figures | None = None):
+    def done(status: Outcome, reason="", path=None):
         r = Result(status, reason, path, problem.planner, stats)
         if path is not None:
-            if made is None or made.path is not path:
-                made = _Figures.of(path, world)
-            r.clearance, r.metrics = made.clearance, made.metrics
+            if world is not None:
+                r.clearance = clearance_profile(path, world)
+            r.metrics = path_metrics(path, world, r.clearance)
         stats.planning_time = time.perf_counter() - origin  # the answer complete, its figures included
         return r
 
@@ -121,7 +121,6 @@ def _plan(problem: Problem, world: CollisionWorld | None, setup_time: float, can
     polish_deadline = ctx.deadline - min(CERTIFY_RESERVE * problem.time_limit, CERTIFY_RESERVE_MAX) - \
         figures_seconds(found.states, world)
     exact, path, legs, before = _polished(found.states, found.legs, problem, sf, world, stats, polish_deadline)
-    made = _Figures.of(path, world)  # kept, for the answer, if it stays the path
     # other plans the search found on the way (the anytime lattice's earlier ones) can shortcut to a cheaper path
     # than its best: each is polished the same way while time is left, and the cheapest kept
     for other_states, other_legs in found.alternatives[:ALTERNATIVES]:
@@ -144,9 +143,9 @@ def _plan(problem: Problem, world: CollisionWorld | None, setup_time: float, can
     if contact is not None:
         return done(Outcome.FAILED, f"the solution failed certification at segment {contact.segment} ({contact.pose})")
     if exact:
-        return done(Outcome.EXACT, path=path, made=made)
+        return done(Outcome.EXACT, path=path)
     return done(Outcome.APPROXIMATE, f"{problem.planner} reached {tuple(round(v, 3) for v in path.end)}, "
-                                     f"not the goal, in {problem.time_limit:g} s", path, made)
+                                     f"not the goal, in {problem.time_limit:g} s", path)
 
 
 #: the answer's figures' time over that of the clearances alone (the poses' sampling, the curvature and smoothness:
@@ -155,32 +154,19 @@ FIGURES_MARGIN, FIGURES_PROBE = 1.6, 128
 
 
 def figures_seconds(states: list, world: CollisionWorld) -> float:
-    """Seconds the answer's figures (:class:`_Figures`) of a path through ``states`` should take on this machine
+    """Seconds the answer's figures (clearance profile and metrics) of a path through ``states`` should take on this machine
     now: the clearances of FIGURES_PROBE of the states, timed, for each pose the profile will take along the
     path (its length and turns through the states, every CLEARANCE_STEP)."""
     q = np.asarray(states, dtype=np.float64)
     if len(q) < 2:
         return 0.0
-    turn = np.abs(np.angle(np.exp(1j * np.diff(q[:, 2]))))
+    turn = np.abs(wrap_angles(np.diff(q[:, 2])))
     poses = 1 + (np.hypot(*np.diff(q[:, :2], axis=0).T) + turn).sum() / CLEARANCE_STEP
     probe = q[np.linspace(0, len(q) - 1, min(len(q), FIGURES_PROBE)).astype(np.int64)]
     world.clearances(probe[:1])  # a process's first call loads the kernel: not the figures' time
     t0 = time.perf_counter()
     world.clearances(probe)
     return FIGURES_MARGIN * (time.perf_counter() - t0) / len(probe) * poses
-
-
-@dataclasses.dataclass(frozen=True)
-class _Figures:
-    """A path's clearance profile and metrics (planner.metrics), the answer's figures."""
-    path: Path
-    clearance: np.ndarray | None
-    metrics: dict
-
-    @classmethod
-    def of(cls, path: Path, world: CollisionWorld | None) -> "_Figures":
-        clearance = clearance_profile(path, world) if world is not None else None
-        return cls(path, clearance, path_metrics(path, world, clearance))
 
 
 #: the share of the time limit (at most CERTIFY_RESERVE_MAX s) the polish leaves before it, for its last exact

@@ -133,9 +133,9 @@ def test_the_shortcut_is_never_costlier_joins_only_free_paths_and_is_a_fixed_poi
 
 def test_no_collection_inside_a_plan_and_its_figures_are_its_path_s(monkeypatch):
     """A full garbage collection walks every object the process holds (60 - 100 ms with a large map's world): none
-    runs inside a plan, the caller's setting is back after it; and the figures the pipeline keeps from before the
-    polish ends are those of the path it returns, whether the polish changed the path (the anytime lattice's via
-    poses) or not (RRTConnect's shortcut within its limit)."""
+    runs inside a plan, the caller's setting is back after it; and the answer's figures are those of the path it
+    returns, whether the polish changed the path (the anytime lattice's via poses) or not (RRTConnect's shortcut
+    within its limit)."""
     import gc
 
     from wheelplan.maps.collision import CollisionWorld
