@@ -765,3 +765,21 @@ def test_a_step_no_clock_stops_is_not_begun_when_its_last_one_says_it_would_end_
     later = Termination(time.perf_counter() + 1e6)
     assert s.unstoppable("table", 2000, later, lambda: ran.append(2000)) and ran == [1000, 2000]
     assert s.rates["table"] < 1e-3  # the step just made is the next one's measure
+
+
+@pytest.mark.parametrize("kind", ["table", "heap"])
+def test_a_search_whose_growing_table_would_end_past_the_deadline_stops_as_at_the_limit(monkeypatch, kind):
+    """The state table's and the open list's growth go by that rule: with a small first size, so that both must
+    grow, and the step of ``kind`` refused, the search (no plan yet) ends as at its time limit, 60 s early."""
+    problem = Problem(small_world(), SMALL, SMALL_START, SMALL_GOAL, planner="lattice", time_limit=60.0, headings=8)
+    monkeypatch.setattr(LS, "_INITIAL_TABLE", 64)
+    whole = plan(problem)
+    assert whole.status == Outcome.EXACT
+    asked = []
+    step = LS._Search.unstoppable
+    monkeypatch.setattr(LS._Search, "unstoppable",
+                        lambda self, k, *a: asked.append(k) or (k != kind and step(self, k, *a)))
+    cut = plan(problem)
+    assert asked[-1] == kind and asked.count(kind) == 1
+    assert cut.status == Outcome.TIMEOUT and cut.path is None
+    assert cut.stats.expansions < whole.stats.expansions and cut.stats.planning_time < 30

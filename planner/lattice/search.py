@@ -361,10 +361,11 @@ class _Search:
         Q.reopen(self.keys, self.g, self.hv, self.hf, self.hg, self.hk, self.inc, self.state)
 
     def unstoppable(self, kind: str, size: int, term: Termination, step) -> bool:
-        """Run ``step`` (a table's rehash or the open list's reopening, whose time grows with ``size`` and which
-        no clock stops), unless the last step of its kind, scaled to ``size``, says it would end past ``term``'s
-        deadline (False: then the search ends there, with its best plan).  In a planning worker's fork such a step
-        took up to 36 ms on maze512, the pages it writes being the fork's first copies."""
+        """Run ``step`` (a table's rehash, the open list's or the improved states' growth, or the open list's
+        reopening: each one's time grows with ``size`` and no clock stops), unless the last step of its kind,
+        scaled to ``size``, says it would end past ``term``'s deadline (False: then the search ends there, with its
+        best plan).  In a planning worker's fork such a step took up to 36 ms on maze512, the pages it writes
+        being the fork's first copies."""
         rate = self.rates.get(kind)
         if rate is not None and term.left() < UNSTOPPABLE_MARGIN * rate * size:
             return False
@@ -447,12 +448,14 @@ class _Search:
                 if not self.unstoppable("table", 2 * len(self.keys), term, self.grow_table):
                     return Outcome.TIMEOUT, "ran out of time"
             elif code == S.GROW_INCONS:
-                self.grow_incons()
+                if not self.unstoppable("incons", 2 * len(self.inc), term, self.grow_incons):
+                    return Outcome.TIMEOUT, "ran out of time"
             elif code == S.GROW_HEAP:
                 if len(self.hf) >= HEAP_PER_STATE * self.cap:
                     return Outcome.TIMEOUT, (f"stopped at the open list's cap of {len(self.hf)} entries "
                                              f"({HEAP_PER_STATE} x max_states)")
-                self.grow_heap()
+                if not self.unstoppable("heap", 2 * len(self.hf), term, self.grow_heap):
+                    return Outcome.TIMEOUT, "ran out of time"
             elif code == S.LIMIT:
                 return Outcome.TIMEOUT, f"stopped at the limit of {self.limit} expansions"
             elif code == S.CAP:
