@@ -524,12 +524,14 @@ def _segment(start, twist, duration):
 
 
 def warm_up() -> None:
-    """Load (or compile) the span kernels of the continuous check, which a plan's process would otherwise
-    load on its first motion close to an obstacle."""
+    """Load (or compile) the kernels of the continuous check, which a plan's process would otherwise load on
+    its first motion close to an obstacle: the spans' verdicts and candidates, and the sampled poses the
+    certification looks at first (their first load took 0.65 s of a plan on tb3_sandbox, in a fresh cache)."""
     world = CollisionWorld(Map.from_grid(np.zeros((20, 20), dtype=bool), 0.1), Footprint.box(0.2, 0.1))
     seg = _segment(np.array([1.0, 1.0, 0.0]), np.array([0.5, 0.0, 0.5]), 1.0)
     world._span_verdicts(seg, 0.0, 1.0, 2)
     world._candidates(seg, 0.0, 1.0)
+    world._checks.first_sampled_hit(seg)
 
 
 def world_key(m: Map, footprint: Footprint) -> str:

@@ -578,6 +578,7 @@ import sys
 import numba
 from numba.core.registry import CPUDispatcher
 from wheelplan import maps
+from wheelplan.maps.collision import CollisionWorld
 from wheelplan.maps.footprint import Footprint
 from wheelplan.planner import Problem, Robot
 from wheelplan.planner.pipeline import plan
@@ -601,6 +602,9 @@ for model, params in (("reeds-shepp", {"turning_radius": 0.5}), ("dubins", {"tur
     for planner in ("rrtconnect", "lattice", "subdivision"):  # lattice-anytime is the lattice
         r = plan(Problem(m, robot, (2.0, 8.0, 0.0), (21.0, 6.5, 0.0), planner=planner, time_limit=10.0, seed=1))
         assert r.status == "exact" and r.stats.motion_checks > 1, (model, planner, r.status, r.reason)
+    # a motion into an obstacle certified: its sampled poses first, then the continuous check
+    world = CollisionWorld(m, robot.footprint)
+    assert world.first_collision(robot.steering.path((2.0, 8.0, 0.0), (21.0, 6.5, 0.0))) is not None, model
 after = signatures()
 print({k: (before.get(k, 0), v) for k, v in after.items() if v != before.get(k, 0)})
 """
