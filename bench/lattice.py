@@ -9,8 +9,8 @@ own), `--pairs` start/goal pairs of free poses (bench/ompl_plan.py's, seed 42)
 for a 0.6 x 0.4 m box, a Reeds-Shepp car (0.5 m radius) and a diff drive
 (0.5 m/s, 1 rad/s).  The planners: the lattice planner (anytime, the default;
 and with a fixed weight of 1.5) run in this process by planner.pipeline.plan,
-as a warm worker runs them, the map's collision world built inside the first
-plan's time (as a worker does for a new map); OMPL's RRTConnect with our
+as a warm worker runs them (its compiled kernels loaded first, planner.warm_up), the map's collision world
+built inside the first plan's time (as a worker does for a new map); OMPL's RRTConnect with our
 shortcutting and BITstar with `--bit-limit` s through planner.solve.  The anytime lattice with
 `--short-limit` s also goes through planner.solve, as a caller's plan does, timed by the caller's whole wait
 (stats.wall_time): the planning workers build the map's collision world in the first plan's time (the zygote
@@ -42,6 +42,7 @@ from wheelplan.maps.collision import CollisionWorld  # noqa: E402
 from wheelplan.maps.footprint import Footprint  # noqa: E402
 from wheelplan.planner import Problem, Robot, solve  # noqa: E402
 from wheelplan.planner.pipeline import plan  # noqa: E402
+from wheelplan.planner.warm_up import warm_up  # noqa: E402
 
 sys.path.insert(1, os.path.dirname(__file__))
 from ompl_plan import DATA, pairs  # noqa: E402
@@ -116,6 +117,7 @@ def row(r, world, limit, wall: bool = False) -> dict:
 
 
 def one_map(name: str, args) -> None:
+    warm_up()  # as a warm worker's zygote does: no plan here loads a compiled kernel in its time
     t0 = time.perf_counter()
     m = load(name)
     world = CollisionWorld(m, FOOTPRINT)
