@@ -590,6 +590,32 @@ def test_a_search_hands_on_its_arrays_zeroed_and_the_next_plans_as_from_fresh_on
         assert found.states == states and [q.cost for q in found.legs] == costs
 
 
+def test_bounds_without_a_new_scan_of_the_open_list_are_those_of_the_lower_bounds_found_before(small_graph,
+                                                                                                 monkeypatch):
+    """Where the scan of the open list for a lower bound would end past the deadline it is not made: the bound
+    then comes from the largest lower bound the search found before, which still bounds the optimum."""
+    problem, s, lat, world, edges, analytic = small_graph
+    monkeypatch.setattr(LS, "ANALYTIC_RATIO", 1e12)
+    step = LS._Search.unstoppable
+    monkeypatch.setattr(LS._Search, "unstoppable",  # the first scan made, every later one said to end too late
+                        lambda self, kind, size, term, f: step(self, kind, size, term, f)
+                        if kind != "bound" or "bound" not in self.rates else False)
+    scans = []
+    scan = LS.Q.lower_bound
+    monkeypatch.setattr(LS.Q, "lower_bound", lambda *a: scans.append(1) or scan(*a))
+    goal = GOALS[1]
+    best, _ = brute_force(small_graph, SMALL_START, goal)
+    stats = Stats()
+    found = LS.search(Problem(problem.map, SMALL, SMALL_START, goal, planner="lattice", headings=8),
+                      Context(SMALL.steering, world, stats, Termination(1e18)))
+    assert len(stats.improvements) > 1 and len(scans) == 1  # the first plan's scan only
+    for p in stats.improvements:
+        assert best - 1e-9 <= p["cost"] <= p["bound"] * best + 1e-9, p
+    cost = sum(q.cost for q in found.legs)
+    assert best - 1e-9 <= cost <= stats.suboptimality_bound * best + 1e-9
+    assert stats.suboptimality_bound >= stats.improvements[-1]["bound"] - 1e-12 or stats.suboptimality_bound == 1.0
+
+
 @pytest.mark.parametrize("weight", [1.05, 1.5, 3.0, 5.0])  # below GREEDY_WEIGHT, the greedy search's plan bounds it
 def test_weighted_astar_stays_within_its_bound(small_graph, monkeypatch, weight):
     problem, s, lat, world, edges, analytic = small_graph

@@ -192,6 +192,7 @@ class _Search:
         self.analytic: dict = {}
         self.expanded = 0
         self.rates: dict = {}  # seconds per element of the last step of each kind the clock cannot stop
+        self.lb = 0.0  # the largest lower bound on the lattice optimum found so far (bound())
 
     def _h2(self, ix: int, iy: int) -> int:
         # the grid search's index of the lattice cell nearest to column ix, row iy
@@ -378,14 +379,23 @@ class _Search:
         """States open or improved after their expansion (0: the search has nothing left to look at)."""
         return int(self.state["heap"][0] + self.state["incons"][0])
 
-    def bound(self) -> float:
+    def bound(self, term: Termination | None = None) -> float:
         """The plan in hand's proven bound: its cost over a lower bound on any cheaper plan's (1: optimal over
-        the lattice and the analytic expansions; inf: no plan)."""
+        the lattice and the analytic expansions; inf: no plan).  The lower bound is the largest of those the
+        search has found (each one bounds the optimum, which a start edge dropped only raises); a new one is
+        looked for over the open list unless ``term`` says that scan, which no clock stops, would end past its
+        deadline (on the warehouse's open lists one took up to 18 ms)."""
         cost = float(self.state["goal_cost"][0])
         if cost == math.inf:
             return math.inf
-        lb = Q.lower_bound(self.keys, self.g, self.hv, self.hk, self.hg, self.inc, self.state)
-        return max(1.0, cost / lb) if lb > 0 else math.inf
+        if term is None:
+            self._lower_bound()
+        else:
+            self.unstoppable("bound", self.open_states(), term, self._lower_bound)
+        return max(1.0, cost / self.lb) if self.lb > 0 else math.inf
+
+    def _lower_bound(self) -> None:
+        self.lb = max(self.lb, Q.lower_bound(self.keys, self.g, self.hv, self.hk, self.hg, self.inc, self.state))
 
     def grow_table(self) -> None:
         n = 2 * len(self.keys)
@@ -568,7 +578,7 @@ def _searched(s: _Search, problem, ctx: Context, readied: float, first: bool = F
                 if best:
                     earlier.append(best[1])
                 best[:] = [float(s.state["goal_cost"][0]), s.plan()]
-                profile.append({"time": time.perf_counter() - ctx.started, "cost": best[0], "bound": s.bound()})
+                profile.append({"time": time.perf_counter() - ctx.started, "cost": best[0], "bound": s.bound(term)})
                 return first
             s.fresh(float(s.state["weight"][0]), best[0] if best else math.inf)  # without that start edge
         return False
@@ -579,7 +589,7 @@ def _searched(s: _Search, problem, ctx: Context, readied: float, first: bool = F
         stopped = s.iterate(term, on_plan)
         if stopped or s.open_states() == 0 or first and best:
             break
-        bound = s.bound()
+        bound = s.bound(term)
         if bound <= target + 1e-9:
             break
         weight = next_weight(weight, bound, target)
@@ -605,7 +615,7 @@ def _searched(s: _Search, problem, ctx: Context, readied: float, first: bool = F
                           f"holds none from the start to the goal ({s.expanded} expansions)")
     if stopped and stopped[0] == Outcome.CANCELLED:
         return Found.none(*stopped)
-    ctx.stats.suboptimality_bound = 1.0 if s.open_states() == 0 else s.bound()
+    ctx.stats.suboptimality_bound = 1.0 if s.open_states() == 0 else s.bound(term)
     states, legs = s.legs(best[1])
     return Found(states, legs, alternatives=[s.legs(p) for p in earlier[::-1]])
 
