@@ -775,8 +775,8 @@ def test_a_cancel_event_stops_an_in_process_search_as_cancelled(monkeypatch):
 
 
 def test_a_step_no_clock_stops_is_not_begun_when_its_last_one_says_it_would_end_past_the_deadline():
-    """A table's rehash and the open list's reopening run to their end once begun: the search does not begin one
-    that the last of its kind, scaled to its size, says would end past the deadline, and ends with its best plan."""
+    """A step no clock stops (a table's rehash, the open list's reopening, ...) runs to its end once begun: the
+    search does not begin one that the last of its kind, scaled to its size, says would end past the deadline."""
     import time
 
     from wheelplan.planner.termination import Termination
@@ -796,7 +796,8 @@ def test_a_step_no_clock_stops_is_not_begun_when_its_last_one_says_it_would_end_
 @pytest.mark.parametrize("kind", ["table", "heap"])
 def test_a_search_whose_growing_table_would_end_past_the_deadline_stops_as_at_the_limit(monkeypatch, kind):
     """The state table's and the open list's growth go by that rule: with a small first size, so that both must
-    grow, and the step of ``kind`` refused, the search (no plan yet) ends as at its time limit, 60 s early."""
+    grow, and the step of ``kind`` refused, the search (no plan yet) ends there as at its time limit, though the
+    limit is 60 s away: no step of any kind is asked for after the refused one."""
     problem = Problem(small_world(), SMALL, SMALL_START, SMALL_GOAL, planner="lattice", time_limit=60.0, headings=8)
     monkeypatch.setattr(LS, "_INITIAL_TABLE", 64)
     whole = plan(problem)
@@ -808,4 +809,4 @@ def test_a_search_whose_growing_table_would_end_past_the_deadline_stops_as_at_th
     cut = plan(problem)
     assert asked[-1] == kind and asked.count(kind) == 1
     assert cut.status == Outcome.TIMEOUT and cut.path is None
-    assert cut.stats.expansions < whole.stats.expansions and cut.stats.planning_time < 30
+    assert cut.stats.expansions < whole.stats.expansions

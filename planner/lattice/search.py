@@ -362,8 +362,8 @@ class _Search:
         Q.reopen(self.keys, self.g, self.hv, self.hf, self.hg, self.hk, self.inc, self.state)
 
     def unstoppable(self, kind: str, size: int, term: Termination, step) -> bool:
-        """Run ``step`` (a table's rehash, the open list's or the improved states' growth, or the open list's
-        reopening: each one's time grows with ``size`` and no clock stops), unless the last step of its kind,
+        """Run ``step`` (a table's rehash, the open list's or the improved states' growth, the open list's
+        reopening or its scan for a lower bound: each one's time grows with ``size`` and no clock stops), unless the last step of its kind,
         scaled to ``size``, says it would end past ``term``'s deadline (False: then the search ends there, with its
         best plan).  In a planning worker's fork such a step took up to 36 ms on maze512, the pages it writes
         being the fork's first copies."""
@@ -379,7 +379,7 @@ class _Search:
         """States open or improved after their expansion (0: the search has nothing left to look at)."""
         return int(self.state["heap"][0] + self.state["incons"][0])
 
-    def bound(self, term: Termination | None = None) -> float:
+    def bound(self, term: Termination) -> float:
         """The plan in hand's proven bound: its cost over a lower bound on any cheaper plan's (1: optimal over
         the lattice and the analytic expansions; inf: no plan).  The lower bound is the largest of those the
         search has found (each one bounds the optimum, which a start edge dropped only raises); a new one is
@@ -388,10 +388,7 @@ class _Search:
         cost = float(self.state["goal_cost"][0])
         if cost == math.inf:
             return math.inf
-        if term is None:
-            self._lower_bound()
-        else:
-            self.unstoppable("bound", self.open_states(), term, self._lower_bound)
+        self.unstoppable("bound", self.open_states(), term, self._lower_bound)
         return max(1.0, cost / self.lb) if self.lb > 0 else math.inf
 
     def _lower_bound(self) -> None:
