@@ -7,7 +7,9 @@ finds it.  Here a pose is sampled near the path (its position and heading
 perturbed at a random scale, sometimes turned about to the other gear) and the
 path between two of its poses replaced by the two steering paths through it
 where that is cheaper and collision-free by the exact check; again and again,
-until STALL rounds in a row gain nothing or the deadline comes.
+until STALL rounds in a row gain nothing or the deadline comes.  A round whose
+two poses the path already joins at the steering function's lower bound
+between them (to within STALL_GAIN) samples nothing: no pose could gain there.
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
     stall = STALL if stall is None else stall
     given = list(states), list(legs)
     sampled = SampledRefusal(sf, world)
+    bound = sf.lower_bound()  # no motion between two poses costs less, so no pair of legs through a third does
     spacing = max(sum(p.length for p in legs) / POSES, 1e-3)
     xy_scale = np.log(XY_SCALE)
     states, legs, _ = densified(*given, sf, world, spacing, deadline)
@@ -70,6 +73,9 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
         n = len(states)
         i = 0 if rng.random() < END_SHARE else int(rng.integers(0, n - 2))
         j = n - 1 if rng.random() < END_SHARE else int(rng.integers(i + 2, n))
+        old = math.fsum(costs[i:j])
+        if old - bound(states[i], states[j]) <= least:
+            continue  # no pose can gain more than that between these two: the path is about their optimum there
         base = np.asarray(states[int(rng.integers(i + 1, j))])
         sxy = math.exp(rng.uniform(*xy_scale))
         sth = math.exp(rng.uniform(*np.log(HEADING_SCALE)))
@@ -79,7 +85,6 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
         via[:, 2] = (via[:, 2] + math.pi) % (2 * math.pi) - math.pi
         qi, qj = np.asarray(states[i]), np.asarray(states[j])
         cost = sf.distance_many(qi, via) + sf.distance_many(via, qj)
-        old = math.fsum(costs[i:j])
         for k in np.argsort(cost)[:TRIED]:
             if cost[k] >= old - 1e-9 * max(1.0, old) or time.perf_counter() >= deadline:
                 break

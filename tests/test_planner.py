@@ -237,6 +237,27 @@ def test_via_poses_bring_a_detour_to_the_free_space_optimum():
         assert again == out
 
 
+def test_via_poses_sample_nothing_along_a_path_that_is_already_its_ends_optimum():
+    """Each piece of an optimal path is the optimum between its ends, and no two legs through a third pose cost
+    less than that: the rounds there sample no pose, and the path comes back as it was given."""
+    from wheelplan.maps.collision import CollisionWorld
+    from wheelplan.planner.via_poses import via_poses
+    from wheelplan.steering import DiffDrive, ReedsShepp
+
+    world = CollisionWorld(maps.Map.from_grid(np.zeros((150, 200), dtype=bool), 0.1), Footprint.box(0.6, 0.4))
+    for sf in (ReedsShepp(1.0), DiffDrive(0.5, 1.0)):
+        whole = sf.path((3.0, 3.0, 0.0), (15.0, 11.0, 2.5))
+        q = whole.sample(0.5)
+        states = [tuple(float(v) for v in p) for p in q]
+        legs = [sf.path(a, b) for a, b in zip(states, states[1:])]
+        assert sum(p.cost for p in legs) == pytest.approx(whole.cost, rel=1e-9)
+        looked = []
+        cls = type(sf)
+        sf.distance_many = lambda a, b: looked.append(len(b)) or cls.distance_many(sf, a, b)
+        out, out_legs = via_poses(states, legs, sf, world, np.random.default_rng(3), stall=1000)
+        assert (out, out_legs, looked) == (states, legs, [])
+
+
 def test_via_poses_among_obstacles_are_never_costlier_and_collide_nowhere():
     from wheelplan.maps.collision import CollisionWorld
     from wheelplan.planner.grid_route import reference_path
