@@ -363,10 +363,10 @@ class _Search:
 
     def unstoppable(self, kind: str, size: int, term: Termination, step) -> bool:
         """Run ``step`` (a table's rehash, the open list's or the improved states' growth, the open list's
-        reopening or its scan for a lower bound: each one's time grows with ``size`` and no clock stops), unless the last step of its kind,
-        scaled to ``size``, says it would end past ``term``'s deadline (False: then the search ends there, with its
-        best plan).  In a planning worker's fork such a step took up to 36 ms on maze512, the pages it writes
-        being the fork's first copies."""
+        reopening or its scan for a lower bound: each one's time grows with ``size`` and no clock stops), unless
+        the last step of its kind, scaled to ``size``, says it would end past ``term``'s deadline (False: then the
+        search ends there, with its best plan).  In a planning worker's fork such a step took up to 36 ms on
+        maze512, the pages it writes being the fork's first copies."""
         rate = self.rates.get(kind)
         if rate is not None and term.left() < UNSTOPPABLE_MARGIN * rate * size:
             return False
