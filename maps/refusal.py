@@ -98,6 +98,17 @@ def steer_refused(code, kp, x, y, th, goals, occ, clear, res, ox, oy, bounds, pi
     return out
 
 
+@numba.njit(cache=True)
+def steer_refused_to(code, kp, starts, goal, occ, clear, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts,
+                     reach, raw, bk, bl, spin, val):
+    """(N,) bool: whether :func:`steer_samples_free` refuses the path from each of starts (N, 3) to the goal."""
+    out = np.empty(starts.shape[0], dtype=np.bool_)
+    for j in range(starts.shape[0]):
+        out[j] = not steer_samples_free(code, kp, starts[j, 0], starts[j, 1], starts[j, 2], goal, occ, clear, res, ox,
+                                        oy, bounds, pieces, counts, radius, masks, mcounts, reach, raw, bk, bl, spin, val)
+    return out
+
+
 class SampledRefusal:
     """``refuses(a, b)``: whether poses sampled along the steering function's path from pose a to pose b
     prove that it collides in ``world`` (False proves nothing: the exact check must still pass it).
@@ -134,6 +145,14 @@ class SampledRefusal:
             return np.zeros(len(goals), dtype=bool)
         return steer_refused(self.code, self.kp, float(a[0]), float(a[1]), float(a[2]), goals, *self.grid,
                              *self.scratch)
+
+    def refused_to(self, starts: np.ndarray, b) -> np.ndarray:
+        """(N,) bool: :meth:`refused` for the paths from each of starts (N, 3) to pose b."""
+        starts = np.ascontiguousarray(starts, dtype=np.float64).reshape(-1, 3)
+        if not self.on:
+            return np.zeros(len(starts), dtype=bool)
+        return steer_refused_to(self.code, self.kp, starts, np.asarray(b, dtype=np.float64), *self.grid,
+                                *self.scratch)
 
     def last_unrefused(self, a, goals: np.ndarray, wanted: np.ndarray, lo: int, hi: int) -> int:
         """The largest j in [lo, hi) with wanted[j] whose path from pose a to goals[j] (N, 3) is not

@@ -7,9 +7,12 @@ finds it.  Here a pose is sampled near the path (its position and heading
 perturbed at a random scale, sometimes turned about to the other gear) and the
 path between two of its poses replaced by the two steering paths through it
 where that is cheaper and collision-free by the exact check; again and again,
-until STALL rounds in a row gain nothing or the deadline comes.  A round whose
-two poses the path already joins at the steering function's lower bound
-between them (to within STALL_GAIN) samples nothing: no pose could gain there.
+until STALL rounds in a row gain nothing or the deadline comes.  One round in
+twenty samples about the steering function's own path from the start to the
+goal instead, and joins those two: where one obstacle lies across that path,
+the optimum is often that path bent round it.  A round whose two poses the
+path already joins at the steering function's lower bound between them (to
+within STALL_GAIN) samples nothing: no pose could gain there.
 """
 
 from __future__ import annotations
@@ -43,6 +46,14 @@ STALL_GAIN = 1e-6
 END_SHARE = 0.2
 #: the share of sampled poses turned about (the other gear); the scales of the perturbation, log-uniform (m, rad)
 TURNED, XY_SCALE, HEADING_SCALE = 0.15, (0.0005, 0.5), (0.0005, 1.0)
+#: the share of rounds that join the start to the goal through a pose sampled near the steering function's own
+#: path between them (which collides, or the plan would be that path): the optimum among obstacles is often that
+#: path bent round the one obstacle on it, on a side or in a gear the lattice's plan does not take, farther from
+#: it than its poses are perturbed.  Poses about a path that collides mostly collide too, so in these rounds every
+#: cheaper one is asked of the sampled refusal (two batched calls), and the cheapest TRIED it does not refuse are
+#: checked exactly.  On depot's diff-drive problem 2 (bench/lattice.py) the plan came from 0.75 % above BITstar's
+#: cost to it: backing below the obstacle, as BITstar's does, where the lattice's plan drove forward above it
+DIRECT_SHARE = 0.05
 #: poses along the path to start from: about this many, evenly spaced (each leg split where its pieces are free)
 POSES = 64
 #: the share of the cost a via pose must gain to add gear changes: the README's plan once came back with a wiggle of
@@ -66,17 +77,25 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
     costs = list(leg_costs(legs))
     scale = max(1.0, math.fsum(costs))
     least, cusp_gain = STALL_GAIN * scale, CUSP_GAIN * scale
+    whole = sf.path(states[0], states[-1])  # the obstacle-free optimum, which an obstacle on it bends
     gained = False
     stale = 0
     while stale < stall and len(states) > 2 and time.perf_counter() < deadline and not (cancel and cancel.is_set()):
         stale += 1
         n = len(states)
-        i = 0 if rng.random() < END_SHARE else int(rng.integers(0, n - 2))
-        j = n - 1 if rng.random() < END_SHARE else int(rng.integers(i + 2, n))
+        direct = rng.random() < DIRECT_SHARE
+        if direct:
+            i, j = 0, n - 1
+        else:
+            i = 0 if rng.random() < END_SHARE else int(rng.integers(0, n - 2))
+            j = n - 1 if rng.random() < END_SHARE else int(rng.integers(i + 2, n))
         old = math.fsum(costs[i:j])
         if old - bound(states[i], states[j]) <= least:
             continue  # no pose can gain more than that between these two: the path is about their optimum there
-        base = np.asarray(states[int(rng.integers(i + 1, j))])
+        if direct:
+            base = np.asarray(whole.pose_at(rng.random() * whole.duration))
+        else:
+            base = np.asarray(states[int(rng.integers(i + 1, j))])
         sxy = math.exp(rng.uniform(*xy_scale))
         sth = math.exp(rng.uniform(*np.log(HEADING_SCALE)))
         via = np.empty((BATCH, 3))
@@ -85,12 +104,21 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
         via[:, 2] = (via[:, 2] + math.pi) % (2 * math.pi) - math.pi
         qi, qj = np.asarray(states[i]), np.asarray(states[j])
         cost = sf.distance_many(qi, via) + sf.distance_many(via, qj)
-        for k in np.argsort(cost)[:TRIED]:
-            if cost[k] >= old - 1e-9 * max(1.0, old) or time.perf_counter() >= deadline:
+        order = np.argsort(cost)
+        order = order[cost[order] < old - 1e-9 * max(1.0, old)]
+        if direct:  # poses about a path that collides: most of the cheapest collide too, refused in two calls
+            order = order[~sampled.refused(qi, via[order])]
+            order = order[~sampled.refused_to(via[order], qj)]
+        else:
+            order = order[:TRIED]
+        tried = 0
+        for k in order:
+            if tried == TRIED or time.perf_counter() >= deadline:
                 break
             s = tuple(float(v) for v in via[k])
-            if sampled.refuses(states[i], s) or sampled.refuses(s, states[j]):
+            if not direct and (sampled.refuses(states[i], s) or sampled.refuses(s, states[j])):
                 continue
+            tried += 1
             a, b = sf.path(states[i], s), sf.path(s, states[j])
             if old - cost[k] <= cusp_gain and _cusps(legs[max(i - 1, 0):i] + [a, b] + legs[j:j + 1]) > \
                     _cusps(legs[max(i - 1, 0):j + 1]):

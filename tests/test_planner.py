@@ -258,6 +258,40 @@ def test_via_poses_sample_nothing_along_a_path_that_is_already_its_ends_optimum(
         assert (out, out_legs, looked) == (states, legs, [])
 
 
+def test_via_poses_bend_the_obstacle_free_optimum_round_an_obstacle_on_it():
+    """Backing straight is the diff drive's optimum here, but a block lies across that line, nearer its lower
+    edge. Given the way round above the block, driven forward, the via poses come to the cheapest path
+    through one pose, found by brute force over a grid of poses: it backs and passes below the block,
+    more than a metre from every pose of the given path."""
+    from wheelplan.maps.collision import CollisionWorld
+    from wheelplan.planner.via_poses import via_poses
+    from wheelplan.steering import DiffDrive
+
+    occ = np.zeros((100, 200), dtype=bool)
+    occ[48:56, 95:105] = True  # x 9.5 - 10.5 m, y 4.8 - 5.6 m: the line y = 5 m passes through its lower part
+    world = CollisionWorld(maps.Map.from_grid(occ, 0.1), Footprint.box(0.6, 0.4))
+    sf = DiffDrive(0.5, 1.0)
+    start, goal = (17.0, 5.0, 0.0), (3.0, 5.0, 0.0)
+    assert not world.path_free(sf.path(start, goal))
+    states = [start, (10.0, 7.0, math.pi), goal]
+    legs = [sf.path(a, b) for a, b in zip(states, states[1:])]
+    assert all(world.path_free(p) for p in legs)
+    # the reference: every pose on a 5 cm x 2 cm x 0.02 rad grid about the block, the cheapest two legs
+    # through one of them that the exact check passes
+    X, Y, T = np.meshgrid(np.arange(7.0, 13.0, 0.05), np.arange(3.0, 7.5, 0.02), np.arange(-0.4, 0.41, 0.02),
+                          indexing="ij")
+    grid = np.stack([X.ravel(), Y.ravel(), T.ravel()], axis=1)
+    through = sf.distance_many(np.asarray(start), grid) + sf.distance_many(grid, np.asarray(goal))
+    best = next(through[k] for k in np.argsort(through)
+                if world.path_free(sf.path(start, tuple(grid[k]))) and world.path_free(sf.path(tuple(grid[k]), goal)))
+    assert best < 0.81 * sum(p.cost for p in legs)
+    for seed in range(3):
+        out, out_legs = via_poses(states, legs, sf, world, np.random.default_rng(seed), stall=1000)
+        assert out[0] == start and out[-1] == goal
+        assert all(world.path_free(p) for p in out_legs)
+        assert sum(p.cost for p in out_legs) <= best * (1 + 1e-3)
+
+
 def test_via_poses_among_obstacles_are_never_costlier_and_collide_nowhere():
     from wheelplan.maps.collision import CollisionWorld
     from wheelplan.planner.grid_route import reference_path
