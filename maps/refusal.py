@@ -88,24 +88,17 @@ def steer_last_unrefused(code, kp, x, y, th, goals, wanted, lo, hi, occ, clear, 
 
 
 @numba.njit(cache=True)
-def steer_refused(code, kp, x, y, th, goals, occ, clear, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts,
+def steer_refused(code, kp, starts, goals, occ, clear, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts,
                   reach, raw, bk, bl, spin, val):
-    """(N,) bool: whether :func:`steer_samples_free` refuses the path from (x, y, th) to each of goals (N, 3)."""
-    out = np.empty(goals.shape[0], dtype=np.bool_)
-    for j in range(goals.shape[0]):
-        out[j] = not steer_samples_free(code, kp, x, y, th, goals[j], occ, clear, res, ox, oy, bounds, pieces, counts,
-                                        radius, masks, mcounts, reach, raw, bk, bl, spin, val)
-    return out
-
-
-@numba.njit(cache=True)
-def steer_refused_to(code, kp, starts, goal, occ, clear, res, ox, oy, bounds, pieces, counts, radius, masks, mcounts,
-                     reach, raw, bk, bl, spin, val):
-    """(N,) bool: whether :func:`steer_samples_free` refuses the path from each of starts (N, 3) to the goal."""
-    out = np.empty(starts.shape[0], dtype=np.bool_)
-    for j in range(starts.shape[0]):
-        out[j] = not steer_samples_free(code, kp, starts[j, 0], starts[j, 1], starts[j, 2], goal, occ, clear, res, ox,
-                                        oy, bounds, pieces, counts, radius, masks, mcounts, reach, raw, bk, bl, spin, val)
+    """(N,) bool: whether :func:`steer_samples_free` refuses the path from each of starts (N, 3) to the goal
+    beside it in goals (N, 3); one side may be a single pose (1, 3)."""
+    n = goals.shape[0] if starts.shape[0] == 1 else starts.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for j in range(n):
+        q = starts[min(j, starts.shape[0] - 1)]
+        out[j] = not steer_samples_free(code, kp, q[0], q[1], q[2], goals[min(j, goals.shape[0] - 1)], occ, clear,
+                                        res, ox, oy, bounds, pieces, counts, radius, masks, mcounts, reach, raw, bk,
+                                        bl, spin, val)
     return out
 
 
@@ -134,25 +127,21 @@ class SampledRefusal:
                 np.zeros(1, np.int64), 1.0, False)
 
     def refuses(self, a, b) -> bool:
-        """:meth:`refused` for one goal pose b."""
+        """:meth:`refused` for one start pose a and one goal pose b."""
         return bool(self.refused(a, b)[0])
 
-    def refused(self, a, goals: np.ndarray) -> np.ndarray:
-        """(N,) bool: whether poses sampled along the steering path from pose a to each of goals (N, 3)
-        prove that it collides (:func:`steer_refused`; never on a polygon map)."""
-        goals = np.ascontiguousarray(goals, dtype=np.float64).reshape(-1, 3)
-        if not self.on:
-            return np.zeros(len(goals), dtype=bool)
-        return steer_refused(self.code, self.kp, float(a[0]), float(a[1]), float(a[2]), goals, *self.grid,
-                             *self.scratch)
-
-    def refused_to(self, starts: np.ndarray, b) -> np.ndarray:
-        """(N,) bool: :meth:`refused` for the paths from each of starts (N, 3) to pose b."""
+    def refused(self, starts, goals) -> np.ndarray:
+        """(N,) bool: whether poses sampled along the steering path from each of starts (N, 3) to the goal
+        beside it in goals (N, 3) prove that it collides (:func:`steer_refused`; never on a polygon map); one
+        side may be a single pose."""
         starts = np.ascontiguousarray(starts, dtype=np.float64).reshape(-1, 3)
+        goals = np.ascontiguousarray(goals, dtype=np.float64).reshape(-1, 3)
+        if len(starts) != 1 and len(goals) != 1 and len(starts) != len(goals):
+            raise ValueError(f"{len(starts)} start poses and {len(goals)} goal poses: one side must be one pose "
+                             "or both as many")
         if not self.on:
-            return np.zeros(len(starts), dtype=bool)
-        return steer_refused_to(self.code, self.kp, starts, np.asarray(b, dtype=np.float64), *self.grid,
-                                *self.scratch)
+            return np.zeros(len(goals) if len(starts) == 1 else len(starts), dtype=bool)
+        return steer_refused(self.code, self.kp, starts, goals, *self.grid, *self.scratch)
 
     def last_unrefused(self, a, goals: np.ndarray, wanted: np.ndarray, lo: int, hi: int) -> int:
         """The largest j in [lo, hi) with wanted[j] whose path from pose a to goals[j] (N, 3) is not

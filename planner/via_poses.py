@@ -108,7 +108,7 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
         order = order[cost[order] < old - 1e-9 * max(1.0, old)]
         if direct:  # poses about a path that collides: most of the cheapest collide too, refused in two calls
             order = order[~sampled.refused(qi, via[order])]
-            order = order[~sampled.refused_to(via[order], qj)]
+            order = order[~sampled.refused(via[order], qj)]
         else:
             order = order[:TRIED]
         tried = 0

@@ -35,7 +35,6 @@ def warm_up() -> None:
         world.first_collision(sf.path(a, b))
         refusal = SampledRefusal(sf, world)
         refusal.refuses(a, b)
-        refusal.refused_to(np.array([a]), b)
         refusal.last_unrefused(a, np.array([b]), np.ones(1, dtype=bool), 0, 1)
         for n in (1, 1024):  # the few-pairs kernels, and the cars' threaded ones (from 256 pairs)
             sf.distance_many(np.tile(a, (n, 1)), np.tile(b, (n, 1)))

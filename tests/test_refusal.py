@@ -75,10 +75,15 @@ def test_the_farthest_join_not_refused_is_the_one_a_scan_finds(rng):
         assert np.array_equal(refusal.refused(a, q[:40]),
                               [not steer_samples_free(refusal.code, refusal.kp, *map(float, a), b, *refusal.grid,
                                                       *refusal.scratch) for b in q[:40]])
-        # and the batch of paths to one pose (the via poses' second legs) the same, path by path
-        assert np.array_equal(refusal.refused_to(q[:40], a), [refusal.refuses(b, a) for b in q[:40]])
+        # and the batch of paths to one pose (the via poses' second legs), and of pairs, the same, path by path
+        assert np.array_equal(refusal.refused(q[:40], a), [refusal.refuses(b, a) for b in q[:40]])
+        assert np.array_equal(refusal.refused(q[:40], q[40:80]),
+                              [refusal.refuses(b, c) for b, c in zip(q[:40], q[40:80])])
     assert found > 10
-    assert refusal.refused_to(q[:40], q[0]).any() and not refusal.refused_to(q[:40], q[0]).all()
+    assert refusal.refused(q[:40], q[0]).any() and not refusal.refused(q[:40], q[0]).all()
+    assert len(refusal.refused(a, q[:0])) == 0
+    with pytest.raises(ValueError, match="3 start poses and 2 goal poses"):
+        refusal.refused(q[:3], q[:2])
 
 
 def test_on_a_polygon_map_nothing_is_refused():
@@ -91,4 +96,4 @@ def test_on_a_polygon_map_nothing_is_refused():
     goals = np.array([b, b, a])
     assert refusal.last_unrefused(a, goals, np.array([True, True, False]), 0, 3) == 1
     assert not refusal.refused(a, goals).any()
-    assert not refusal.refused_to(goals, a).any()
+    assert not refusal.refused(goals, a).any()
