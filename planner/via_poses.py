@@ -106,19 +106,16 @@ def via_poses(states: list[tuple], legs: list[Path], sf: SteeringFunction, world
         cost = sf.distance_many(qi, via) + sf.distance_many(via, qj)
         order = np.argsort(cost)
         order = order[cost[order] < old - 1e-9 * max(1.0, old)]
-        if direct:  # poses about a path that collides: most of the cheapest collide too, refused in two calls
-            order = order[~sampled.refused(qi, via[order])]
-            order = order[~sampled.refused(via[order], qj)]
-        else:
+        # about the plan, the cheapest TRIED are the candidates; about the direct path, which collides, most poses
+        # collide too: there every cheaper one is put to the refusal, and the cheapest TRIED it passes are tried
+        if not direct:
             order = order[:TRIED]
-        tried = 0
-        for k in order:
-            if tried == TRIED or time.perf_counter() >= deadline:
+        order = order[~sampled.refused(qi, via[order])]
+        order = order[~sampled.refused(via[order], qj)]
+        for k in order[:TRIED]:
+            if time.perf_counter() >= deadline:
                 break
             s = tuple(float(v) for v in via[k])
-            if not direct and (sampled.refuses(states[i], s) or sampled.refuses(s, states[j])):
-                continue
-            tried += 1
             a, b = sf.path(states[i], s), sf.path(s, states[j])
             if old - cost[k] <= cusp_gain and _cusps(legs[max(i - 1, 0):i] + [a, b] + legs[j:j + 1]) > \
                     _cusps(legs[max(i - 1, 0):j + 1]):
