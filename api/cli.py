@@ -179,10 +179,10 @@ def robot_from_args(args):
     if args.robot_file:
         import yaml
 
-        from wheelplan.maps.files import read_text
+        from wheelplan.maps.files import load_yaml, read_text
 
         try:
-            doc = yaml.safe_load(read_text(args.robot_file))
+            doc = load_yaml(read_text(args.robot_file))
         except yaml.YAMLError as e:
             raise UsageError(f"{args.robot_file}: not valid YAML ({str(e).splitlines()[0]})") from None
         if not isinstance(doc, dict) or "model" not in doc:
@@ -562,6 +562,7 @@ class _UvicornStyle(logging.Formatter):
 def cmd_serve(args) -> int:
     import uvicorn
 
+    from wheelplan.api.guard import LOCAL_HOSTS
     from wheelplan.api.service import Limits, create_app
 
     # the service's own lines (start-up, readiness, one access line a request) as uvicorn writes its own
@@ -575,16 +576,21 @@ def cmd_serve(args) -> int:
     import sqlite3
 
     for flag, value in (("--max-cells", args.max_cells), ("--max-body-mb", args.max_body_mb), ("--queue", args.queue),
-                        ("--workers", args.workers)):
+                        ("--workers", args.workers), ("--max-maps", args.max_maps),
+                        ("--max-stored-mb", args.max_stored_mb)):
         if not value > 0:
             raise UsageError(f"{flag} must be > 0, got {value}")
     try:
         if args.executor != "local" and not args.executor.startswith("tcp://"):
             raise UsageError(f"--executor must be local or tcp://HOST:PORT (a Dask scheduler), got {args.executor!r}")
+        hosts = [*LOCAL_HOSTS, *args.allowed_host]
+        if args.host not in ("0.0.0.0", "::", ""):  # the name it was asked to listen on answers too
+            hosts.append(args.host)
         app = create_app(db=args.db, workers=args.workers, token=args.token,
-                         executor=None if args.executor == "local" else args.executor,
+                         executor=None if args.executor == "local" else args.executor, allowed_hosts=hosts,
                          limits=Limits(queue=args.queue, map_cells=args.max_cells,
-                                       upload_bytes=int(args.max_body_mb * 1024 * 1024)))
+                                       upload_bytes=int(args.max_body_mb * 1024 * 1024), max_maps=args.max_maps,
+                                       max_stored_bytes=int(args.max_stored_mb * 1024 * 1024)))
     except sqlite3.Error as e:  # a folder, a file that is not a database, a database another process broke
         raise UsageError(f"--db {args.db}: cannot use it as the service's database ({e})") from None
     if args.example:
@@ -592,7 +598,7 @@ def cmd_serve(args) -> int:
 
         store = app.state.store
         if not any(m["name"] == os.path.basename(args.example) for m in store.list_maps()):
-            from wheelplan.api.service import map_summary
+            from wheelplan.api.decoding import map_summary
 
             m = maps.load(args.example)
             store.add_map(m, os.path.basename(args.example), map_summary(m))
@@ -705,6 +711,12 @@ def make_parser() -> argparse.ArgumentParser:
     sv.add_argument("--max-body-mb", type=float, default=64.0, help="MiB a request body may have (413 beyond)")
     sv.add_argument("--executor", default="local", help="local (this machine's planning workers) or tcp://HOST:PORT: "
                                                         "plan on that Dask scheduler's workers")
+    sv.add_argument("--max-maps", type=int, default=1000, help="maps the store may hold (507 beyond)")
+    sv.add_argument("--max-stored-mb", type=float, default=4096.0, help="MiB the stored maps may take, compressed "
+                    "(507 beyond)")
+    sv.add_argument("--allowed-host", action="append", default=[], metavar="NAME",
+                    help="a name clients may address the service by (the Host header), besides localhost's and "
+                         "--host's; repeatable; '*' allows any (behind a proxy that checks it)")
     sv.add_argument("--token", help="require 'Authorization: Bearer TOKEN' (all but /livez and /readyz)")
     sv.add_argument("--example", help="a map file to store at start-up if it is not stored yet")
     sv.add_argument("--log-level", choices=("critical", "error", "warning", "info", "debug"), default="info",

@@ -7,7 +7,9 @@ a thread does not keep them from the event loop (``/livez`` waited 0.3 to
 shares no lock or thread with the service), started with the service.  What
 comes back is small (the request without its grid) or cheap to unpickle (the
 grid as a Map of numpy arrays).  A body the process cannot read is answered
-as one that is not valid; a process that dies (out of memory) is replaced.
+as one that is not valid.  Each call has a time limit and a memory limit: a
+call past its time is killed, one past its memory stopped, and the process
+replaced, so that no body holds the next one up for longer than the limit.
 """
 
 from __future__ import annotations
@@ -18,8 +20,6 @@ import multiprocessing
 import os
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 
 
 def decode_json(raw: bytes, model: str, max_cells: int):
@@ -55,14 +55,32 @@ def decode_json(raw: bytes, model: str, max_cells: int):
     return ("ok", obj, m)
 
 
+def map_summary(m) -> dict:
+    """What the service tells of a stored map (MapInfo's fields but id and name); for a polygon map it unions
+    the obstacles, so the service has it made here, with the map."""
+    out = {"bounds": list(m.bounds), "occupancy": m.occupancy(), "kind": "grid" if m.is_grid else "polygons"}
+    if m.is_grid:
+        out.update(resolution=m.resolution, origin=list(m.origin), cells=[m.shape[1], m.shape[0]],
+                   occupied_cells=int(m.occupied.sum()))
+    else:
+        out["polygons"] = len(m.polygons)
+    return out
+
+
 def load_map(path: str, options: dict):
-    """In the process: maps.load(path, **options), as ("ok", Map) or ("invalid", too large?, message)."""
+    """In the process: maps.load(path, **options) and its summary, as ("ok", Map, summary) or ("invalid", too
+    large?, message)."""
+    import shapely
+
     from wheelplan import maps
 
     try:
-        return ("ok", maps.load(path, **options))
+        m = maps.load(path, **options)
+        return ("ok", m, map_summary(m))
     except ValueError as e:  # MapFormatError and the readers' others
         return ("invalid", isinstance(e, maps.MapTooLarge), str(e))
+    except shapely.errors.GEOSException as e:
+        return ("invalid", False, f"{os.path.basename(path)}: the geometry cannot be read ({str(e)[:200]})")
     except RecursionError:
         return ("invalid", False, "the file nests too deeply to read")
 
@@ -71,10 +89,9 @@ def load_map(path: str, options: dict):
 PARENT_POLL = 0.5
 
 
-def _die_with_the_service() -> None:
-    """The process's initializer: it leaves when the service has gone, however it went (SIGKILL too).  Not
-    Linux's parent-death signal: that comes when the service's thread that started the process ends."""
-    parent = os.getppid()
+def _die_with_the_service(parent: int) -> None:
+    """The process leaves when the service has gone, however it went (SIGKILL too).  Not Linux's parent-death
+    signal: that comes when the service's thread that started the process ends."""
 
     def watch():
         while os.getppid() == parent:
@@ -84,44 +101,117 @@ def _die_with_the_service() -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
-def _ready() -> bool:
+def _serve(conn, parent: int, memory: int) -> None:
+    """The decoding process: imports the service once, caps its own address space at what it has then plus
+    ``memory`` bytes, then answers one call at a time: (function name, args) in, ("ok", value) or ("error",
+    message) out."""
+    import resource
+
+    _die_with_the_service(parent)
     from wheelplan.api import service  # noqa: F401  (imported once, before the first body)
 
-    return True
+    with open("/proc/self/statm") as f:
+        pages = int(f.read().split()[0])
+    cap = pages * resource.getpagesize() + memory
+    resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
+    conn.send(("ready", None))
+    while True:
+        try:
+            name, args = conn.recv()
+        except EOFError:
+            return
+        try:
+            answer = ("ok", globals()[name](*args))
+        except MemoryError:
+            answer = ("memory", None)
+        except Exception as e:  # a bug of ours, not the body's: said as one, and the process goes on
+            answer = ("error", f"{type(e).__name__}: {e}"[:500])
+        conn.send(answer)
+
+
+class DecodeError(RuntimeError):
+    """A decode the process did not finish: ``kind`` "time" (killed at the limit), "memory" (over its memory
+    limit) or "died"; the process is replaced."""
+
+    def __init__(self, kind: str, message: str):
+        super().__init__(message)
+        self.kind = kind
 
 
 class Decoder:
-    """The service's body-reading process (``run`` awaits a function of this module in it)."""
+    """The service's body-reading process: ``run`` awaits a function of this module in it, one call at a time,
+    each within ``seconds`` (the process is killed and replaced past it) and ``memory`` bytes more than the
+    process holds once it has started."""
 
-    def __init__(self):
-        self._pool: ProcessPoolExecutor | None = None
-        self._lock = threading.Lock()
+    def __init__(self, seconds: float = 20.0, memory: int = 2 << 30):
+        self.seconds, self.memory = seconds, memory
+        self._proc = None
+        self._conn = None
+        self._lock = threading.Lock()  # one call in the process at a time
+        self._queue: asyncio.Lock | None = None  # callers wait their turn here, holding no thread
 
-    def _executor(self) -> ProcessPoolExecutor:
-        with self._lock:
-            if self._pool is None:
-                self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
-                                                 initializer=_die_with_the_service)
-            return self._pool
+    def _started(self):
+        """The process and its end of the pipe, started (and its service imported) when there is none."""
+        if self._proc is None or not self._proc.is_alive():
+            ctx = multiprocessing.get_context("spawn")  # shares no lock or thread with the service
+            here, there = ctx.Pipe()
+            proc = ctx.Process(target=_serve, args=(there, os.getpid(), self.memory), daemon=True,
+                               name="wheelplan-decoder")
+            proc.start()
+            there.close()
+            try:
+                ready = here.poll(120) and here.recv()[0] == "ready"
+            except (EOFError, OSError):
+                ready = False
+            if not ready:
+                proc.kill()
+                proc.join()
+                here.close()
+                raise DecodeError("died", "the process reading it did not start")
+            self._proc, self._conn = proc, here
+        return self._conn
+
+    def _kill(self) -> None:
+        proc, self._proc = self._proc, None
+        if proc is not None:
+            proc.kill()
+            proc.join()
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
 
     def start(self) -> None:
         """Start the process and import the service in it (the service's start-up does, off the loop)."""
-        self._executor().submit(_ready).result()
+        with self._lock:
+            self._started()
+
+    def call(self, fn, *args):
+        """``fn(*args)`` in the process, from a thread; DecodeError if it was not done within the limits."""
+        with self._lock:
+            conn = self._started()
+            try:
+                conn.send((fn.__name__, args))
+                if not conn.poll(self.seconds):
+                    self._kill()
+                    raise DecodeError("time", f"reading it took more than the limit of {self.seconds:g} s")
+                kind, value = conn.recv()
+            except (EOFError, OSError, BrokenPipeError):
+                self._kill()
+                raise DecodeError("died", "the process reading it stopped") from None
+            if kind == "memory":
+                self._kill()  # a MemoryError may leave the process's heap in any state
+                raise DecodeError("memory", f"reading it needs more than the limit of {self.memory >> 20} MiB")
+            if kind == "error":
+                raise DecodeError("error", value)
+            return value
 
     async def run(self, fn, *args):
-        """``fn(*args)`` in the process; RuntimeError if the process died doing it (it is replaced)."""
-        pool = self._executor()
-        try:
-            return await asyncio.get_running_loop().run_in_executor(pool, fn, *args)
-        except BrokenProcessPool:
-            with self._lock:
-                if self._pool is pool:
-                    self._pool = None
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise RuntimeError("the process reading it stopped (out of memory?)") from None
+        """``fn(*args)`` in the process, awaited (the callers queue on the loop, not in threads)."""
+        if self._queue is None:
+            self._queue = asyncio.Lock()
+        async with self._queue:
+            return await asyncio.to_thread(self.call, fn, *args)
 
     def close(self) -> None:
         with self._lock:
-            pool, self._pool = self._pool, None
-        if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
+            self._kill()

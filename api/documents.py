@@ -13,12 +13,13 @@ SCHEMA_VERSION = 1
 
 
 def plan_document(problem: Problem, result: Result, step: float = 0.05, max_poses: int | None = None,
-                  trajectory_rate: float | None = None, scaling=None) -> dict:
+                  trajectory_rate: float | None = None, scaling=None, max_samples: int | None = None) -> dict:
     """JSON-ready description of a planning result; units SI, poses [x, y, theta] in the map frame, every
     ``step`` m (and rad), the step made coarser where that would give more than ``max_poses`` poses (the
     document's ``step`` says which was used).  With ``trajectory_rate`` (Hz), the path's trajectory
     (``execution.time_scale`` with ``scaling``) sampled at that rate is its ``trajectory``, the rate lowered where
-    it would give more than ``max_poses`` samples (its ``rate`` says which was used)."""
+    it would give more than ``max_samples`` samples (``max_poses`` when not given; its ``rate`` says which was
+    used)."""
     path = result.path
     if path is not None and max_poses is not None:
         floor = len(path.segments) + 1  # every segment's ends are poses, whatever the step
@@ -72,8 +73,9 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05, max_pose
 
             traj = time_scale(path, problem.robot.steering, scaling)
             rate = trajectory_rate
-            if max_poses is not None and traj.duration * rate + 2 > max_poses:
-                rate = max(1e-3, (max_poses - 2) / max(traj.duration, 1e-9))
+            cap = max_poses if max_samples is None else max_samples
+            if cap is not None and traj.duration * rate + 2 > cap:
+                rate = max(1e-3, (cap - 2) / max(traj.duration, 1e-9))
             doc["trajectory"] = traj.document(rate)
     return doc
 

@@ -52,7 +52,8 @@ def save_map_picture(m: Map, out: str, title: str | None = None) -> None:
     try:
         draw_map(ax, m)
         if title:
-            ax.set_title(title, fontsize=9)
+            # names are the user's: plain text (mathtext would parse '$...$', slowly, and fail on a bad one)
+            ax.set_title(title if len(title) <= 120 else title[:117] + "...", fontsize=9, parse_math=False)
         fig.tight_layout()
         fig.savefig(out, dpi=150)
     finally:
@@ -146,7 +147,7 @@ def save_plan_picture(problem, result, out: str, step: float = 0.02) -> None:
                        f"{anytime_summary(st, ' | ')}")
         else:
             caption = f"{result.status}: {result.reason}"
-        ax.set_title(caption, fontsize=8)
+        ax.set_title(caption, fontsize=8, parse_math=False)
         fig.tight_layout()
         fig.savefig(out, dpi=150)
     finally:
@@ -192,7 +193,7 @@ def save_simulation_picture(sim, footprint, out: str, m: Map | None = None) -> N
         e, d = sim.tracking_error(), sim.odometry_drift()
         free = {None: "", True: " | true motion collision-free", False: " | true motion COLLIDES"}[sim.collision_free]
         ax.set_title(f"{sim.controller}: position error {e['position']['max']:.3f} m max, {e['position']['final']:.3f}"
-                     f" m final; odometry drift {d['final']:.3f} m final{free}", fontsize=8)
+                     f" m final; odometry drift {d['final']:.3f} m final{free}", fontsize=8, parse_math=False)
         errors = sim.errors()
         ex.plot(sim.t, errors["position"], color="tab:blue", label="position error (m)")
         ex.plot(sim.t, errors["drift"], color="tab:orange", label="odometry drift (m)")

@@ -14,12 +14,14 @@ import hmac
 import logging
 import math
 import os
+import shutil
 import tempfile
 import threading
 import time
 from collections import defaultdict
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from collections.abc import Iterable
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -36,11 +38,14 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
 from wheelplan import maps
-from wheelplan.api.decoding import Decoder, decode_json, load_map
+from wheelplan.api.decoding import DecodeError, Decoder, decode_json, load_map, map_summary
+from wheelplan.api.guard import CSP, LOCAL_HOSTS, Guard
 from wheelplan.api.documents import failed_document, path_of, plan_document, robot_of, stats_of
 from wheelplan.execution import DEFAULT_MARGIN, Noise, TimeScaling
-from wheelplan.api.store import Store
+from wheelplan.api.store import Store, StoreFull, dumps
 from wheelplan.maps import Map
+from wheelplan.maps.files import quoted
+from wheelplan.maps.map import RESOLUTION_RANGE
 from wheelplan.planner import PLANNERS, Outcome, Problem, Robot, solve
 from wheelplan.maps.gridcheck import check_footprint
 from wheelplan.planner.pool_client import is_ready
@@ -68,7 +73,11 @@ class Limits:
     """What one request may ask of the service: ``upload_bytes`` any request body (bytes), ``map_cells`` a map's
     cells (16 million: 4,000 x 4,000, the largest maps the planners are benchmarked on), ``time_limit`` a plan's
     seconds, ``poses`` an answer's poses (and a trajectory's samples), ``queue`` the plans queued or running,
-    ``sim_periods`` the control periods of one simulation (60,000: 20 minutes at 50 Hz, about 5 s of work)."""
+    ``sim_periods`` the control periods of one simulation (60,000: 20 minutes at 50 Hz, about 5 s of work);
+    ``decode_seconds`` and ``decode_memory`` (bytes) one upload's or large body's reading in the decoding process
+    (api.decoding: killed and replaced past them); ``max_maps`` and ``max_stored_bytes`` the store's quota (507
+    past it); ``map_cache_bytes`` the decoded maps kept in memory; ``trajectory_samples`` a plan's trajectory
+    (its rate lowered to fit)."""
 
     upload_bytes: int = 64 * 1024 * 1024
     map_cells: int = 16_000_000
@@ -76,6 +85,12 @@ class Limits:
     poses: int = 200_000
     queue: int = 64
     sim_periods: int = 60_000
+    decode_seconds: float = 20.0
+    decode_memory: int = 2 << 30
+    max_maps: int = 1000
+    max_stored_bytes: int = 4 << 30
+    map_cache_bytes: int = 512 << 20
+    trajectory_samples: int = 20_000
 
 
 class ProblemDetails(BaseModel):
@@ -94,12 +109,20 @@ ERRORS = {code: {**PROBLEM, "description": text} for code, text in (
     (400, "bad request"), (401, "missing or wrong bearer token"), (404, "no such map or plan"),
     (409, "the plan is not finished"), (410, "the plan's map is gone"), (413, "upload or map too large"),
     (415, "unsupported media type"), (422, "invalid input: the detail and field say what"),
-    (429, "the queue is full: retry after Retry-After seconds"))}
+    (421, "the Host header names none of the service's allowed hosts"),
+    (403, "a page on another origin may not change the service's state"),
+    (429, "the queue is full: retry after Retry-After seconds"),
+    (507, "the store's quota of maps or bytes is used up: `limit` names it"))}
 
 
 class Problem9457(Exception):
     def __init__(self, status: int, title: str, detail: str, field: str | None = None, headers: dict | None = None, **extra):
         self.status, self.title, self.detail, self.field, self.headers, self.extra = status, title, detail, field, headers, extra
+
+
+def json_response(doc: dict, status: int = 200) -> Response:
+    """``doc`` as strict JSON, encoded where this is called (a route's thread, not the event loop)."""
+    return Response(dumps(doc).encode(), status_code=status, media_type="application/json")
 
 
 def problem_response(status: int, title: str, detail: str, field: str | None = None, headers=None, **extra) -> JSONResponse:
@@ -112,37 +135,55 @@ def problem_response(status: int, title: str, detail: str, field: str | None = N
 
 # -- request and response shapes (units SI; poses [x m, y m, theta rad] in the map frame) --------------
 
-class Position(BaseModel):
-    x: float = 0.0
-    y: float = 0.0
-    z: float = 0.0
+class Body(BaseModel):
+    """A request's JSON: every number finite (JSON's 1e309 reads as infinity, and Python's JSON reader takes NaN
+    and Infinity), each bounded by its field."""
+
+    model_config = ConfigDict(allow_inf_nan=False)
 
 
-class Quaternion(BaseModel):
-    x: float = 0.0
-    y: float = 0.0
-    z: float = 0.0
-    w: float = 1.0
+#: a coordinate in metres (10,000 km either way: anything beyond is a unit mistake, and stays finite through the
+#: planners' arithmetic), or an angle in radians
+Coordinate = Annotated[float, Field(ge=-1e7, le=1e7)]
+#: a robot's dimension in metres
+Dimension = Annotated[float, Field(gt=0, le=1e3)]
+#: a point of a footprint, [x m, y m] in the chassis frame
+FootprintPoint = Annotated[list[Annotated[float, Field(ge=-1e3, le=1e3)]], Field(min_length=2, max_length=2)]
+#: the longest name a map may have (characters)
+MAX_NAME = 200
 
 
-class PoseMsg(BaseModel):
+class Position(Body):
+    x: Coordinate = 0.0
+    y: Coordinate = 0.0
+    z: Coordinate = 0.0
+
+
+class Quaternion(Body):
+    x: float = Field(0.0, ge=-1.0001, le=1.0001)  # a unit quaternion's parts, with room for rounding
+    y: float = Field(0.0, ge=-1.0001, le=1.0001)
+    z: float = Field(0.0, ge=-1.0001, le=1.0001)
+    w: float = Field(1.0, ge=-1.0001, le=1.0001)
+
+
+class PoseMsg(Body):
     position: Position = Position()
     orientation: Quaternion = Quaternion()
 
 
-class GridInfo(BaseModel):
-    resolution: float = Field(gt=0, description="metres per cell")
-    width: int = Field(gt=0, description="cells along x")
-    height: int = Field(gt=0, description="cells along y")
+class GridInfo(Body):
+    resolution: float = Field(ge=RESOLUTION_RANGE[0], le=RESOLUTION_RANGE[1], description="metres per cell")
+    width: int = Field(gt=0, le=10**7, description="cells along x")
+    height: int = Field(gt=0, le=10**7, description="cells along y")
     origin: PoseMsg = Field(default_factory=PoseMsg, description="pose of cell (0, 0)'s corner; yaw must be 0")
 
 
-class OccupancyGrid(BaseModel):
+class OccupancyGrid(Body):
     """nav_msgs/OccupancyGrid as JSON: ``data`` row-major from cell (0, 0), -1 unknown, 0..100 occupancy."""
 
     info: GridInfo
     data: list[Annotated[int, Field(ge=-1, le=100)]]
-    name: str | None = None
+    name: str | None = Field(None, max_length=MAX_NAME)
     unknown: Literal["blocked", "free"] = "blocked"
     occupied_thresh: float = Field(0.65, ge=0, le=1)
 
@@ -153,18 +194,18 @@ GRID_EXAMPLE = {"name": "tiny", "info": {"resolution": 0.5, "width": 4, "height"
                 "data": [0, 0, 0, 0, 0, 100, 0, 0, 0, 0, 0, 0]}
 
 
-class FootprintIn(BaseModel):
+class FootprintIn(Body):
     """circle (radius), box (length, width, rear: back edge to reference point) or polygon (points), metres."""
 
     type: Literal["circle", "box", "polygon"]
-    radius: float | None = None
-    length: float | None = None
-    width: float | None = None
-    rear: float | None = None
-    points: list[list[float]] | None = None
+    radius: Dimension | None = None
+    length: Dimension | None = None
+    width: Dimension | None = None
+    rear: float | None = Field(None, ge=-1e3, le=1e3)
+    points: list[FootprintPoint] | None = Field(None, max_length=1000)
 
 
-class RobotIn(BaseModel):
+class RobotIn(Body):
     """``model`` and its parameters (SI units) as in GET /v1/robots, and a footprint (default: the model's,
     a 0.6 x 0.4 m box for the built-in ones)."""
 
@@ -179,30 +220,32 @@ PLAN_EXAMPLE = {"map_id": "0123456789ab", "robot": {"model": "reeds-shepp", "tur
     "planner": "lattice", "time_limit": 2.0}
 
 
-class PlanRequest(BaseModel):
+class PlanRequest(Body):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [PLAN_EXAMPLE]})
-    map_id: str | None = Field(None, description="a stored map's id (exactly one of map_id and map)")
+    map_id: str | None = Field(None, max_length=64, description="a stored map's id (exactly one of map_id and map)")
     map: OccupancyGrid | None = Field(None, description="or an inline map (exactly one of map_id and map)")
     robot: RobotIn
-    start: list[float] = Field(min_length=3, max_length=3, description="[x m, y m, theta rad]")
-    goal: list[float] = Field(min_length=3, max_length=3, description="[x m, y m, theta rad]")
-    planner: str = DEFAULT_PLANNER
-    time_limit: float = Field(1.0, gt=0, description="s")
-    seed: int = Field(1, ge=0)
-    step: float = Field(0.05, gt=0, description="m (and rad) between returned poses; made coarser where it would "
-                        "return more poses than the server's limit (the answer's `step` is the one used)")
-    goal_tolerance: list[float] = Field([0.01, 0.01], min_length=2, max_length=2, description="[m, rad]")
+    start: list[Coordinate] = Field(min_length=3, max_length=3, description="[x m, y m, theta rad]")
+    goal: list[Coordinate] = Field(min_length=3, max_length=3, description="[x m, y m, theta rad]")
+    planner: str = Field(DEFAULT_PLANNER, max_length=64)
+    time_limit: float = Field(1.0, gt=0, le=86400, description="s (at most the server's limit)")
+    seed: int = Field(1, ge=0, le=2**63 - 1)
+    step: float = Field(0.05, ge=1e-6, le=1e3, description="m (and rad) between returned poses; made coarser where "
+                        "it would return more poses than the server's limit (the answer's `step` is the one used)")
+    goal_tolerance: list[Annotated[float, Field(ge=0, le=1e3)]] = Field([0.01, 0.01], min_length=2, max_length=2,
+                                                                        description="[m, rad]")
     smooth: Literal["subdivision"] | None = None
     shortcut: Literal["deterministic", "random"] = "deterministic"
-    headings: int = Field(16, ge=4, description="lattice planners: headings of the generated primitive set")
-    heuristic_weight: float = Field(1.0, ge=1.0, description="lattice: stop once the plan is proven within this factor "
-                                    "of the lattice optimum (1: improve it until proven optimal or the time limit)")
-    non_straight_penalty: float = Field(1.0, ge=1.0, description="lattice: cost factor on turning primitives")
-    max_iterations: int | None = Field(None, ge=1, description="lattice: stop after this many expansions")
+    headings: int = Field(16, ge=4, le=1024, description="lattice planners: headings of the generated primitive set")
+    heuristic_weight: float = Field(1.0, ge=1.0, le=1e3, description="lattice: stop once the plan is proven within "
+                                    "this factor of the lattice optimum (1: improve it until proven optimal or the "
+                                    "time limit)")
+    non_straight_penalty: float = Field(1.0, ge=1.0, le=1e3, description="lattice: cost factor on turning primitives")
+    max_iterations: int | None = Field(None, ge=1, le=10**12, description="lattice: stop after this many expansions")
     trajectory: "TrajectoryIn | None" = Field(None, description="add the path's trajectory to the answer")
 
 
-class TimeScalingIn(BaseModel):
+class TimeScalingIn(Body):
     model_config = ConfigDict(extra="forbid")
     margin: float = Field(DEFAULT_MARGIN, ge=0.0, lt=1.0, description="share of the speed limits kept free for "
                           "the controller (13.3.4)")
@@ -218,7 +261,7 @@ class TrajectoryIn(TimeScalingIn):
                         "the server's pose limit (the answer's `rate` is the one used)")
 
 
-class NoiseIn(BaseModel):
+class NoiseIn(Body):
     model_config = ConfigDict(extra="forbid")
     wheel: float = Field(0.0, ge=0.0, le=1.0, description="relative standard deviation of each wheel's speed per "
                          "control period (the encoders see it)")
@@ -234,13 +277,15 @@ class SimulateRequest(TimeScalingIn):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [SIMULATE_EXAMPLE]})
     controller: Literal["nonlinear", "reference-point", "feedforward-pi"] | None = Field(
         None, description="the tracking law (default: nonlinear, feedforward-pi for an omni robot)")
-    gains: list[float] | None = Field(None, min_length=1, max_length=3, description="nonlinear k1, k2, k3; "
-                                      "reference-point k_p; feedforward-pi k_p, k_i (the defaults when left out)")
-    reference_point: list[float] | None = Field(None, min_length=2, max_length=2,
-                                                description="reference-point: [x_r, y_r] m in the chassis frame")
+    gains: list[Annotated[float, Field(ge=0, le=1e4)]] | None = Field(
+        None, min_length=1, max_length=3, description="nonlinear k1, k2, k3; reference-point k_p; feedforward-pi k_p, "
+        "k_i (the defaults when left out)")
+    reference_point: list[Annotated[float, Field(ge=-100, le=100)]] | None = Field(
+        None, min_length=2, max_length=2, description="reference-point: [x_r, y_r] m in the chassis frame")
     rate: float = Field(50.0, ge=1.0, le=1000.0, description="control rate, Hz")
-    initial_offset: list[float] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3,
-                                        description="[dx m, dy m, dtheta rad] of the true start, in the start's frame")
+    initial_offset: list[Annotated[float, Field(ge=-100, le=100)]] = Field(
+        [0.0, 0.0, 0.0], min_length=3, max_length=3, description="[dx m, dy m, dtheta rad] of the true start, in the "
+        "start's frame")
     noise: NoiseIn = NoiseIn()
     seed: int = Field(1, ge=0, le=2**63 - 1)
     feedback: Literal["estimate", "truth"] = "estimate"
@@ -312,18 +357,24 @@ def grid_from_msg(g: OccupancyGrid, max_cells: int) -> Map:
     return Map.from_grid(occ, info.resolution, (info.origin.position.x, info.origin.position.y), unknown, g.name or "occupancy grid")
 
 
-def map_summary(m: Map) -> dict:
-    out = {"bounds": list(m.bounds), "occupancy": m.occupancy(), "kind": "grid" if m.is_grid else "polygons"}
-    if m.is_grid:
-        out.update(resolution=m.resolution, origin=list(m.origin), cells=[m.shape[1], m.shape[0]],
-                   occupied_cells=int(m.occupied.sum()))
-    else:
-        out["polygons"] = len(m.polygons)
-    return out
+def upload_name(given: str | None) -> str:
+    """An uploaded part's file name as the file it is written to: its last component, 1 to MAX_NAME bytes, not
+    '.' or '..', no control characters; else a 422 naming the part."""
+    name = os.path.basename((given or "map").replace("\\", "/"))
+    if (name in ("", ".", "..") or len(name.encode()) > MAX_NAME
+            or any(ord(c) < 32 or ord(c) == 127 for c in name)):
+        raise Problem9457(422, "Invalid upload", f"the part named {quoted(given)} needs a file name of 1 to "
+                          f"{MAX_NAME} bytes, not '.' or '..', without control characters", "file")
+    return name
 
 
 def robot_from_request(r: RobotIn) -> Robot:
     params = {k: v for k, v in (r.model_extra or {}).items()}
+    for k, v in params.items():  # the model's parameters come as extra fields: bounded here, named by the model
+        number = isinstance(v, (int, float)) and not isinstance(v, bool)
+        if len(k) > 64 or not (number and math.isfinite(v) or isinstance(v, str) and len(v) <= 64):
+            raise Problem9457(422, "Invalid robot", f"robot.{k[:64]}: a model parameter must be a finite number "
+                              f"(its range is the model's) or a short name, got {quoted(v)}", f"robot.{k[:64]}")
     fp = None
     if r.footprint is not None:
         f = r.footprint
@@ -419,6 +470,20 @@ class BodyLimit:
 OFF_LOOP_BYTES = 256 * 1024
 
 
+def docs_policy(page: str) -> str:
+    """The Content-Security-Policy of the API documentation's page: the service's own policy, and the page's one
+    inline script (Swagger UI's start) by its hash."""
+    import base64
+    import hashlib
+    import re
+
+    hashes = [base64.b64encode(hashlib.sha256(code.encode()).digest()).decode()
+              for code in re.findall(r"<script>(.*?)</script>", page, re.S)]
+    scripts = " ".join(f"'sha256-{h}'" for h in hashes)
+    return CSP.replace("default-src 'self';", f"default-src 'self'; script-src 'self' {scripts}; "
+                       "style-src 'self' 'unsafe-inline';")
+
+
 def with_schemas(app: FastAPI, *models: type[BaseModel]) -> None:
     """Put ``models`` (and the models they use) in the app's OpenAPI components, for the routes that read their
     bodies themselves (create_app's read_body) and name them by $ref."""
@@ -438,15 +503,22 @@ def with_schemas(app: FastAPI, *models: type[BaseModel]) -> None:
 
 
 def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = None, limits: Limits | None = None,
-               fault_hook: bool = False, executor: str | None = None) -> FastAPI:
+               fault_hook: bool = False, executor: str | None = None,
+               allowed_hosts: Iterable[str] = LOCAL_HOSTS) -> FastAPI:
     """The service.  ``executor``: tcp://HOST:PORT of a Dask scheduler to plan on (planner.dask_pool; a stored
-    map travels to its workers once), else this machine's planning workers.  ``fault_hook`` (tests only): a plan
-    request with header 'X-Wheelplan-Fault: segfault' crashes its worker."""
+    map travels to its workers once), else this machine's planning workers.  ``allowed_hosts``: the names a
+    request's Host may give (api.guard; "*" for any).  ``fault_hook`` (tests only): a plan request with header
+    'X-Wheelplan-Fault: segfault' crashes its worker."""
     limits = limits or Limits()
-    store = Store(db)
+    store = Store(db, cache_bytes=limits.map_cache_bytes)
+    # uploads are written beside the database, not in the system's temporary folder: what a killed service
+    # left there is swept now
+    uploads = f"{db}.uploads" if db != ":memory:" else tempfile.mkdtemp(prefix="wheelplan-uploads-")
+    shutil.rmtree(uploads, ignore_errors=True)
+    os.makedirs(uploads, exist_ok=True)
     store.fail_unfinished("the service stopped while this plan was queued or running")
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="plan")
-    decoder = Decoder()  # large bodies and uploaded map files are read in its process
+    decoder = Decoder(limits.decode_seconds, limits.decode_memory)  # large bodies and uploaded map files are read in its process
     state = {"pending": 0}
     cancels: dict[str, threading.Event] = {}
     lock = threading.Lock()
@@ -499,6 +571,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         pool.shutdown(wait=False, cancel_futures=True)
         if cluster["pool"] is not None:
             cluster["pool"].close()
+        if db == ":memory:":
+            shutil.rmtree(uploads, ignore_errors=True)
 
     app = FastAPI(title="wheelplan", version="1.0", lifespan=lifespan, responses=ERRORS, docs_url=None,
                   redoc_url=None,
@@ -512,14 +586,18 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
     def page():
         return FileResponse(os.path.join(STATIC, "index.html"), headers={"Cache-Control": "no-cache"})
 
+    docs_page = get_swagger_ui_html(openapi_url="/openapi.json", title="wheelplan API",
+                                    swagger_js_url="/docs-assets/swagger-ui-bundle.js",
+                                    swagger_css_url="/docs-assets/swagger-ui.css",
+                                    swagger_favicon_url="/docs-assets/favicon-32x32.png")
+
     @app.get("/docs", include_in_schema=False)
     def docs():
-        return get_swagger_ui_html(openapi_url="/openapi.json", title="wheelplan API",
-                                   swagger_js_url="/docs-assets/swagger-ui-bundle.js",
-                                   swagger_css_url="/docs-assets/swagger-ui.css",
-                                   swagger_favicon_url="/docs-assets/favicon-32x32.png")
+        return docs_page
+
     with_schemas(app, PlanRequest, SimulateRequest)
     app.add_middleware(BodyLimit, cap=limits.upload_bytes)
+    app.add_middleware(Guard, hosts=allowed_hosts, csp={"/docs": docs_policy(docs_page.body.decode())})
 
     @app.exception_handler(BodyTooLarge)
     async def _big(request, e: BodyTooLarge):
@@ -638,7 +716,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     # -- maps ------------------------------------------------------------------------------------
 
-    def _store_map(m: Map, name: str):
+    def _store_map(m: Map, name: str, info: dict | None = None):
+        """Check and store a map read from an upload (``info`` its summary, when the decoding process made it);
+        called off the event loop: encoding a large grid takes a while."""
         b = np.asarray(m.bounds, dtype=np.float64)
         if not np.isfinite(b).all() or b[2] <= b[0] or b[3] <= b[1]:
             raise Problem9457(422, "Invalid map", f"the map's bounds must be finite and not empty, got {m.bounds}",
@@ -649,11 +729,14 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             if not cells <= limits.map_cells:
                 raise Problem9457(413, "Map too large", f"{w:.6g} x {h:.6g} m is {cells:.3g} cells at "
                                   f"{POLYGON_RESOLUTION} m, over the limit of {limits.map_cells}", "file")
-        info = map_summary(m)
+        info = info or map_summary(m)
         if not math.isfinite(info["occupancy"]):
             raise Problem9457(422, "Invalid map", "the map's obstacles have no finite area (coordinates out of range)",
                               "file")
-        mid = store.add_map(m, name, info)
+        try:
+            mid = store.add_map(m, name, info, limits.max_maps, limits.max_stored_bytes)
+        except StoreFull as e:
+            raise Problem9457(507, "Store full", str(e), limit=e.limit) from None
         return JSONResponse({"id": mid, "name": name, **info}, status_code=201, headers={"Location": f"/v1/maps/{mid}"})
 
     upload_body = {"requestBody": {"required": True, "content": {
@@ -683,7 +766,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                     raise Problem9457(400, "Invalid JSON", f"{err['ctx']['error']} (character {err['loc'][1]})") from None
                 loc = ".".join(str(x) for x in err["loc"][1:])
                 raise Problem9457(422, "Invalid map", f"{loc}: {err['msg']}", loc) from None
-            return _store_map(m, grid.name or "occupancy grid")
+            return await asyncio.to_thread(_store_map, m, grid.name or "occupancy grid")
         if not ctype.startswith("multipart/form-data"):
             raise Problem9457(415, "Unsupported media type", "send multipart/form-data files or an application/json OccupancyGrid")
         form = await request.form()
@@ -702,30 +785,33 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                     options[k] = typ(form.get(k))
                 except ValueError:
                     raise Problem9457(422, "Invalid map option", f"{k} must be a {typ.__name__}", k) from None
-        with tempfile.TemporaryDirectory() as d:
+        names = [upload_name(f.filename) for f in files]
+        for k, n in enumerate(names):
+            if names.index(n) != k:
+                raise Problem9457(422, "Invalid upload", f"two parts are named {n!r}: each file of an upload needs "
+                                  "a name of its own", "file")
+        main = next((n for n in names if n.lower().endswith((".yaml", ".yml"))), names[0])
+        if "max_cells" in maps.load_options(main):
+            options.setdefault("max_cells", limits.map_cells)
+        if "confined" in maps.load_options(main):
+            options["confined"] = True  # an upload reads nothing but the files that came with it
+        with tempfile.TemporaryDirectory(dir=uploads) as d:  # under the data folder: swept at start-up
             total = 0
-            for f in files:
+            for f, n in zip(files, names):
                 data = await f.read()
                 total += len(data)
                 if total > limits.upload_bytes:
                     raise Problem9457(413, "Upload too large", f"over the limit of {limits.upload_bytes} bytes")
-                with open(os.path.join(d, os.path.basename(f.filename or "map")), "wb") as out:
+                with open(os.path.join(d, n), "wb") as out:
                     out.write(data)
-            names = [os.path.basename(f.filename or "map") for f in files]
-            main = next((n for n in names if n.lower().endswith((".yaml", ".yml"))), names[0])
-            if "max_cells" in maps.load_options(main):
-                options.setdefault("max_cells", limits.map_cells)
-            if "confined" in maps.load_options(main):
-                options["confined"] = True  # an upload reads nothing but the files that came with it
             try:  # in the decoding process: a large image or polygon file holds the GIL while it is read
                 got = await decoder.run(load_map, os.path.join(d, main), options)
-            except RuntimeError as e:
-                got = ("invalid", False, f"{main}: the file could not be read: {e}")
+            except DecodeError as e:
+                got = ("invalid", e.kind in ("time", "memory"), f"{main}: {e}")
             if got[0] != "ok":  # MapFormatError and the readers' others: named by the upload, not our path
                 status, title = (413, "Map too large") if got[1] else (422, "Invalid map")
                 raise Problem9457(status, title, got[2].replace(os.path.join(d, ""), "").replace(d, ""), "file")
-            m = got[1]
-        return _store_map(m, main)
+        return await asyncio.to_thread(_store_map, got[1], main, got[2])
 
     @app.get("/v1/maps", dependencies=[Depends(auth)])
     def list_maps():
@@ -778,7 +864,12 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         """The request's JSON body as ``model`` (without its grid's cells) and its grid (a PlanRequest's inline
         map, an OccupancyGrid) as a Map or None: api.decoding.decode_json, in the decoding process for a body
         over OFF_LOOP_BYTES (decoding and validating an inline map hold the GIL), else here.  What is wrong
-        raised as FastAPI's own validation raises it (RequestValidationError), or as Problem9457."""
+        raised as FastAPI's own validation raises it (RequestValidationError), or as Problem9457.  The body must
+        say it is JSON: a page on another origin can send text/plain without asking its browser (CSRF)."""
+        ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
+        if ctype != "application/json" and not (ctype.startswith("application/") and ctype.endswith("+json")):
+            raise Problem9457(415, "Unsupported media type", f"the body must be sent as Content-Type: "
+                              f"application/json, not {quoted(ctype) if ctype else 'without one'}", "Content-Type")
         raw = await request.body()
         if not raw:
             raise RequestValidationError([{"type": "missing", "loc": ("body",), "msg": "Field required"}])
@@ -787,7 +878,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         else:
             try:
                 got = await decoder.run(decode_json, raw, model.__name__, limits.map_cells)
-            except RuntimeError as e:
+            except DecodeError as e:
+                if e.kind in ("time", "memory"):
+                    raise Problem9457(413, "Request too large", f"the body could not be read: {e}") from None
                 raise Problem9457(422, title, f"the body could not be read: {e}") from None
         kind = got[0]
         if kind == "json":
@@ -835,7 +928,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                 start_planning()
             store.set_plan(pid, "running")
             r = run_plan(problem, cancels[pid], fault, map_id)
-            doc = plan_document(problem, r, step, max_poses=limits.poses,
+            doc = plan_document(problem, r, step, max_poses=limits.poses, max_samples=limits.trajectory_samples,
                                 trajectory_rate=None if trajectory is None else trajectory.rate,
                                 scaling=None if trajectory is None else trajectory.scaling())
             doc["id"] = pid
@@ -878,7 +971,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         if "respond-async" in (prefer or ""):
             return JSONResponse({"id": pid, "state": "queued"}, status_code=202, headers={"Location": f"/v1/plans/{pid}"})
         doc = await asyncio.wrap_future(fut)
-        return nav_msgs_path(doc) if format == "nav_msgs" else doc
+        # a large document is made JSON in a thread: on the event loop it would hold every other request up
+        return await asyncio.to_thread(json_response, nav_msgs_path(doc) if format == "nav_msgs" else doc)
 
     def _plan_or_404(pid: str) -> dict:
         return _found(store.get_plan(pid), "plan", pid)
@@ -904,7 +998,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         if p["state"] in ("queued", "starting", "running"):
             return {"id": pid, "state": p["state"]}
         doc = p["result"] or {}
-        return nav_msgs_path(doc) if format == "nav_msgs" else {**doc, "id": pid, "state": p["state"]}
+        # made JSON here, in the thread this route runs in: FastAPI would encode a returned dict on the event loop
+        return json_response(nav_msgs_path(doc) if format == "nav_msgs" else {**doc, "id": pid, "state": p["state"]})
 
     @app.delete("/v1/plans/{pid}", dependencies=[Depends(auth)])
     def cancel_plan(pid: str):

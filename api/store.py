@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import collections
 import datetime
 import io
 import json
@@ -74,10 +75,33 @@ def _finite(doc):
     return None if isinstance(doc, float) and not math.isfinite(doc) else doc
 
 
-class Store:
-    """Thread-safe access to the SQLite file at ``path`` (':memory:' for a throwaway one)."""
+def dumps(doc) -> str:
+    """``doc`` as strict JSON (RFC 8259: no NaN or Infinity, which SQLite's JSON functions and other readers
+    refuse); a non-finite number becomes null."""
+    return json.dumps(_finite(doc), allow_nan=False)
 
-    def __init__(self, path: str):
+
+def map_bytes(m: Map) -> int:
+    """About how much memory a decoded map holds (bytes): its arrays, and 16 bytes a polygon vertex."""
+    n = sum(a.nbytes for a in (m.occupied, m.unknown) if a is not None)
+    if m.polygons:
+        n += 16 * int(shapely.get_num_coordinates(np.array(m.polygons, dtype=object)).sum())
+    return n
+
+
+class StoreFull(Exception):
+    """A map the store's quota has no room for: ``limit`` names the quota ("max_maps", "max_stored_bytes")."""
+
+    def __init__(self, limit: str, detail: str):
+        super().__init__(detail)
+        self.limit = limit
+
+
+class Store:
+    """Thread-safe access to the SQLite file at ``path`` (':memory:' for a throwaway one).  Decoded maps are
+    kept in memory, the least recently used dropped past ``cache_bytes``."""
+
+    def __init__(self, path: str, cache_bytes: int = 512 << 20):
         self._db = sqlite3.connect(path, check_same_thread=False, isolation_level=None)
         self._lock = threading.Lock()
         with self._lock:
@@ -85,19 +109,55 @@ class Store:
                 self._db.execute("PRAGMA journal_mode=WAL")
                 self._db.execute("PRAGMA synchronous=NORMAL")  # WAL's usual setting: no fsync per statement
             self._db.executescript(SCHEMA)
-        self._maps: dict[str, Map] = {}
+        self._maps: collections.OrderedDict[str, tuple[Map, int]] = collections.OrderedDict()
+        self._cache_bytes = cache_bytes
+        self._cached = 0
+
+    def _cache(self, mid: str, m: Map) -> None:
+        with self._lock:
+            if mid in self._maps:
+                self._maps.move_to_end(mid)
+                return
+            size = map_bytes(m)
+            self._maps[mid] = (m, size)
+            self._cached += size
+            while self._cached > self._cache_bytes and len(self._maps) > 1:
+                _, (_, dropped) = self._maps.popitem(last=False)
+                self._cached -= dropped
+
+    def _uncache(self, mid: str) -> None:
+        with self._lock:
+            got = self._maps.pop(mid, None)
+            if got is not None:
+                self._cached -= got[1]
+
+    def cached_bytes(self) -> int:
+        """What the decoded maps kept in memory hold (bytes, as map_bytes counts)."""
+        return self._cached
+
 
     def _q(self, sql, args=()):
         with self._lock:
             return self._db.execute(sql, args).fetchall()
 
     # maps
-    def add_map(self, m: Map, name: str, info: dict) -> str:
+    def add_map(self, m: Map, name: str, info: dict, max_maps: int | None = None,
+                max_bytes: int | None = None) -> str:
+        """Store ``m``; StoreFull when ``max_maps`` are stored already or its data would take the stored bytes
+        past ``max_bytes``."""
         mid = uuid.uuid4().hex[:12]
         meta, blob = encode_map(m)
         meta["info"] = info
-        self._q("INSERT INTO maps VALUES (?, ?, ?, ?, ?)", (mid, name, time.time(), json.dumps(meta), blob))
-        self._maps[mid] = m
+        with self._lock:  # the quota's check and the insert in one step
+            n, size = self._db.execute("SELECT COUNT(*), COALESCE(SUM(LENGTH(data)), 0) FROM maps").fetchone()
+            if max_maps is not None and n >= max_maps:
+                raise StoreFull("max_maps", f"{n} maps are stored, the limit; delete one (DELETE /v1/maps/ID)")
+            if max_bytes is not None and size + len(blob) > max_bytes:
+                raise StoreFull("max_stored_bytes", f"the map's {len(blob)} bytes (compressed) would take the store "
+                                f"past its limit of {max_bytes} bytes ({size} used); delete a map")
+            self._db.execute("INSERT INTO maps VALUES (?, ?, ?, ?, ?)",
+                             (mid, name, time.time(), dumps(meta), blob))
+        self._cache(mid, m)
         return mid
 
     def map_info(self, mid: str) -> dict | None:
@@ -108,31 +168,36 @@ class Store:
         return {"id": mid, "name": name, "created": iso(created), **_finite(json.loads(meta)["info"])}
 
     def get_map(self, mid: str) -> Map | None:
-        if mid not in self._maps:
-            rows = self._q("SELECT meta, data FROM maps WHERE id = ?", (mid,))
-            if not rows:
-                return None
-            self._maps[mid] = decode_map(json.loads(rows[0][0]), rows[0][1])
-        return self._maps[mid]
+        with self._lock:
+            got = self._maps.get(mid)
+            if got is not None:
+                self._maps.move_to_end(mid)
+                return got[0]
+        rows = self._q("SELECT meta, data FROM maps WHERE id = ?", (mid,))
+        if not rows:
+            return None
+        m = decode_map(json.loads(rows[0][0]), rows[0][1])
+        self._cache(mid, m)
+        return m
 
     def list_maps(self) -> list[dict]:
         return [self.map_info(r[0]) for r in self._q("SELECT id FROM maps ORDER BY created")]
 
     def delete_map(self, mid: str) -> bool:
-        self._maps.pop(mid, None)
+        self._uncache(mid)
         with self._lock:
             return self._db.execute("DELETE FROM maps WHERE id = ?", (mid,)).rowcount > 0
 
     # plans
     def add_plan(self, map_id: str | None, request: dict) -> str:
         pid = uuid.uuid4().hex[:12]
-        self._q("INSERT INTO plans VALUES (?, ?, NULL, ?, 'queued', ?, NULL)", (pid, time.time(), map_id, json.dumps(request)))
+        self._q("INSERT INTO plans VALUES (?, ?, NULL, ?, 'queued', ?, NULL)", (pid, time.time(), map_id, dumps(request)))
         return pid
 
     def set_plan(self, pid: str, state: str, result: dict | None = None) -> None:
         done = time.time() if state in ("done", "failed", "cancelled") else None
         self._q("UPDATE plans SET state = ?, result = COALESCE(?, result), finished = COALESCE(?, finished) WHERE id = ?",
-                (state, None if result is None else json.dumps(result), done, pid))
+                (state, None if result is None else dumps(result), done, pid))
 
     def get_plan(self, pid: str) -> dict | None:
         rows = self._q("SELECT id, created, finished, map_id, state, request, result FROM plans WHERE id = ?", (pid,))
@@ -140,7 +205,7 @@ class Store:
             return None
         i, created, finished, map_id, state, req, res = rows[0]
         return {"id": i, "created": iso(created), "finished": iso(finished), "map_id": map_id, "state": state,
-                "request": json.loads(req), "result": None if res is None else json.loads(res)}
+                "request": _finite(json.loads(req)), "result": None if res is None else _finite(json.loads(res))}
 
     def list_plans(self, limit: int = 50, offset: int = 0, state: str | None = None,
                    map_id: str | None = None) -> tuple[list[dict], int]:
@@ -154,8 +219,11 @@ class Store:
                 args.append(v)
         cond = f" WHERE {' AND '.join(where)}" if where else ""
         total = self._q(f"SELECT COUNT(*) FROM plans{cond}", args)[0][0]
-        rows = self._q(f"SELECT id, created, finished, map_id, state, json_extract(result, '$.status'), "
-                       f"json_extract(result, '$.error_code'), json_extract(request, '$.planner') FROM plans{cond} "
+        # a row that is not strict JSON (one stored before documents were) lists with its fields null
+        rows = self._q(f"SELECT id, created, finished, map_id, state, "
+                       f"CASE WHEN json_valid(result) THEN json_extract(result, '$.status') END, "
+                       f"CASE WHEN json_valid(result) THEN json_extract(result, '$.error_code') END, "
+                       f"CASE WHEN json_valid(request) THEN json_extract(request, '$.planner') END FROM plans{cond} "
                        f"ORDER BY created DESC, id LIMIT ? OFFSET ?", (*args, limit, offset))
         return [{"id": i, "created": iso(c), "finished": iso(f), "map_id": m, "state": st, "status": status,
                  "error_code": code, "planner": planner}

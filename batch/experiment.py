@@ -179,10 +179,12 @@ def load_experiment(source) -> Experiment:
     if isinstance(source, (str, os.PathLike)):
         import yaml
 
+        from wheelplan.maps.files import load_yaml
+
         path = os.fspath(source)
         try:
             with open(path) as f:
-                doc = yaml.safe_load(f.read(1_000_001))
+                doc = load_yaml(f.read(1_000_001))
         except OSError as e:
             raise ExperimentError(f"{path}: cannot read it ({e.strerror})") from None
         except yaml.YAMLError as e:

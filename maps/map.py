@@ -10,6 +10,20 @@ from wheelplan.maps.errors import MapFormatError, MapTooLarge
 
 #: default largest grid a loader accepts (cells)
 MAX_CELLS = 50_000_000
+#: the cell sizes a grid may have (m): finer or coarser is a unit mistake, and far out of this range the planners'
+#: arithmetic loses its meaning (1e300 m cells overflow a primitive's cell offsets)
+RESOLUTION_RANGE = (1e-3, 100.0)
+#: the largest |coordinate| of a map's origin (m)
+MAX_ORIGIN = 1e7
+
+
+def check_resolution(value, name: str, source: str) -> float:
+    """``value`` as a cell size in metres, or MapFormatError naming ``name`` and the range it must be in."""
+    lo, hi = RESOLUTION_RANGE
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) or not lo <= value <= hi:
+        raise MapFormatError(f"{source}: {name} must be a number of metres from {lo:g} to {hi:g}, got "
+                             f"{repr(value)[:40]}")
+    return float(value)
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,7 +61,11 @@ class Map:
     def from_grid(cls, occupied: np.ndarray, resolution: float, origin=(0.0, 0.0), unknown=None, source="") -> "Map":
         """A grid map whose bounds are the grid's extent."""
         h, w = occupied.shape
+        resolution = check_resolution(resolution, "resolution", source or "map")
         x0, y0 = float(origin[0]), float(origin[1])
+        if not (abs(x0) <= MAX_ORIGIN and abs(y0) <= MAX_ORIGIN):
+            raise MapFormatError(f"{source or 'map'}: the origin must be within {MAX_ORIGIN:g} m of (0, 0), got "
+                                 f"({x0:g}, {y0:g})")
         return cls((x0, y0, x0 + w * resolution, y0 + h * resolution), np.ascontiguousarray(occupied),
                    float(resolution), (x0, y0), unknown, (), source)
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from wheelplan.maps.errors import MapFormatError
 from wheelplan.maps.files import read_text
-from wheelplan.maps.map import MAX_CELLS, Map, check_cells
+from wheelplan.maps.map import MAX_CELLS, Map, check_cells, check_resolution
 
 PASSABLE = frozenset(".G")
 BLOCKED = frozenset("@OTSW")
@@ -17,8 +17,7 @@ BLOCKED = frozenset("@OTSW")
 
 def load_movingai(path: str, cell_size: float = 1.0, max_cells: int = MAX_CELLS) -> Map:
     """A `.map` file: '.' and 'G' passable; '@', 'O', 'T', 'S', 'W' blocked; cell_size in m; origin (0, 0)."""
-    if not (isinstance(cell_size, (int, float)) and math.isfinite(cell_size) and cell_size > 0):
-        raise MapFormatError(f"{path}: cell_size must be > 0, got {cell_size!r}")
+    cell_size = check_resolution(cell_size, "cell_size", path)
     lines = read_text(path).splitlines()
     head: dict[str, str] = {}
     i = 0

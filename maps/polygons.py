@@ -9,7 +9,7 @@ import numpy as np
 import shapely
 from shapely.geometry import MultiPolygon, Polygon, shape
 
-from wheelplan.maps.errors import MapFormatError
+from wheelplan.maps.errors import MapFormatError, MapTooLarge
 from wheelplan.maps.files import read_text
 from wheelplan.maps.map import Map
 from wheelplan.maps.svg import svg_shapes
@@ -32,7 +32,9 @@ def _polygons(geom, where: str) -> list[Polygon]:
     for p in parts:
         if not p.is_valid:
             reason = shapely.is_valid_reason(p)
-            fixed = shapely.make_valid(p)
+            # 'structure' keeps the area inside the shell (filled, as holes are): the conservative repair, and
+            # near-linear where the default 'linework' takes minutes on a few hundred self-crossing vertices
+            fixed = shapely.make_valid(p, method="structure", keep_collapsed=False)
             log.warning("%s: repaired an invalid polygon (%s)", where, reason)
             out.extend(g for g in getattr(fixed, "geoms", [fixed]) if g.geom_type == "Polygon" and g.area > 0)
         elif p.area > 0:
@@ -54,12 +56,45 @@ def _bounds(polys, given, where) -> tuple[float, float, float, float]:
     return tuple(float(v) for v in shapely.total_bounds(np.array(polys, dtype=object)))
 
 
+#: default largest number of vertices a polygon map may have, counted before its geometry is built
+MAX_VERTICES = 200_000
+
+
+def _check_vertices(n: int, where: str, max_vertices: int) -> None:
+    if n > max_vertices:
+        raise MapTooLarge(f"{where}: {n} vertices or more is over the limit of {max_vertices}")
+
+
+def _coordinates(geom, where: str, max_vertices: int) -> int:
+    """How many positions a GeoJSON geometry holds, stopping (MapTooLarge) past ``max_vertices``."""
+    n, stack = 0, [geom]
+    while stack:
+        g = stack.pop()
+        if isinstance(g, dict):
+            stack.extend(g.get(k) for k in ("coordinates", "geometries", "geometry", "features") if k in g)
+        elif isinstance(g, list):
+            if g and all(isinstance(v, (int, float)) for v in g):
+                n += 1
+                if n > max_vertices:
+                    _check_vertices(n, where, max_vertices)
+            else:
+                stack.extend(g)
+    return n
+
+
+def _check_scale(scale, where: str) -> float:
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 1e-9 <= scale <= 1e9:
+        raise MapFormatError(f"{where}: scale must be a number from 1e-09 to 1e+09, got {repr(scale)[:40]}")
+    return float(scale)
+
+
 def _scaled(polys, scale: float):
     return [shapely.affinity.scale(p, scale, scale, origin=(0, 0)) for p in polys] if scale != 1.0 else polys
 
 
-def load_geojson(path: str, scale: float = 1.0, bounds=None) -> Map:
+def load_geojson(path: str, scale: float = 1.0, bounds=None, max_vertices: int = MAX_VERTICES) -> Map:
     """Polygon, MultiPolygon, Feature or FeatureCollection; bounds from ``bounds=``, a ``bbox`` member, or the obstacles."""
+    scale = _check_scale(scale, path)
     text = read_text(path)
     try:
         doc = json.loads(text)
@@ -67,6 +102,7 @@ def load_geojson(path: str, scale: float = 1.0, bounds=None) -> Map:
         raise MapFormatError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from None
     if not isinstance(doc, dict) or "type" not in doc:
         raise MapFormatError(f"{path}: not a GeoJSON object (no 'type')")
+    _coordinates(doc, path, max_vertices)
     geoms = doc.get("features") if doc["type"] == "FeatureCollection" else [doc]
     polys = []
     for k, g in enumerate(geoms or []):
@@ -81,9 +117,13 @@ def load_geojson(path: str, scale: float = 1.0, bounds=None) -> Map:
     return Map(_bounds(polys, bounds, path), polygons=tuple(polys), source=path)
 
 
-def load_wkt(path: str, scale: float = 1.0, bounds=None) -> Map:
+def load_wkt(path: str, scale: float = 1.0, bounds=None, max_vertices: int = MAX_VERTICES) -> Map:
     """One WKT geometry per line (or one GEOMETRYCOLLECTION); bounds from ``bounds=`` or the obstacles."""
-    lines = read_text(path).splitlines()
+    scale = _check_scale(scale, path)
+    text = read_text(path)
+    # every vertex but a ring's last is followed by a comma: a bound on the vertices before any is parsed
+    _check_vertices(text.count(",") + 1, path, max_vertices)
+    lines = text.splitlines()
     polys = []
     for k, line in enumerate(lines, start=1):
         if not line.strip() or line.lstrip().startswith("#"):
@@ -97,12 +137,13 @@ def load_wkt(path: str, scale: float = 1.0, bounds=None) -> Map:
     return Map(_bounds(polys, bounds, path), polygons=tuple(polys), source=path)
 
 
-def svg_polygons(path: str, scale: float = 1.0) -> tuple[list[Polygon], tuple | None]:
+def svg_polygons(path: str, scale: float = 1.0, max_vertices: int = MAX_VERTICES) -> tuple[list[Polygon], tuple | None]:
     """The filled shapes of an SVG as polygons in world coordinates (x, -y) * scale, and the viewBox bounds.
 
     Each closed subpath is one polygon; holes are not cut (filled, which is conservative).
     """
-    rings, view = svg_shapes(path)
+    scale = _check_scale(scale, path)
+    rings, view = svg_shapes(path, max_vertices)
     polys = []
     for k, r in enumerate(rings):
         polys += _polygons(Polygon(np.column_stack([r[:, 0], -r[:, 1]]) * scale), f"{path}: shape {k}")
@@ -110,9 +151,9 @@ def svg_polygons(path: str, scale: float = 1.0) -> tuple[list[Polygon], tuple | 
     return polys, b
 
 
-def load_svg(path: str, scale: float = 1.0, bounds=None) -> Map:
+def load_svg(path: str, scale: float = 1.0, bounds=None, max_vertices: int = MAX_VERTICES) -> Map:
     """Inkscape/SVG obstacles; bounds from ``bounds=`` or the viewBox."""
-    polys, view = svg_polygons(path, scale)
+    polys, view = svg_polygons(path, scale, max_vertices)
     if not polys:
         raise MapFormatError(f"{path}: no <path>, <rect> or <polygon> shapes")
     return Map(_bounds(polys, bounds if bounds is not None else view, path), polygons=tuple(polys), source=path)

@@ -10,7 +10,7 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 
 from wheelplan.maps.errors import MapFormatError, MapTooLarge
-from wheelplan.maps.files import read_text
+from wheelplan.maps.files import load_yaml, quoted, read_text
 from wheelplan.maps.map import MAX_CELLS, Map, check_cells
 
 
@@ -19,12 +19,15 @@ def _number(doc: dict, key: str, path: str, default=None) -> float:
         if default is None:
             raise MapFormatError(f"{path}: no '{key}' field")
         return default
+    given = doc[key]
     try:
-        v = float(doc[key])
+        if isinstance(given, bool) or not isinstance(given, (int, float, str)):
+            raise TypeError
+        v = float(given)
     except (TypeError, ValueError):
-        raise MapFormatError(f"{path}: '{key}' must be a number, got {doc[key]!r}") from None
+        raise MapFormatError(f"{path}: '{key}' must be a number, got {quoted(given)}") from None
     if not math.isfinite(v):
-        raise MapFormatError(f"{path}: '{key}' must be finite, got {doc[key]!r}")
+        raise MapFormatError(f"{path}: '{key}' must be finite, got {quoted(given)}")
     return v
 
 
@@ -58,7 +61,7 @@ def load_ros(path: str, unknown: str = "blocked", max_cells: int = MAX_CELLS, co
     image is read relative to the YAML's folder, as map_server does."""
     text = read_text(path)
     try:
-        doc = yaml.safe_load(text)
+        doc = load_yaml(text)
     except yaml.YAMLError as e:
         raise MapFormatError(f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
     if not isinstance(doc, dict):
@@ -67,14 +70,18 @@ def load_ros(path: str, unknown: str = "blocked", max_cells: int = MAX_CELLS, co
         raise MapFormatError(f"{path}: no 'image' field")
     res = _number(doc, "resolution", path)
     if res <= 0:
-        raise MapFormatError(f"{path}: 'resolution' must be > 0, got {doc['resolution']!r}")
+        raise MapFormatError(f"{path}: 'resolution' must be > 0, got {quoted(doc['resolution'])}")
     origin = doc.get("origin")
     if not isinstance(origin, (list, tuple)) or len(origin) != 3:
-        raise MapFormatError(f"{path}: 'origin' must be [x, y, yaw], got {origin!r}")
+        raise MapFormatError(f"{path}: 'origin' must be [x, y, yaw], got {quoted(origin)}")
     try:
+        if any(isinstance(v, bool) or not isinstance(v, (int, float, str)) for v in origin):
+            raise TypeError
         ox, oy, oyaw = (float(v) for v in origin)
     except (TypeError, ValueError):
-        raise MapFormatError(f"{path}: 'origin' must be three numbers, got {origin!r}") from None
+        raise MapFormatError(f"{path}: 'origin' must be three numbers, got {quoted(origin)}") from None
+    if not all(math.isfinite(v) for v in (ox, oy, oyaw)):
+        raise MapFormatError(f"{path}: 'origin' must be finite, got {quoted(origin)}")
     if oyaw != 0.0:
         raise MapFormatError(f"{path}: an origin yaw of {oyaw} is not supported (only 0)")
     occ_t = _number(doc, "occupied_thresh", path, 0.65)
@@ -82,13 +89,15 @@ def load_ros(path: str, unknown: str = "blocked", max_cells: int = MAX_CELLS, co
     if not (0.0 <= free_t < occ_t <= 1.0):
         raise MapFormatError(f"{path}: thresholds must satisfy 0 <= free_thresh < occupied_thresh <= 1, "
                              f"got free_thresh={free_t}, occupied_thresh={occ_t}")
-    mode = str(doc.get("mode", "trinary"))
+    mode = doc.get("mode", "trinary")
     if mode not in ("trinary", "scale", "raw"):
-        raise MapFormatError(f"{path}: 'mode' must be trinary, scale or raw, got {mode!r}")
+        raise MapFormatError(f"{path}: 'mode' must be trinary, scale or raw, got {quoted(mode)}")
     if unknown not in ("blocked", "free"):
         raise MapFormatError(f"unknown= must be 'blocked' or 'free', got {unknown!r}")
     negate = bool(int(_number(doc, "negate", path, 0)))
-    name = str(doc["image"])
+    name = doc["image"]
+    if not isinstance(name, str):
+        raise MapFormatError(f"{path}: 'image' must be a file name, got {quoted(name)}")
     image = os.path.join(os.path.dirname(os.path.abspath(path)), name)
     if confined:
         if name != os.path.basename(name) or name in ("", ".", "..") or os.path.isabs(name) or "\\" in name:

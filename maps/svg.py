@@ -13,7 +13,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from wheelplan.maps.errors import MapFormatError
+from wheelplan.maps.errors import MapFormatError, MapTooLarge
 
 #: line segments per flattened curve
 CURVE_STEPS = 16
@@ -82,9 +82,11 @@ def _arc_points(p0, rx, ry, phi, large, sweep, p1):
     return [(cx + c * rx * math.cos(t) - s * ry * math.sin(t), cy + s * rx * math.cos(t) + c * ry * math.sin(t)) for t in ts]
 
 
-def parse_path(d: str, where: str) -> list[np.ndarray]:
-    """The subpaths of a path's ``d`` as (K, 2) arrays of points (user units), curves flattened."""
+def parse_path(d: str, where: str, max_vertices: int | None = None) -> list[np.ndarray]:
+    """The subpaths of a path's ``d`` as (K, 2) arrays of points (user units), curves flattened; MapTooLarge
+    when its data gives more than ``max_vertices`` points (stopped as the count passes it)."""
     tokens = _TOKEN.findall(d or "")
+    limit = math.inf if max_vertices is None else max_vertices
     rings: list[list] = []
     cur: list = []
     pos = np.zeros(2)
@@ -102,12 +104,16 @@ def parse_path(d: str, where: str) -> list[np.ndarray]:
         return float(tokens[i - 1])
 
     def flush():
-        nonlocal cur
+        nonlocal cur, made
         if len(cur) >= 3:
             rings.append(np.array(cur))
+            made += len(cur)
         cur = []
 
+    made = 0  # the points of the rings made so far
     while i < len(tokens):
+        if made + len(cur) > limit:  # counted as they are made (a curve makes CURVE_STEPS of them)
+            raise MapTooLarge(f"{where}: its path data has more than the limit of {limit} vertices")
         if tokens[i].isalpha():
             cmd = tokens[i]
             i += 1
@@ -172,8 +178,9 @@ def _local(tag: str) -> str:
     return tag.rsplit("}", 1)[-1]
 
 
-def svg_shapes(path: str) -> tuple[list[np.ndarray], tuple[float, float, float, float] | None]:
-    """The closed rings of every path, rect and polygon (user units, transforms applied) and the viewBox."""
+def svg_shapes(path: str, max_vertices: int | None = None) -> tuple[list[np.ndarray], tuple[float, float, float, float] | None]:
+    """The closed rings of every path, rect and polygon (user units, transforms applied) and the viewBox;
+    MapTooLarge past ``max_vertices`` points in all (curves flattened)."""
     try:
         root = ET.parse(path).getroot()
     except OSError as e:
@@ -190,6 +197,7 @@ def svg_shapes(path: str) -> tuple[list[np.ndarray], tuple[float, float, float, 
         except ValueError:
             raise MapFormatError(f"{path}: bad viewBox {root.get('viewBox')!r}") from None
     shapes: list[np.ndarray] = []
+    count = [0]
 
     def walk(el, m):
         m = m @ parse_transform(el.get("transform", ""), f"{path}: <{_local(el.tag)} id={el.get('id')!r}>")
@@ -199,7 +207,7 @@ def svg_shapes(path: str) -> tuple[list[np.ndarray], tuple[float, float, float, 
             return
         rings = []
         if tag == "path":
-            rings = parse_path(el.get("d", ""), where)
+            rings = parse_path(el.get("d", ""), where, max_vertices)
         elif tag == "rect":
             x, y = float(el.get("x", 0)), float(el.get("y", 0))
             w, h = float(el.get("width", 0)), float(el.get("height", 0))
@@ -210,6 +218,9 @@ def svg_shapes(path: str) -> tuple[list[np.ndarray], tuple[float, float, float, 
         for r in rings:
             h = np.column_stack([r, np.ones(len(r))]) @ m.T
             shapes.append(h[:, :2])
+            count[0] += len(r)
+        if max_vertices is not None and count[0] > max_vertices:
+            raise MapTooLarge(f"{where}: the shapes so far have {count[0]} vertices, over the limit of {max_vertices}")
         for child in el:
             walk(child, m)
 

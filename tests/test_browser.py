@@ -267,3 +267,70 @@ def test_the_form_is_remembered_and_a_running_plan_can_be_cancelled(lot_page):
     assert pg.page.get_attribute("[data-testid=plan-status]", "data-outcome") == "cancelled"
     assert "Cancelled" in pg.page.text_content("[data-testid=plan-status]")
     pg.check_clean()
+
+
+def test_a_page_on_another_origin_changes_nothing_and_a_map_name_is_shown_as_text(service, browser):
+    """The probe's attacks from a real browser: a page served from another local port sends a map upload and a plan
+    as a form would (a no-cors fetch, no preflight); the service stores neither.  A map whose name is markup is
+    listed as that text, and its markup never runs."""
+    import http.server
+    import threading
+
+    attacker = b"""<!DOCTYPE html><html><body><script>
+    (async () => {
+      const target = "%s";
+      const form = new FormData();
+      form.append("file", new Blob(["type octile\\nheight 1\\nwidth 1\\nmap\\n.\\n"]), "evil.map");
+      await fetch(target + "/v1/maps", {method: "POST", mode: "no-cors", body: form}).catch(() => null);
+      await fetch(target + "/v1/maps", {method: "POST", mode: "no-cors", headers: {"Content-Type": "text/plain"},
+        body: JSON.stringify({name: "evil", info: {resolution: 1, width: 1, height: 1}, data: [0]})}).catch(() => null);
+      await fetch(target + "/v1/plans", {method: "POST", mode: "no-cors", headers: {"Content-Type": "text/plain"},
+        body: "{}"}).catch(() => null);
+      document.title = "sent";
+    })();
+    </script></body></html>""" % service.url.encode()
+
+    class Attacker(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.end_headers()
+            self.wfile.write(attacker)
+
+        def log_message(self, *args):
+            pass
+
+    site = http.server.HTTPServer(("127.0.0.1", 0), Attacker)
+    threading.Thread(target=site.serve_forever, daemon=True).start()
+    with httpx.Client(base_url=service.url) as c:
+        names = {m["name"] for m in c.get("/v1/maps").json()["maps"]}
+        plans = c.get("/v1/plans").json()["total"]
+    ctx = browser.new_context()
+    try:
+        page = ctx.new_page()
+        page.goto(f"http://127.0.0.1:{site.server_address[1]}/")
+        page.wait_for_function("() => document.title === 'sent'", timeout=30_000)
+    finally:
+        ctx.close()
+        site.shutdown()
+    with httpx.Client(base_url=service.url) as c:
+        assert {m["name"] for m in c.get("/v1/maps").json()["maps"]} == names
+        assert c.get("/v1/plans").json()["total"] == plans
+        markup = '<img src=x onerror="window.pwned = 1">'
+        r = c.post("/v1/maps", json={"name": markup, "info": {"resolution": 0.5, "width": 4, "height": 3},
+                                     "data": [0] * 12})
+        assert r.status_code == 201, r.text
+        mid = r.json()["id"]
+    pg = Page(browser, service.url)
+    try:
+        pg.page.goto(service.url + "/")
+        pg.page.wait_for_selector("[data-testid=map-list] li")
+        item = pg.page.locator("[data-testid=map-list] li", has_text="onerror")
+        assert markup in item.first.inner_text()
+        assert pg.page.evaluate("() => window.pwned === undefined")
+        assert pg.page.locator("[data-testid=map-list] img").count() == 0
+        pg.check_clean()
+    finally:
+        pg.close()
+        with httpx.Client(base_url=service.url) as c:
+            c.delete(f"/v1/maps/{mid}")
