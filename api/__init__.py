@@ -1,1 +1,1 @@
-"""The ways in: the command line (and, later, the HTTP service)."""
+"""The ways in: the command line, the HTTP service and its web page."""

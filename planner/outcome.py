@@ -2,7 +2,7 @@
 
 Every search returns an Outcome beside its reason (a sentence for people);
 the command line's exit status and the service's answers are mapped from
-the Outcome in one table each (``wheelplan.api.cli.EXIT_STATUS``,
+the Outcome in one table each (``wheelplan.api.cli.exit_status``,
 ``wheelplan.api.service.PLAN_STATE``), never from the reason's words.
 """
 

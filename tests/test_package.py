@@ -24,10 +24,11 @@ def test_the_wheel_holds_only_the_wheelplan_package(tmp_path):
     assert not any(n.endswith((".pyc", ".nbi", ".nbc")) for n in names)
 
 
-def test_the_public_names_import_from_the_namespace():
+def test_the_public_names_import_from_the_namespace(tmp_path):
+    # from an empty folder: the clone's parent may well hold a maps/ or steering/ folder of the user's own
     code = ("from wheelplan.steering import ReedsShepp; from wheelplan.planner import solve, Problem, Robot; "
             "from wheelplan.maps import Map; import importlib.util as u; "
             "print([u.find_spec(n) is None for n in ('steering', 'maps', 'planner', 'api')])")
-    out = subprocess.run([sys.executable, "-c", code], cwd=os.path.dirname(ROOT), capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "[True, True, True, True]"  # the folders do not leak into site-packages as top-level names
