@@ -20,6 +20,8 @@ TWO_PI = 2.0 * math.pi
 
 #: the model codes of the compiled kernels (wheelplan.steering.compiled switches on them, and nothing else does)
 KERNEL_DUBINS, KERNEL_REEDS_SHEPP, KERNEL_DIFF_DRIVE, KERNEL_OMNI = range(4)
+#: the codes wheelplan.steering.compiled has a branch for (a model naming another is refused at registration)
+COMPILED_KERNELS = frozenset((KERNEL_DUBINS, KERNEL_REEDS_SHEPP, KERNEL_DIFF_DRIVE, KERNEL_OMNI))
 #: length of every model's kernel_params() array
 KERNEL_PARAMS = 4
 

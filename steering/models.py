@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
-from wheelplan.steering.base import SteeringError, SteeringFunction
+from wheelplan.steering.base import COMPILED_KERNELS, SteeringError, SteeringFunction
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,14 @@ MODELS: dict[str, Model] = {}
 
 
 def register(model: Model) -> Model:
-    """Add ``model`` to the registry (a name registered already is replaced)."""
+    """Add ``model`` to the registry (a name registered already is replaced).  SteeringError when the steering
+    function its defaults build names a kernel code that steering/compiled.py has no branch for: the compiled
+    planners would run another model's motions for it."""
+    code = model.steering({}).kernel_code
+    if code not in COMPILED_KERNELS:
+        raise SteeringError(f"model {model.name!r}: its steering function's kernel_code {code} has no branch in "
+                            f"wheelplan.steering.compiled (it has {sorted(COMPILED_KERNELS)}); a new kind of motion "
+                            "adds its branch there and its code in steering/base.py")
     MODELS[model.name] = model
     return model
 

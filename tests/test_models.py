@@ -39,6 +39,19 @@ def test_the_built_in_models_are_registered_with_units_and_defaults():
         Robot("reeds-shepp", {"turning_rad": 1.0})
 
 
+def test_a_model_whose_kernel_has_no_compiled_branch_is_refused_at_registration():
+    """A new kind of motion that forgets steering/compiled.py would have the lattice and the refusal run another
+    model's motions for it (the default code once fell through to omni's): refused when registered."""
+
+    class Hovercraft(ReedsShepp):
+        kernel_code = 7
+
+    with pytest.raises(SteeringError, match="kernel_code 7 has no branch in wheelplan.steering.compiled"):
+        register(Model("hovercraft", lambda turning_radius: Hovercraft(turning_radius),
+                       (Parameter("turning_radius", 1.0, "m"),)))
+    assert "hovercraft" not in MODELS
+
+
 @pytest.mark.parametrize("planner", ["rrtconnect", "lattice", "subdivision"])
 def test_a_model_derived_by_registration_plans_with_every_planner(slow_car, planner):
     m = maps.load(LOT)
