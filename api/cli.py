@@ -353,6 +353,14 @@ def cmd_solve(args) -> int:
     scaling = time_scaling_from(args)
     if args.trajectory_rate is not None and not (1e-3 <= args.trajectory_rate <= 1e4):
         raise UsageError(f"--trajectory-rate must be between 0.001 and 10000 Hz, got {args.trajectory_rate:g}")
+    noise = parse_noise(args.noise) if args.noise else None
+    if args.check_execution is not None:
+        from wheelplan.execution.check import MAX_RUNS
+
+        if not 1 <= args.check_execution <= MAX_RUNS:
+            raise UsageError(f"--check-execution takes 1 to {MAX_RUNS} runs, got {args.check_execution}")
+    elif args.noise:
+        raise UsageError("--noise is the noise of --check-execution's runs: give --check-execution N too")
     problem = Problem(m, robot, start, goal, planner=args.planner, time_limit=args.time_limit, seed=args.seed,
                       goal_tolerance=tuple(tol), smooth=args.smooth, shortcut=args.shortcut,
                       primitives=args.primitives, headings=args.headings, heuristic_weight=args.heuristic_weight,
@@ -375,12 +383,21 @@ def cmd_solve(args) -> int:
         result = solve(problem, keep_warm=False)
     from wheelplan.api.documents import anytime_summary
 
+    check = None
+    if args.check_execution is not None and result.path is not None:
+        from wheelplan.execution import check_execution
+        from wheelplan.maps.collision import CollisionWorld
+
+        check = check_execution(result.path, robot.steering, CollisionWorld(m, robot.footprint),
+                                args.check_execution, noise, seed=args.seed, scaling=scaling)
     if args.out:
         from wheelplan.api.documents import plan_document
 
+        doc = plan_document(problem, result, args.step, trajectory_rate=args.trajectory_rate, scaling=scaling)
+        if check is not None:
+            doc["stats"]["execution"] = check.document()
         with open(args.out, "w") as f:
-            json.dump(plan_document(problem, result, args.step, trajectory_rate=args.trajectory_rate,
-                                    scaling=scaling), f, indent=1)
+            json.dump(doc, f, indent=1)
     if args.picture:
         from wheelplan.api.render import save_plan_picture
 
@@ -391,6 +408,11 @@ def cmd_solve(args) -> int:
               f"{len(p.segments)} segments, planned in {result.stats.planning_time:.2f} s"
               + anytime_summary(result.stats, " (") + (")" if result.stats.improvements else "")
               + (f"; wrote {args.out}" if args.out else "") + (f", {args.picture}" if args.picture else ""))
+        if check is not None:
+            print(f"followed {check.runs} times ({check.controller} at {check.rate:g} Hz, wheel noise "
+                  f"{check.noise.wheel:g}, slip {check.noise.slip:g}): {check.collision_free} of {check.runs} "
+                  f"collision-free, worst clearance {check.worst_clearance:.3f} m, worst tracking error "
+                  f"{check.worst_position_error:.3f} m and {check.worst_heading_error:.3f} rad")
         return 0
     print(f"wheelplan: {result.status}: {result.reason}", file=sys.stderr)
     return exit_status(result.status)
@@ -661,6 +683,12 @@ def make_parser() -> argparse.ArgumentParser:
     v.add_argument("--picture", help="draw the plan here (.png or .svg)")
     v.add_argument("--trajectory-rate", type=float,
                    help="add the path's trajectory to --out, sampled at this rate (Hz; see --margin)")
+    v.add_argument("--check-execution", type=int, metavar="N",
+                   help="follow the plan N times in the simulation on the map (the model's tracking law at 50 Hz, "
+                        "odometry feedback, seeds from --seed) and report the collision-free runs, the worst "
+                        "clearance and the worst tracking error (in --out's stats.execution)")
+    v.add_argument("--noise", default="", help="--check-execution's noise: wheel=S,slip=S (relative standard "
+                                               "deviations per wheel and period; default wheel=0.02,slip=0.01)")
     add_time_scaling_flags(v)
     sm = sub.add_parser("simulate", help="simulate the robot following a plan: controller, wheel noise, odometry")
     sm.add_argument("plan", help="a plan document (wheelplan solve --out)")

@@ -41,7 +41,8 @@ from wheelplan import maps
 from wheelplan.api.decoding import DecodeError, Decoder, decode_json, load_map, map_summary
 from wheelplan.api.guard import CSP, LOCAL_HOSTS, Guard
 from wheelplan.api.documents import failed_document, path_of, plan_document, robot_of, stats_of
-from wheelplan.execution import DEFAULT_MARGIN, Noise, TimeScaling
+from wheelplan.execution import DEFAULT_MARGIN, DEFAULT_NOISE, Noise, TimeScaling
+from wheelplan.execution.check import MAX_RUNS
 from wheelplan.api.store import Store, StoreFull, dumps
 from wheelplan.maps import Map
 from wheelplan.maps.files import quoted
@@ -243,6 +244,8 @@ class PlanRequest(Body):
     non_straight_penalty: float = Field(1.0, ge=1.0, le=1e3, description="lattice: cost factor on turning primitives")
     max_iterations: int | None = Field(None, ge=1, le=10**12, description="lattice: stop after this many expansions")
     trajectory: "TrajectoryIn | None" = Field(None, description="add the path's trajectory to the answer")
+    check_execution: "CheckExecutionIn | None" = Field(
+        None, description="follow the plan in the simulation on the map and report it in stats.execution")
 
 
 class TimeScalingIn(Body):
@@ -267,6 +270,17 @@ class NoiseIn(Body):
                          "control period (the encoders see it)")
     slip: float = Field(0.0, ge=0.0, le=1.0, description="relative standard deviation of the ground's motion "
                         "against each wheel's (the encoders do not see it)")
+
+
+class CheckExecutionIn(Body):
+    """The plan followed ``runs`` times in the simulation on its map (execution.check_execution): the model's
+    tracking law, odometry feedback, seeds from ``seed``."""
+
+    model_config = ConfigDict(extra="forbid")
+    runs: int = Field(5, ge=1, le=MAX_RUNS)
+    noise: NoiseIn = Field(default_factory=lambda: NoiseIn(wheel=DEFAULT_NOISE.wheel, slip=DEFAULT_NOISE.slip))
+    rate: float = Field(50.0, ge=1.0, le=1000.0, description="control rate, Hz")
+    seed: int = Field(1, ge=0, le=2**62)
 
 
 SIMULATE_EXAMPLE = {"controller": "nonlinear", "gains": [1.0, 1.0, 1.0], "rate": 50.0,
@@ -919,8 +933,21 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             raise Problem9457(422, "Invalid request", str(e), field, **extra) from None
         return p, req.map_id
 
+    def _check_execution(problem: Problem, path, check: CheckExecutionIn, scaling: TimeScalingIn | None) -> dict:
+        """The plan followed in the simulation on its map: stats.execution, or why it could not be."""
+        from wheelplan.execution import ExecutionError, check_execution
+        from wheelplan.maps.collision import CollisionWorld
+
+        try:
+            got = check_execution(path, problem.robot.steering, CollisionWorld(problem.map, problem.robot.footprint),
+                                  check.runs, Noise(check.noise.wheel, check.noise.slip), check.rate, check.seed,
+                                  None if scaling is None else scaling.scaling(), limits.sim_periods)
+        except ExecutionError as e:
+            return {"error": str(e), "field": f"check_execution.{e.field}" if e.field else "check_execution"}
+        return got.document()
+
     def _run(pid: str, problem: Problem, step: float, fault: str | None, trajectory: TrajectoryIn | None = None,
-             map_id: str | None = None):
+             map_id: str | None = None, check: CheckExecutionIn | None = None):
         try:
             if not planning_ready():  # the first plans after start-up wait for the planning workers, visibly
                 store.set_plan(pid, "starting")
@@ -932,6 +959,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                                 trajectory_rate=None if trajectory is None else trajectory.rate,
                                 scaling=None if trajectory is None else trajectory.scaling())
             doc["id"] = pid
+            if check is not None and r.path is not None:
+                doc["stats"]["execution"] = _check_execution(problem, r.path, check, trajectory)
             with metrics.lock:
                 metrics.plans[(problem.planner, r.status.value)] += 1
                 metrics.plan_time[(problem.planner, r.status.value)] += r.stats.wall_time
@@ -967,7 +996,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             state["pending"] += 1
         pid = store.add_plan(map_id, req.model_dump(exclude={"map"}))
         cancels[pid] = threading.Event()
-        fut = pool.submit(_run, pid, problem, req.step, fault, req.trajectory, map_id)
+        fut = pool.submit(_run, pid, problem, req.step, fault, req.trajectory, map_id, req.check_execution)
         if "respond-async" in (prefer or ""):
             return JSONResponse({"id": pid, "state": "queued"}, status_code=202, headers={"Location": f"/v1/plans/{pid}"})
         doc = await asyncio.wrap_future(fut)

@@ -4,14 +4,17 @@
 controls leave a margin of the control set free (13.3.4); ``controller``
 builds one of the tracking laws (13.11, 13.29 with 13.21, 13.31); ``simulate``
 drives a robot model along a trajectory with wheel noise and slip and its
-odometry (13.4).  Depends on ``wheelplan.steering`` and ``wheelplan.maps``
+odometry (13.4); ``check_execution`` follows a plan several times so, on its
+map, and says how often it touched nothing.  Depends on ``wheelplan.steering`` and ``wheelplan.maps``
 (the swept footprint of the simulated motion is checked on the map).
 """
 
+from wheelplan.execution.check import DEFAULT_NOISE, ExecutionCheck, check_execution
 from wheelplan.execution.control import CONTROLLERS, Controller, controller
 from wheelplan.execution.errors import ExecutionError
 from wheelplan.execution.simulate import Noise, Simulation, simulate, tracker
 from wheelplan.execution.trajectory import DEFAULT_MARGIN, TimeScaling, Trajectory, time_scale
 
-__all__ = ["CONTROLLERS", "Controller", "DEFAULT_MARGIN", "ExecutionError", "Noise", "Simulation", "TimeScaling",
-           "Trajectory", "controller", "simulate", "time_scale", "tracker"]
+__all__ = ["CONTROLLERS", "Controller", "DEFAULT_MARGIN", "DEFAULT_NOISE", "ExecutionCheck", "ExecutionError", "Noise",
+           "Simulation", "TimeScaling", "Trajectory", "check_execution", "controller", "simulate", "time_scale",
+           "tracker"]

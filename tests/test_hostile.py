@@ -105,19 +105,29 @@ def test_a_polygon_map_over_the_vertex_limit_is_refused_before_its_geometry_is_b
         assert _maps(c) == before
 
 
-def test_a_self_crossing_polygon_is_repaired_conservatively(tmp_path):
-    """Random vertices cross themselves everywhere: the repair keeps all the area inside the shell (never less than
-    the even-odd reading of the ring), in one piece per region, not thousands of slivers."""
-    import shapely
-    from shapely.geometry import Polygon
+def _winding(ring: np.ndarray, q: np.ndarray) -> int:
+    """How many times the closed ``ring`` (K, 2) winds about the point ``q``."""
+    a = np.arctan2(ring[:, 1] - q[1], ring[:, 0] - q[0])
+    da = (np.diff(np.append(a, a[0])) + np.pi) % (2 * np.pi) - np.pi
+    return round(da.sum() / (2 * np.pi))
 
-    pts = np.random.default_rng(0).uniform(0, 200, (60, 2))
+
+def test_a_self_crossing_polygon_is_filled_by_the_nonzero_rule(tmp_path):
+    """Random vertices cross themselves everywhere.  The obstacle is what SVG fills by its default rule (nonzero):
+    every face of the ring's arrangement the ring winds about, computed here from the noded ring and each face's
+    winding number; the even-odd reading (GEOS's default repair, which took minutes on a few hundred vertices)
+    leaves holes in it."""
+    import shapely
+    from shapely.geometry import LinearRing, Polygon
+
+    pts = np.round(np.random.default_rng(0).uniform(0, 200, (60, 2)), 3)  # as the file writes them
     (tmp_path / "x.svg").write_bytes(_svg("M " + " L ".join(f"{x:.3f},{y:.3f}" for x, y in pts) + " Z"))
-    m = maps.load(tmp_path / "x.svg")
-    got = shapely.union_all(list(m.polygons))
-    even_odd = shapely.make_valid(Polygon(np.column_stack([pts[:, 0], -pts[:, 1]])))  # GEOS's linework repair
-    assert even_odd.difference(got).area < 1e-4 * even_odd.area  # slivers of rounding at the crossings
-    assert got.area <= Polygon(np.column_stack([pts[:, 0], -pts[:, 1]])).convex_hull.area * (1 + 1e-9)
+    got = shapely.union_all(list(maps.load(tmp_path / "x.svg").polygons))
+    ring = np.column_stack([pts[:, 0], -pts[:, 1]])  # the map's y is up
+    faces = shapely.polygonize(list(shapely.node(LinearRing(ring)).geoms)).geoms
+    nonzero = shapely.union_all([f for f in faces if _winding(ring, np.array(f.representative_point().coords[0]))])
+    assert got.symmetric_difference(nonzero).area < 1e-9 * nonzero.area
+    assert got.area > 1.1 * shapely.make_valid(Polygon(ring)).area  # more than the even-odd reading holds
 
 
 def _noise_png(side: int) -> bytes:
