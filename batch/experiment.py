@@ -17,6 +17,7 @@
     planners:
       - rrtconnect
       - {name: lattice-w1.5, planner: lattice, heuristic_weight: 1.5}
+    execution: {runs: 5, noise: {wheel: 0.02, slip: 0.01}}   # optional: each plan followed in the simulation
 
 Relative paths are from the experiment file's folder.  Every key is checked:
 an unknown key or a bad value is an ExperimentError naming the file, the key
@@ -35,6 +36,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wheelplan import maps
+from wheelplan.execution import DEFAULT_NOISE, Noise
+from wheelplan.execution.check import MAX_RUNS as MAX_CHECK_RUNS
 from wheelplan.maps.collision import CollisionWorld
 from wheelplan.planner import PlannerError, Problem, Robot
 from wheelplan.planner.registry import ALIASES, PLANNERS
@@ -46,7 +49,7 @@ class ExperimentError(ValueError):
     """A bad experiment: names the file, the key and what is wrong."""
 
 
-TOP_KEYS = ("name", "time_limit", "runs", "maps", "robots", "planners")
+TOP_KEYS = ("name", "time_limit", "runs", "maps", "robots", "planners", "execution")
 #: the Problem options a planner entry may set, and their types
 PLANNER_OPTIONS = {"heuristic_weight": float, "smooth": str, "shortcut": str, "headings": int,
                    "non_straight_penalty": float, "max_iterations": int, "time_limit": float, "step": float}
@@ -65,6 +68,16 @@ class PlannerConfig:
     def settings(self) -> list[str]:
         """OMPL's "common properties" lines of the planner's configuration."""
         return [f"planner = {self.planner}"] + [f"{k} = {v}" for k, v in sorted(self.options.items())]
+
+
+@dataclass(frozen=True)
+class ExecutionSpec:
+    """Each solved run's plan followed ``runs`` times in the simulation on its map (execution.check_execution),
+    with ``noise``, at ``rate`` Hz."""
+
+    runs: int = 5
+    noise: Noise = DEFAULT_NOISE
+    rate: float = 50.0
 
 
 @dataclass
@@ -86,6 +99,7 @@ class Experiment:
     robots: dict[str, Robot]
     planners: list[PlannerConfig]
     source: str = ""
+    execution: ExecutionSpec | None = None
 
     def tasks(self) -> list[dict]:
         """Every run, in a fixed order: map, problem, robot, planner, seed; each with its key."""
@@ -213,7 +227,8 @@ def load_experiment(source) -> Experiment:
         seen[e.label] = seen.get(e.label, 0) + 1
         if seen[e.label] > 1:
             e.label = f"{e.label}#{seen[e.label]}"
-    exp = Experiment(name.strip(), time_limit, runs, entries, robots, planners, where)
+    execution = _execution(doc["execution"], f"{where}: execution") if "execution" in doc else None
+    exp = Experiment(name.strip(), time_limit, runs, entries, robots, planners, where, execution)
     first = exp.tasks()[0]
     for pc in planners:  # each configuration's options on a real problem, before any run
         try:
@@ -221,6 +236,20 @@ def load_experiment(source) -> Experiment:
         except (PlannerError, SteeringError) as e:
             raise _err(f"{where}: planners: {pc.name}", str(e)) from None
     return exp
+
+
+def _execution(value, where: str) -> ExecutionSpec:
+    if not isinstance(value, dict):
+        raise _err(where, f"must be a mapping with runs, noise and rate, got {value!r}")
+    _keys(value, ("runs", "noise", "rate"), where)
+    runs = _number(value.get("runs", 5), f"{where}.runs", 1, MAX_CHECK_RUNS, integer=True)
+    rate = float(_number(value.get("rate", 50.0), f"{where}.rate", 1.0, 1000.0))
+    noise = value.get("noise", {"wheel": DEFAULT_NOISE.wheel, "slip": DEFAULT_NOISE.slip})
+    if not isinstance(noise, dict):
+        raise _err(f"{where}.noise", f"must be a mapping with wheel and slip, got {noise!r}")
+    _keys(noise, ("wheel", "slip"), f"{where}.noise")
+    given = {k: float(_number(noise[k], f"{where}.noise.{k}", 0.0, 1.0)) for k in ("wheel", "slip") if k in noise}
+    return ExecutionSpec(runs, Noise(**given), rate)
 
 
 def _robots(value, where: str) -> dict[str, Robot]:

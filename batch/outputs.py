@@ -42,6 +42,9 @@ RUN_PROPERTIES = [
     ("collision checks", "INTEGER", "collision_checks"), ("expansions", "INTEGER", "expansions"),
     ("suboptimality bound", "REAL", "suboptimality_bound"), ("attempts", "INTEGER", "attempts"),
     ("map", "VARCHAR(128)", "map"), ("problem", "INTEGER", "problem"), ("seed", "INTEGER", "seed"),
+    # the experiment's `execution`: the plan followed in the simulation (nan where it was not)
+    ("execution share", "REAL", "execution_share"), ("execution clearance", "REAL", "execution_clearance"),
+    ("execution error", "REAL", "execution_error"),
 ]
 PROGRESS_PROPERTIES = [("time", "REAL", "time"), ("best cost", "REAL", "cost"), ("bound", "REAL", "bound")]
 
@@ -142,8 +145,19 @@ def summary(rows: list[dict]) -> list[dict]:
                     "success": len(solved) / len(rs), "crashed": sum(r["outcome"] == "crashed" for r in rs),
                     "time_median": statistics.median(times), "time_p95": times[min(len(times) - 1, math.ceil(0.95 * len(times)) - 1)],
                     "cost_median": statistics.median([r["cost"] for r in solved]) if solved else None,
-                    "cost_ratio_median": statistics.median(ratios) if ratios else None})
+                    "cost_ratio_median": statistics.median(ratios) if ratios else None,
+                    **_executions(rs)})
     return out
+
+
+def _executions(rs: list[dict]) -> dict:
+    """Over a group's followed plans (the experiment's ``execution``): the share of runs that touched nothing,
+    and the worst clearance (m); None where no plan was followed."""
+    followed = [r for r in rs if r.get("execution_free") is not None]
+    if not followed:
+        return {"execution_share": None, "execution_clearance": None}
+    return {"execution_share": sum(r["execution_free"] for r in followed) / sum(r["execution_runs"] for r in followed),
+            "execution_clearance": min(r["execution_clearance"] for r in followed)}
 
 
 def print_summary(rows: list[dict], console=None) -> None:
@@ -152,13 +166,19 @@ def print_summary(rows: list[dict], console=None) -> None:
     from rich.table import Table
 
     t = Table(title="wheelplan bench", show_lines=False)
+    groups = summary(rows)
+    followed = any(s["execution_share"] is not None for s in groups)
     for col in ("map", "robot", "planner", "runs", "success", "time median s", "time p95 s", "cost median",
-                "cost / best"):
+                "cost / best") + (("executed free", "worst clearance m") if followed else ()):
         t.add_column(col, justify="left" if col in ("map", "robot", "planner") else "right")
-    for s in summary(rows):
-        t.add_row(s["map"], s["robot"], s["planner"], str(s["runs"]),
-                  f"{s['success']:.2f}" + (f" ({s['crashed']} crashed)" if s["crashed"] else ""),
-                  f"{s['time_median']:.3f}", f"{s['time_p95']:.3f}",
-                  "-" if s["cost_median"] is None else f"{s['cost_median']:.3f}",
-                  "-" if s["cost_ratio_median"] is None else f"{s['cost_ratio_median']:.3f}")
+    for s in groups:
+        cells = [s["map"], s["robot"], s["planner"], str(s["runs"]),
+                 f"{s['success']:.2f}" + (f" ({s['crashed']} crashed)" if s["crashed"] else ""),
+                 f"{s['time_median']:.3f}", f"{s['time_p95']:.3f}",
+                 "-" if s["cost_median"] is None else f"{s['cost_median']:.3f}",
+                 "-" if s["cost_ratio_median"] is None else f"{s['cost_ratio_median']:.3f}"]
+        if followed:
+            cells += ["-" if s["execution_share"] is None else f"{s['execution_share']:.2f}",
+                      "-" if s["execution_clearance"] is None else f"{s['execution_clearance']:.3f}"]
+        t.add_row(*cells)
     (console or Console()).print(t)

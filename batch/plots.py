@@ -28,7 +28,8 @@ def save_plots(exp: Experiment, rows: list[dict], folder: str) -> None:
         if not mine:
             continue
         robots = [r for r in exp.robots if any(x["robot"] == r for x in mine)]
-        fig, axes = plt.subplots(1, 3, figsize=(5 + 2.2 * len(configs), 4.2))
+        panels = 4 if exp.execution is not None else 3
+        fig, axes = plt.subplots(1, panels, figsize=(5 + (2.9 if panels == 4 else 2.2) * len(configs), 4.2))
         width = 0.8 / max(1, len(robots))
         for k, robot in enumerate(robots):
             xs = [i + (k - (len(robots) - 1) / 2) * width for i in range(len(configs))]
@@ -37,17 +38,28 @@ def save_plots(exp: Experiment, rows: list[dict], folder: str) -> None:
                 runs = [r for r in mine if r["robot"] == robot and r["planner"] == c]
                 rate.append(sum(r["solved"] for r in runs) / len(runs) if runs else 0.0)
             axes[0].bar(xs, rate, width=width, label=robot)
+            if panels == 4:  # the share of the followed plans' runs that touched nothing
+                share = []
+                for c in configs:
+                    runs = [r for r in mine if r["robot"] == robot and r["planner"] == c
+                            and r.get("execution_free") is not None]
+                    share.append(sum(r["execution_free"] for r in runs) / sum(r["execution_runs"] for r in runs)
+                                 if runs else 0.0)
+                axes[3].bar(xs, share, width=width, label=robot)
             for ax, field in ((axes[1], "time"), (axes[2], "cost")):
                 data = [[r[field] for r in mine if r["robot"] == robot and r["planner"] == c
                          and r[field] is not None and (field == "time" or r["solved"])] or [float("nan")]
                         for c in configs]
                 ax.boxplot(data, positions=xs, widths=width * 0.9, manage_ticks=False)
-        for ax, title in zip(axes, ("success rate", "planning time (s)", "cost of solved runs")):
+        titles = ("success rate", "planning time (s)", "cost of solved runs", "followed with noise: collision-free")
+        for ax, title in zip(axes, titles):
             ax.set_xticks(range(len(configs)))
             ax.set_xticklabels(configs, rotation=30, ha="right", fontsize=8)
             ax.set_title(title, fontsize=9)
             ax.grid(True, axis="y", linewidth=0.3)
         axes[0].set_ylim(0, 1.05)
+        if panels == 4:
+            axes[3].set_ylim(0, 1.05)
         axes[0].legend(fontsize=7)
         fig.suptitle(f"{exp.name}: {m.label} ({len(m.problems)} problems x {exp.runs} seeds)", fontsize=10)
         _save(fig, folder, f"{m.label.replace('.', '_')}-planners")

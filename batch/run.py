@@ -118,9 +118,43 @@ class Journal:
 
 # -- executors -------------------------------------------------------------------------------------------
 
+def execution_checker(exp: Experiment) -> Callable[[dict, Result], dict] | None:
+    """With the experiment's ``execution``: a function giving a run's execution columns (its plan followed
+    ``runs`` times on its map, execution.check_execution, seeds from the run's seed times ``runs``): runs, free,
+    share, worst clearance (m) and worst tracking error (m); None columns for a run without a path."""
+    spec = exp.execution
+    if spec is None:
+        return None
+    from wheelplan.execution import check_execution
+    from wheelplan.maps.collision import CollisionWorld
+
+    worlds: dict[tuple, object] = {}
+    lock = threading.Lock()
+
+    def check(task: dict, result: Result) -> dict:
+        row = {"execution_runs": spec.runs, "execution_free": None, "execution_share": None,
+               "execution_clearance": None, "execution_error": None}
+        if result.status != Outcome.EXACT or result.path is None:
+            return row
+        robot = exp.robots[task["robot"]]
+        with lock:  # one world a map and robot, made once
+            key = (task["map_index"], task["robot"])
+            if key not in worlds:
+                worlds[key] = CollisionWorld(exp.maps[task["map_index"]].map, robot.footprint)
+            world = worlds[key]
+        got = check_execution(result.path, robot.steering, world, spec.runs, spec.noise, spec.rate,
+                              seed=task["seed"] * spec.runs)
+        return {**row, "execution_free": got.collision_free, "execution_share": got.share,
+                "execution_clearance": got.worst_clearance, "execution_error": got.worst_position_error}
+
+    return check
+
+
 def _run(exp: Experiment, todo: list[dict], workers: int, done: Callable, keep_path: bool,
          solve_task: Callable[[dict], Result]) -> None:
-    """The runs ``workers`` at a time through ``solve_task``; a run that crashed is tried once more."""
+    """The runs ``workers`` at a time through ``solve_task``; a run that crashed is tried once more.  With the
+    experiment's ``execution``, each solved run's plan is followed in the simulation here (execution_checker)."""
+    check = execution_checker(exp)
 
     def one(task):
         attempts, r = 0, None
@@ -128,7 +162,8 @@ def _run(exp: Experiment, todo: list[dict], workers: int, done: Callable, keep_p
             r = solve_task(task)
             if r.status != Outcome.CRASHED:
                 break
-        return record(exp, task, r, attempts, keep_path)
+        row = record(exp, task, r, attempts, keep_path)
+        return row if check is None else {**row, **check(task, r)}
 
     with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="bench") as pool:
         pending = set()

@@ -66,6 +66,10 @@ BAD = [
     ({"planners": [{"planner": "lattice", "heuristic_weight": "big"}]}, "heuristic_weight: must be a number"),
     ({"planners": [{"planner": "lattice", "speed": 2}]}, "unknown key 'speed'"),
     ({"planners": [{"planner": "lattice", "heuristic_weight": 0.5}]}, "heuristic_weight"),
+    ({"execution": {"runs": 0}}, "execution.runs: must be an integer from 1 to 100"),
+    ({"execution": {"noise": {"wheel": 2}}}, "execution.noise.wheel: must be a number from 0 to 1"),
+    ({"execution": {"noise": {"grip": 0.1}}}, "unknown key 'grip'"),
+    ({"execution": 5}, "execution: must be a mapping"),
 ]
 
 
@@ -188,3 +192,33 @@ def test_the_shipped_example_experiment_reads():
     exp = load_experiment(os.path.join(ROOT, "examples", "experiment.yaml"))
     assert len(exp.tasks()) == 36 and set(exp.robots) == {"car", "dd"}
     assert exp.maps[1].problems == [((1.8, 8.0, 0.0), (15.85, 1.5, 1.5708))]
+
+
+def test_each_solved_run_can_be_followed_in_the_simulation_and_the_summary_says_how_often_it_touched_nothing(
+        tmp_path, capsys):
+    from wheelplan.batch.outputs import print_summary, summary
+    from wheelplan.execution import Noise, check_execution
+    from wheelplan.maps.collision import CollisionWorld
+
+    doc = experiment(runs=1, maps=[{"file": LOT, "problems": [[[1.8, 8.0, 0.0], [15.85, 1.5, 1.5708]]]}],
+                     planners=[{"name": "lattice", "planner": "lattice", "max_iterations": 20000}],
+                     execution={"runs": 3, "noise": {"wheel": 0.02, "slip": 0.01}})
+    exp = load_experiment(write(tmp_path, doc))
+    assert exp.execution.runs == 3 and exp.execution.noise == Noise(0.02, 0.01)
+    frame = run_experiment(exp, str(tmp_path / "out"), keep_paths=True)
+    (row,) = frame.to_dict("records")
+    assert row["solved"] and row["execution_runs"] == 3 and 0 <= row["execution_free"] <= 3
+    # the same check, made here on the run's own plan
+    from wheelplan.api.documents import path_of
+
+    robot = exp.robots["car"]
+    again = check_execution(path_of(row["plan"]), robot.steering, CollisionWorld(exp.maps[0].map, robot.footprint), 3,
+                            Noise(0.02, 0.01), seed=0)
+    assert again.collision_free == row["execution_free"] and again.worst_clearance == row["execution_clearance"]
+    (s,) = summary([row])
+    assert s["execution_share"] == row["execution_free"] / 3
+    from rich.console import Console
+
+    print_summary([row], Console(width=250))
+    assert "executed free" in capsys.readouterr().out
+    assert (tmp_path / "out" / "plots" / "parking_lot_yaml-planners.png").exists()
