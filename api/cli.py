@@ -20,7 +20,8 @@ from wheelplan.api.entry import interrupted
 from wheelplan.steering import MODELS, DiffDrive, Path
 
 # maps (and matplotlib for pictures) load only for the commands that need them: `steer` stays quick
-MAP_OPTIONS = {"unknown": str, "cell_size": float, "scale": float, "resolution": float, "threshold": float}
+MAP_OPTIONS = {"unknown": str, "cell_size": float, "scale": float, "resolution": float, "threshold": float,
+               "keepout": str}
 
 POSE_OPTIONS = ("--start", "--goal")
 _NUMBER = r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?"
@@ -319,6 +320,8 @@ def add_map_flags(c: argparse.ArgumentParser) -> None:
     c.add_argument("--scale", type=float, help="polygon maps: metres per unit")
     c.add_argument("--resolution", type=float, help="plain images: metres per pixel")
     c.add_argument("--threshold", type=float, help="plain images: darker than this (0..1) is occupied")
+    c.add_argument("--keepout", metavar="MASK", help="a keepout mask (a grid map, as nav2's keepout filter reads "
+                                                   "it): its occupied cells are kept out of by the whole footprint")
 
 
 #: planners `solve` runs in its own process: they use no OMPL (nothing to isolate), and starting the planning

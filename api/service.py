@@ -757,6 +757,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         "multipart/form-data": {"schema": {"type": "object", "required": ["file"], "properties": {
             "file": {"type": "array", "items": {"type": "string", "format": "binary"},
                      "description": "the map file(s): a ROS YAML with its image, or one file maps.load reads"},
+            "keepout": {"type": "array", "items": {"type": "string", "format": "binary"},
+                        "description": "a keepout mask (a ROS YAML with its image, or a grid file): its occupied "
+                                       "cells become obstacles the whole footprint keeps out of"},
             "unknown": {"type": "string", "enum": ["blocked", "free"]}, "cell_size": {"type": "number"},
             "scale": {"type": "number"}, "resolution": {"type": "number"}, "threshold": {"type": "number"}}}},
         "application/json": {"schema": OccupancyGrid.model_json_schema(ref_template="#/components/schemas/{model}"),
@@ -785,13 +788,14 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             raise Problem9457(415, "Unsupported media type", "send multipart/form-data files or an application/json OccupancyGrid")
         form = await request.form()
         files = [v for v in form.getlist("file") if hasattr(v, "filename")]
+        masks = [v for v in form.getlist("keepout") if hasattr(v, "filename")]
         if not files:
             raise Problem9457(422, "Invalid map", "no file: send the map as form field 'file'", "file")
         fields = (("unknown", str), ("cell_size", float), ("scale", float), ("resolution", float), ("threshold", float))
         for k in form.keys():  # refused as unknown JSON fields are, not ignored
-            if k != "file" and k not in dict(fields):
+            if k not in ("file", "keepout") and k not in dict(fields):
                 raise Problem9457(422, "Invalid map option", f"unknown form field {k[:64]!r}; the fields are file, "
-                                  + ", ".join(name for name, _ in fields), k[:64])
+                                  "keepout, " + ", ".join(name for name, _ in fields), k[:64])
         options: dict[str, Any] = {}
         for k, typ in fields:
             if form.get(k) not in (None, ""):
@@ -800,24 +804,28 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                 except ValueError:
                     raise Problem9457(422, "Invalid map option", f"{k} must be a {typ.__name__}", k) from None
         names = [upload_name(f.filename) for f in files]
-        for k, n in enumerate(names):
-            if names.index(n) != k:
+        mask_names = [upload_name(f.filename) for f in masks]
+        every = names + mask_names
+        for k, n in enumerate(every):
+            if every.index(n) != k:
                 raise Problem9457(422, "Invalid upload", f"two parts are named {n!r}: each file of an upload needs "
-                                  "a name of its own", "file")
+                                  "a name of its own", "file" if k < len(names) else "keepout")
         main = next((n for n in names if n.lower().endswith((".yaml", ".yml"))), names[0])
+        mask = next((n for n in mask_names if n.lower().endswith((".yaml", ".yml"))), mask_names[0]) if masks else None
         if "max_cells" in maps.load_options(main):
             options.setdefault("max_cells", limits.map_cells)
-        if "confined" in maps.load_options(main):
-            options["confined"] = True  # an upload reads nothing but the files that came with it
+        options["confined"] = True  # an upload reads nothing but the files that came with it
         with tempfile.TemporaryDirectory(dir=uploads) as d:  # under the data folder: swept at start-up
             total = 0
-            for f, n in zip(files, names):
+            for f, n in zip(files + masks, every):
                 data = await f.read()
                 total += len(data)
                 if total > limits.upload_bytes:
                     raise Problem9457(413, "Upload too large", f"over the limit of {limits.upload_bytes} bytes")
                 with open(os.path.join(d, n), "wb") as out:
                     out.write(data)
+            if mask is not None:  # a keepout mask, read as the map is (confined to the upload's files)
+                options["keepout"] = os.path.join(d, mask)
             try:  # in the decoding process: a large image or polygon file holds the GIL while it is read
                 got = await decoder.run(load_map, os.path.join(d, main), options)
             except DecodeError as e:

@@ -313,6 +313,8 @@ def _map(e, where: str, base: str, name: str, index: int, robots: dict[str, Robo
         raise _err(where, "must be a mapping with 'file'")
     file = e["file"] if os.path.isabs(e["file"]) else os.path.join(base, e["file"])
     options = {k: v for k, v in e.items() if k not in ("file", "problems", "scen", "indices")}
+    if isinstance(options.get("keepout"), str) and not os.path.isabs(options["keepout"]):
+        options["keepout"] = os.path.join(base, options["keepout"])  # a keepout mask, beside the experiment
     try:
         m = maps.load(file, **options)
     except ValueError as err:

@@ -28,14 +28,18 @@ def options_of(path: str) -> list[str]:
     return [] if reader is None else [p for p in inspect.signature(reader).parameters if p != "path"]
 
 
-def load(path, **options) -> Map:
+def load(path, keepout=None, confined: bool = False, **options) -> Map:
     """Read a map file, choosing the format by extension.
 
     ROS map_server ``.yaml`` (unknown='blocked'|'free', max_cells); MovingAI
     ``.map`` (cell_size m, max_cells); ``.geojson``/``.json``, ``.wkt``, ``.svg``
     polygons (scale, bounds); plain images ``.png``/``.pgm``/``.jpg`` (resolution
     m/pixel, threshold, origin, max_cells).  An option the format does not take
-    is an error, so a typo is not silently ignored.
+    is an error, so a typo is not silently ignored.  ``keepout``: a keepout mask's
+    file (a grid; maps.zones), whose keepout cells become obstacles; it is read
+    with the map's ``max_cells`` where its format takes them.  ``confined`` (an
+    upload's files): a file the map names (a ROS YAML's image) must lie beside it,
+    for the map and the mask alike; formats that read no other file ignore it.
     """
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower()
@@ -52,4 +56,10 @@ def load(path, **options) -> Map:
     if extra:
         raise MapFormatError(f"{path}: option(s) {', '.join(extra)} do not apply to {ext} maps "
                              f"(they take {', '.join(allowed) or 'none'})")
-    return reader(path, **options)
+    m = reader(path, **options, **({"confined": True} if confined and "confined" in allowed else {}))
+    if keepout is None:
+        return m
+    from wheelplan.maps.zones import with_keepout
+
+    shared = {k: v for k, v in options.items() if k == "max_cells" and k in options_of(keepout)}
+    return with_keepout(m, load(keepout, confined=confined, **shared))
