@@ -310,3 +310,51 @@ def test_an_interrupt_before_the_warm_process_answers_is_forwarded_once_it_does(
     finally:
         command.kill()
         proc.kill()
+
+
+PEER = """
+import json, socket, struct, sys
+s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+s.connect(sys.argv[1])
+job = json.dumps({"argv": ["demo"], "cwd": "/", "env": {}}).encode()
+try:
+    socket.send_fds(s, [struct.pack("<Q", len(job))], [0, 1, 2])
+    s.sendall(job)
+    print("answered" if s.recv(8) else "refused")
+except OSError:
+    print("refused")
+"""
+
+
+@pytest.mark.skipif(os.geteuid() != 0 or not os.path.exists("/usr/bin/python3"),
+                    reason="needs root (to connect as another user) and Debian's /usr/bin/python3")
+def test_the_warm_process_takes_no_command_from_another_user():
+    """Its folder is 0700; opened to others here, for this test alone, the peer's uid check must hold by itself:
+    a command sent as nobody is not run (no fork, no answer)."""
+    import shutil
+    import tempfile
+
+    base = tempfile.mkdtemp(prefix="wheelplan-peer-", dir="/tmp")  # a folder nobody can reach, unlike pytest's
+    os.chmod(base, 0o755)
+    folder = os.path.join(base, "sock")
+    env = {**os.environ, "WHEELPLAN_DAEMON": "1", "WHEELPLAN_DAEMON_DIR": folder, "WHEELPLAN_DAEMON_IDLE": "60"}
+    try:
+        assert run(env, "demo").returncode == 0
+        pid = wait_warm(env)
+        (sock,) = [os.path.join(folder, f) for f in os.listdir(folder) if f.endswith(".sock")]
+        os.chmod(folder, 0o711)
+        os.chmod(sock, 0o777)
+        before = _children(pid)
+        r = subprocess.run(["/usr/bin/python3", "-c", PEER, sock], user=65534, group=65534, cwd="/",
+                           capture_output=True, text=True, timeout=60)
+        assert r.stdout.strip() == "refused", r.stdout + r.stderr
+        assert _children(pid) - before == set()
+        assert run(env, "demo").returncode == 0  # and its own user's commands still run
+    finally:
+        for f in os.listdir(folder) if os.path.isdir(folder) else []:
+            if f.endswith(".pid"):
+                try:
+                    os.kill(int(open(os.path.join(folder, f)).read()), signal.SIGTERM)
+                except (OSError, ValueError):
+                    pass
+        shutil.rmtree(base, ignore_errors=True)
