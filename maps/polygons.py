@@ -32,8 +32,8 @@ def _polygons(geom, where: str) -> list[Polygon]:
     for p in parts:
         if not p.is_valid:
             reason = shapely.is_valid_reason(p)
-            # 'structure' keeps the area inside the shell (filled, as holes are): the conservative repair, and
-            # near-linear where the default 'linework' takes minutes on a few hundred self-crossing vertices
+            # 'structure' fills by the nonzero rule (SVG's default fill-rule), which covers the even-odd reading:
+            # the conservative repair, and near-linear where 'linework' takes minutes on a few hundred crossings
             fixed = shapely.make_valid(p, method="structure", keep_collapsed=False)
             log.warning("%s: repaired an invalid polygon (%s)", where, reason)
             out.extend(g for g in getattr(fixed, "geoms", [fixed]) if g.geom_type == "Polygon" and g.area > 0)
