@@ -357,6 +357,7 @@ def cmd_solve(args) -> int:
     if args.trajectory_rate is not None and not (1e-3 <= args.trajectory_rate <= 1e4):
         raise UsageError(f"--trajectory-rate must be between 0.001 and 10000 Hz, got {args.trajectory_rate:g}")
     noise = parse_noise(args.noise) if args.noise else None
+    zones = speed_zones_from(args)
     if args.check_execution is not None:
         from wheelplan.execution.check import MAX_RUNS
 
@@ -392,11 +393,12 @@ def cmd_solve(args) -> int:
         from wheelplan.maps.collision import CollisionWorld
 
         check = check_execution(result.path, robot.steering, CollisionWorld(m, robot.footprint),
-                                args.check_execution, noise, seed=args.seed, scaling=scaling)
+                                args.check_execution, noise, seed=args.seed, scaling=scaling, zones=zones)
     if args.out:
         from wheelplan.api.documents import plan_document
 
-        doc = plan_document(problem, result, args.step, trajectory_rate=args.trajectory_rate, scaling=scaling)
+        doc = plan_document(problem, result, args.step, trajectory_rate=args.trajectory_rate, scaling=scaling,
+                            zones=zones)
         if check is not None:
             doc["stats"]["execution"] = check.document()
         with open(args.out, "w") as f:
@@ -428,6 +430,19 @@ def add_time_scaling_flags(c: argparse.ArgumentParser) -> None:
                    help="trajectory: share of the speed limits kept free for the controller, in [0, 1)")
     c.add_argument("--max-accel", type=float, help="trajectory: linear acceleration limit (m/s^2; default none)")
     c.add_argument("--max-angular-accel", type=float, help="trajectory: angular acceleration limit (rad/s^2; default none)")
+    c.add_argument("--speed-zones", metavar="MASK", help="trajectory: a speed mask (a map_server YAML in mode scale "
+                                                       "or raw, as nav2's speed filter reads it): while any part of "
+                                                       "the footprint is on a zone, at most its percent of the top "
+                                                       "speed")
+
+
+def speed_zones_from(args):
+    """The speed zones --speed-zones names (maps.zones.SpeedZones), or None."""
+    if not args.speed_zones:
+        return None
+    from wheelplan.maps.zones import load_speed_mask
+
+    return load_speed_mask(args.speed_zones)
 
 
 def time_scaling_from(args):
@@ -495,7 +510,8 @@ def cmd_simulate(args) -> int:
             raise UsageError(f"--reference-point is x_r[,y_r] (m), got {args.reference_point!r}")
         point = (pt[0], pt[1] if len(pt) > 1 else 0.0)
     gains = parse_numbers(args.gains, "--gains") if args.gains else None
-    ctrl = tracker(path, robot.steering, time_scaling_from(args), args.controller, gains, point)
+    ctrl = tracker(path, robot.steering, time_scaling_from(args), args.controller, gains, point,
+                   speed_zones_from(args), robot.footprint)
     traj = ctrl.trajectory
     world, m = None, None
     if args.map:

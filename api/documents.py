@@ -13,13 +13,14 @@ SCHEMA_VERSION = 1
 
 
 def plan_document(problem: Problem, result: Result, step: float = 0.05, max_poses: int | None = None,
-                  trajectory_rate: float | None = None, scaling=None, max_samples: int | None = None) -> dict:
+                  trajectory_rate: float | None = None, scaling=None, max_samples: int | None = None,
+                  zones=None) -> dict:
     """JSON-ready description of a planning result; units SI, poses [x, y, theta] in the map frame, every
     ``step`` m (and rad), the step made coarser where that would give more than ``max_poses`` poses (the
     document's ``step`` says which was used).  With ``trajectory_rate`` (Hz), the path's trajectory
     (``execution.time_scale`` with ``scaling``) sampled at that rate is its ``trajectory``, the rate lowered where
     it would give more than ``max_samples`` samples (``max_poses`` when not given; its ``rate`` says which was
-    used)."""
+    used); within the speed ``zones`` (maps.zones.SpeedZones) when given."""
     path = result.path
     if path is not None and max_poses is not None:
         floor = len(path.segments) + 1  # every segment's ends are poses, whatever the step
@@ -71,7 +72,7 @@ def plan_document(problem: Problem, result: Result, step: float = 0.05, max_pose
         if trajectory_rate is not None:
             from wheelplan.execution import time_scale
 
-            traj = time_scale(path, problem.robot.steering, scaling)
+            traj = time_scale(path, problem.robot.steering, scaling, zones, problem.robot.footprint)
             rate = trajectory_rate
             cap = max_poses if max_samples is None else max_samples
             if cap is not None and traj.duration * rate + 2 > cap:

@@ -56,15 +56,17 @@ class ExecutionCheck:
 
 
 def check_execution(path, steering, world, runs: int = 5, noise: Noise | None = None, rate: float = 50.0,
-                    seed: int = 1, scaling: TimeScaling | None = None, max_periods: int | None = None) -> ExecutionCheck:
+                    seed: int = 1, scaling: TimeScaling | None = None, max_periods: int | None = None,
+                    zones=None) -> ExecutionCheck:
     """Follow ``path`` (time-scaled for ``steering`` with ``scaling``) ``runs`` times at ``rate`` Hz with
     ``noise`` (DEFAULT_NOISE when None), seeds ``seed``, ``seed + 1``, ..., each true motion checked on
     ``world`` (a maps.CollisionWorld of the robot's footprint).  ``max_periods``: the control periods all runs
-    together may take, refused before any work (ExecutionError naming ``runs``)."""
+    together may take, refused before any work (ExecutionError naming ``runs``); ``zones``: speed zones
+    (maps.zones.SpeedZones) the trajectory keeps to."""
     if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= MAX_RUNS:
         raise ExecutionError(f"an execution check takes 1 to {MAX_RUNS} runs, got {runs!r}", "runs")
     noise = DEFAULT_NOISE if noise is None else noise
-    ctrl = tracker(path, steering, scaling)
+    ctrl = tracker(path, steering, scaling, zones=zones, footprint=world.footprint)
     check_periods(ctrl.trajectory, rate)
     if max_periods is not None and ctrl.trajectory.duration * rate * runs > max_periods:
         raise ExecutionError(f"{runs} runs of {ctrl.trajectory.duration:.6g} s at {rate:g} Hz are more than "

@@ -186,10 +186,11 @@ def true_path(sim: Simulation) -> Path:
 
 
 def tracker(path: Path, steering, scaling: TimeScaling | None = None, law: str | None = None, gains=None,
-            point=None) -> Controller:
-    """The controller that follows ``path`` time-scaled for ``steering``: the law ``law`` (the model's default
-    when None) with ``gains`` and, for the reference-point law, ``point`` (x_r, y_r) m."""
-    traj = time_scale(path, steering, scaling or TimeScaling())
+            point=None, zones=None, footprint=None) -> Controller:
+    """The controller that follows ``path`` time-scaled for ``steering`` (within the speed ``zones`` for the
+    robot's ``footprint``, when given): the law ``law`` (the model's default when None) with ``gains`` and, for
+    the reference-point law, ``point`` (x_r, y_r) m."""
+    traj = time_scale(path, steering, scaling or TimeScaling(), zones, footprint)
     name = law or default_controller(traj)
     if point is not None and name != ReferencePoint.name:
         raise ExecutionError("a reference point is for the reference-point controller", "reference_point")

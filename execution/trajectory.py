@@ -28,10 +28,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 from wheelplan.execution.errors import ExecutionError
 from wheelplan.steering import SteeringFunction
-from wheelplan.steering.path import Path
+from wheelplan.steering.path import Path, Segment
 from wheelplan.steering.twist import twist_pose
 
 #: the share of the speed limits a trajectory leaves free by default (13.3.4 asks for controls in int(U))
@@ -172,19 +173,60 @@ class Trajectory:
                 "commands": {"names": list(names), "unit": unit, "values": s["commands"].tolist()}}
 
 
-def time_scale(path: Path, steering: SteeringFunction, scaling: TimeScaling | None = None) -> Trajectory:
+#: how far (m) any point of the footprint moves between the poses at which the speed zones are looked up; the
+#: footprint is grown by it there, so that no pose between two of them is in a zone unseen
+ZONE_STEP = 0.02
+
+
+def _zoned(segs: list[Segment], zones, footprint) -> tuple[list[Segment], list[float]]:
+    """``segs`` cut where the share of the top speed that ``zones`` (maps.zones.SpeedZones) allow ``footprint``
+    changes, and each piece's share: the least over the footprint grown by ZONE_STEP at poses ZONE_STEP apart."""
+    reach = max(float(np.hypot(*np.asarray(footprint.shape.exterior.coords).T).max()), 1e-9)
+    base = np.asarray(footprint.shape.buffer(ZONE_STEP, quad_segs=4).exterior.coords)
+    out, shares = [], []
+    for seg in segs:
+        vx, vy, w = seg.twist
+        dt = ZONE_STEP / max(math.hypot(vx, vy) + reach * abs(w), 1e-12)
+        n = max(1, math.ceil(seg.duration / dt))
+        ts = np.linspace(0.0, seg.duration, n + 1)
+        poses = np.array([twist_pose(*seg.start, vx, vy, w, float(t)) for t in ts[:-1]])
+        c, sn = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+        xs = poses[:, 0:1] + c * base[:, 0] - sn * base[:, 1]
+        ys = poses[:, 1:2] + sn * base[:, 0] + c * base[:, 1]
+        limit = zones.limits(shapely.polygons(np.stack([xs, ys], axis=-1)))
+        cuts = [0] + [k for k in range(1, n) if limit[k] != limit[k - 1]] + [n]
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            t0, t1 = float(ts[a]), float(ts[b])
+            start = tuple(float(v) for v in twist_pose(*seg.start, vx, vy, w, t0))
+            end = tuple(float(v) for v in twist_pose(*seg.start, vx, vy, w, t1))
+            share = (t1 - t0) / seg.duration
+            out.append(Segment(seg.kind, seg.direction, seg.length * share, seg.angle * share, t1 - t0, start, end,
+                               seg.twist))
+            shares.append(float(limit[a:b].min()))
+    return out, shares
+
+
+def time_scale(path: Path, steering: SteeringFunction, scaling: TimeScaling | None = None, zones=None,
+               footprint=None) -> Trajectory:
     """The time-optimal trajectory along ``path`` whose controls keep ``scaling.margin`` of the limits free and
-    respect its acceleration limits (module docstring)."""
+    respect its acceleration limits (module docstring).  ``zones`` (maps.zones.SpeedZones) with the robot's
+    ``footprint``: where any part of the footprint is in a zone, the controls use at most the zone's share of the
+    limits (so the speed is at most that share of the top speed)."""
     scaling = scaling or TimeScaling()
     segs = [s for s in path.segments if s.duration > 0.0]
+    shares = [1.0] * len(segs)
+    if zones is not None:
+        if footprint is None:
+            raise ExecutionError("speed zones need the robot's footprint", "footprint")
+        segs, shares = _zoned(segs, zones, footprint)
     cap = 1.0 - scaling.margin
     twists, extents = [], []
     usages = steering.twist_usage(np.array([s.twist for s in segs]).reshape(-1, 3)) if segs else []
-    for s, usage in zip(segs, usages):
+    for s, usage, share in zip(segs, usages, shares):
         usage = float(usage)
         if not usage > 0.0:
             raise ExecutionError(f"a segment of kind {s.kind!r} has no motion but lasts {s.duration:g} s")
-        f = cap / usage
+        f = cap * share / usage
         twists.append(tuple(float(v) * f for v in s.twist))
         extents.append(s.duration / f)
     speeds = [math.hypot(t[0], t[1]) for t in twists]

@@ -1,4 +1,5 @@
-"""Keepout zones: places a robot must not enter, given as a mask map the way nav2's keepout filter reads one.
+"""Zones: places a robot must not enter (keepout) or must cross slowly (speed), from masks as nav2's filters
+read them.
 
 A keepout mask is an occupancy grid (a map_server YAML and its image, or any
 grid format ``maps.load`` reads): its occupied cells are keepout, its free
@@ -9,6 +10,10 @@ checked only the robot's centre against a zone, navigation2 #3102). The mask
 may have its own resolution and origin: a map cell becomes an obstacle when
 any keepout cell overlaps it with positive area, which never lets a zone
 shrink.
+
+A speed mask (``load_speed_mask``) limits the robot's speed to a percent of
+its top speed while any part of its footprint is on a zone's cell
+(``SpeedZones``); the time scaling (``wheelplan.execution``) keeps to it.
 """
 
 from __future__ import annotations
@@ -58,4 +63,71 @@ def keepout_area(m: Map, mask: Map) -> float:
     return float(shapely.union_all(shapely.box(*boxes.T)).intersection(shapely.box(*m.bounds)).area)
 
 
-__all__ = ["keepout_area", "with_keepout"]
+
+
+class SpeedZones:
+    """Speed limits over the map, as nav2's speed filter reads its mask (percent type, base 0, multiplier 1): a
+    cell's value 1 - 99 limits the robot to that percent of its top speed while any part of its footprint is on
+    the cell; 0, 100 and unknown cells limit nothing.  ``percent`` (H, W), row 0 the lowest y, cells of
+    ``resolution`` m from ``origin`` (m)."""
+
+    def __init__(self, percent: np.ndarray, resolution: float, origin: tuple[float, float], source: str = ""):
+        self.percent, self.resolution, self.origin, self.source = percent, float(resolution), origin, source
+        self._levels = []  # (share of the top speed, the cells that limit to it as one geometry), slowest first
+        for level in sorted(set(np.unique(percent).tolist()) - {0}):
+            if level >= 100:
+                continue
+            cells = Map.from_grid(percent == level, self.resolution, origin)
+            geom = shapely.union_all(shapely.box(*rectangles(cells).T))
+            shapely.prepare(geom)
+            self._levels.append((level / 100.0, geom))
+
+    @property
+    def levels(self) -> list[float]:
+        """The limits the zones set, as shares of the top speed, slowest first."""
+        return [share for share, _ in self._levels]
+
+    def limits(self, polygons) -> np.ndarray:
+        """(N,) the share of the top speed allowed to each of the (N,) shapely footprints (1 outside every zone)."""
+        polygons = np.asarray(polygons, dtype=object)
+        out = np.ones(len(polygons))
+        for share, geom in reversed(self._levels):  # the slowest zone a footprint touches wins
+            out[shapely.intersects(geom, polygons)] = share
+        return out
+
+
+def load_speed_mask(path: str) -> SpeedZones:
+    """A map_server YAML speed mask (nav2's speed filter): its cells' occupancy values as map_server gives them
+    (``scale``: 99 (p - free) / (occupied - free) between the thresholds, 100 above, 0 below; ``raw``: the pixel
+    values), as percents of the top speed."""
+    import os
+
+    import yaml
+
+    from wheelplan.maps.files import load_yaml, quoted, read_text
+    from wheelplan.maps.ros import read_image
+
+    try:
+        doc = load_yaml(read_text(path))
+    except yaml.YAMLError as e:
+        raise MapFormatError(f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("image"), str):
+        raise MapFormatError(f"{path}: a speed mask is a map_server YAML naming its image")
+    mode = doc.get("mode", "trinary")
+    if mode not in ("scale", "raw"):
+        raise MapFormatError(f"{path}: a speed mask is read in mode scale or raw (its values are percents), got "
+                             f"{quoted(mode)}")
+    from wheelplan.maps.load import load
+
+    grid = load(path, unknown="free")  # its resolution and origin, checked as every map's are
+    grey = read_image(os.path.join(os.path.dirname(os.path.abspath(path)), doc["image"])).astype(np.float64)
+    if mode == "raw":
+        percent = grey
+    else:
+        p = grey / 255.0 if int(doc.get("negate", 0)) else (255.0 - grey) / 255.0
+        occ, free = float(doc.get("occupied_thresh", 0.65)), float(doc.get("free_thresh", 0.196))
+        percent = np.where(p > occ, 100.0, np.where(p < free, 0.0, np.rint(99.0 * (p - free) / max(occ - free, 1e-12))))
+    return SpeedZones(np.ascontiguousarray(np.flipud(percent)).astype(np.int16), grid.resolution, grid.origin, path)
+
+
+__all__ = ["SpeedZones", "keepout_area", "load_speed_mask", "with_keepout"]

@@ -133,3 +133,79 @@ def test_nav2_s_depot_keepout_mask_is_kept_out_of():
     base = maps.load(depot)
     assert mask.shape == base.shape and mask.occupied.any()
     assert (m.occupied == (base.occupied | mask.occupied)).all()  # the same grid: the union of the cells
+
+
+def write_speed_mask(folder, zone=(9.0, 0.0, 12.0, 16.0), grey=153, res=0.05, size=(24.0, 16.0)) -> str:
+    """A map_server speed mask in mode scale (free 0, occupied 1): ``grey`` over ``zone``, 254 (no limit) elsewhere;
+    grey 153 reads as 99 * (255 - 153) / 255 = 39.6, so 40 %."""
+    h, w = round(size[1] / res), round(size[0] / res)
+    img = np.full((h, w), 254, np.uint8)
+    x0, y0, x1, y1 = zone
+    img[h - round(y1 / res):h - round(y0 / res), round(x0 / res):round(x1 / res)] = grey
+    Image.fromarray(img).save(os.path.join(folder, "speed.pgm"))
+    path = os.path.join(folder, "speed.yaml")
+    with open(path, "w") as f:
+        f.write(f"image: speed.pgm\nmode: scale\nresolution: {res}\norigin: [0, 0, 0]\nnegate: 0\n"
+                "occupied_thresh: 1.0\nfree_thresh: 0.0\n")
+    return path
+
+
+@pytest.mark.parametrize("footprint", [Footprint.circle(0.25), Footprint.box(0.6, 0.4)], ids=["disc", "box"])
+@pytest.mark.parametrize("scaling", [{}, {"accel": 0.5}], ids=["no ramps", "ramps"])
+def test_no_trajectory_sample_is_faster_than_a_zone_allows_while_the_footprint_touches_it(tmp_path, footprint,
+                                                                                           scaling):
+    from wheelplan.execution import TimeScaling, time_scale
+    from wheelplan.maps.zones import load_speed_mask
+
+    zones = load_speed_mask(write_speed_mask(str(tmp_path)))
+    assert zones.levels == [0.4]
+    robot = Robot("diff-drive", {}, footprint)
+    path = plan(Problem(maps.load(LOT), robot, START, GOAL, time_limit=5, max_iterations=20000)).path
+    free = time_scale(path, robot.steering, TimeScaling(**scaling))
+    kept = time_scale(path, robot.steering, TimeScaling(**scaling), zones, footprint)
+    s = kept.sample(200.0)
+    speed = np.hypot(s["twists"][:, 0], s["twists"][:, 1])
+    # the footprint at each sample, exactly (shapely), against the zone's rectangle
+    shape = np.asarray(footprint.shape.exterior.coords)
+    c, sn = np.cos(s["poses"][:, 2])[:, None], np.sin(s["poses"][:, 2])[:, None]
+    xs = s["poses"][:, 0:1] + c * shape[:, 0] - sn * shape[:, 1]
+    ys = s["poses"][:, 1:2] + sn * shape[:, 0] + c * shape[:, 1]
+    touching = shapely.intersects(shapely.box(9.0, 0.0, 12.0, 16.0), shapely.polygons(np.stack([xs, ys], -1)))
+    assert touching.any() and (~touching).any()
+    assert speed[touching].max() <= 0.4 * 0.5 + 1e-9  # 40 % of v_max 0.5 m/s
+    assert speed[~touching].max() > 0.4 * 0.5  # the zone slows only where it is
+    assert kept.duration > free.duration and kept.pose_at(kept.duration) == pytest.approx(free.pose_at(free.duration))
+
+
+def test_solve_and_simulate_take_a_speed_mask(tmp_path):
+    mask = write_speed_mask(str(tmp_path))
+    out = tmp_path / "plan.json"
+    r = subprocess.run(_command() + ["solve", LOT, "--robot", "diff-drive", "--footprint", "circle:0.25", "--start",
+                                     "2,8,0", "--goal", "21,6.5,0", "--time-limit", "5", "--max-iterations", "20000",
+                                     "--trajectory-rate", "50", "--speed-zones", mask, "--out", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    tr = json.loads(out.read_text())["trajectory"]
+    poses, speed = np.array(tr["poses"]), np.hypot(*np.array(tr["controls"])[:, :2].T)
+    near = shapely.distance(shapely.box(9.0, 0.0, 12.0, 16.0), shapely.points(poses[:, :2])) <= 0.25
+    assert near.any() and speed[near].max() <= 0.2 + 1e-9
+    sim = subprocess.run(_command() + ["simulate", str(out), "--map", LOT, "--speed-zones", mask, "--out",
+                                       str(tmp_path / "sim.json")], capture_output=True, text=True, timeout=300)
+    assert sim.returncode in (0, 1), sim.stderr
+    doc = json.loads((tmp_path / "sim.json").read_text())
+    assert doc["trajectory_duration"] == pytest.approx(tr["duration"])
+    bad = subprocess.run(_command() + ["solve", LOT, "--robot", "diff-drive", "--start", "2,8,0", "--goal",
+                                       "21,6.5,0", "--speed-zones", LOT], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "mode scale or raw" in bad.stderr and "Traceback" not in bad.stderr
+
+
+@needs_shared
+def test_nav2_s_depot_speed_mask_reads_as_map_server_gives_its_values():
+    from wheelplan.maps.zones import load_speed_mask
+
+    zones = load_speed_mask(os.path.join(SHARED, "ros", "depot_speed.yaml"))
+    grey = np.asarray(Image.open(os.path.join(SHARED, "ros", "depot_speed.pgm"))).astype(float)
+    p = (255.0 - grey) / 255.0  # negate 0; the YAML's thresholds are occupied 1.0, free 0.0
+    want = np.where(p > 1.0, 100, np.where(p < 0.0, 0, np.rint(99.0 * p)))
+    assert (zones.percent == np.flipud(want)).all()
+    assert zones.levels == sorted({v / 100.0 for v in np.unique(want) if 0 < v < 100})
