@@ -88,6 +88,8 @@ class MapEntry:
     label: str
     map: maps.Map
     problems: list[tuple[tuple[float, float, float], tuple[float, float, float]]]
+    #: maps.zones.SpeedZones of the entry's ``speed_zones`` mask, which the execution check's trajectories keep to
+    speed_zones: object = None
 
 
 @dataclass
@@ -312,9 +314,20 @@ def _map(e, where: str, base: str, name: str, index: int, robots: dict[str, Robo
     if not isinstance(e, dict) or not isinstance(e.get("file"), str):
         raise _err(where, "must be a mapping with 'file'")
     file = e["file"] if os.path.isabs(e["file"]) else os.path.join(base, e["file"])
-    options = {k: v for k, v in e.items() if k not in ("file", "problems", "scen", "indices")}
+    options = {k: v for k, v in e.items() if k not in ("file", "problems", "scen", "indices", "speed_zones")}
     if isinstance(options.get("keepout"), str) and not os.path.isabs(options["keepout"]):
         options["keepout"] = os.path.join(base, options["keepout"])  # a keepout mask, beside the experiment
+    zones = None
+    if "speed_zones" in e:
+        from wheelplan.maps.zones import load_speed_mask
+
+        if not isinstance(e["speed_zones"], str):
+            raise _err(f"{where}.speed_zones", f"must be a speed mask's file, got {e['speed_zones']!r}")
+        try:
+            zones = load_speed_mask(e["speed_zones"] if os.path.isabs(e["speed_zones"])
+                                    else os.path.join(base, e["speed_zones"]))
+        except ValueError as err:
+            raise _err(f"{where}.speed_zones", str(err)) from None
     try:
         m = maps.load(file, **options)
     except ValueError as err:
@@ -351,4 +364,4 @@ def _map(e, where: str, base: str, name: str, index: int, robots: dict[str, Robo
     else:
         raise _err(f"{where}.problems", f"must be a count or a list of [start, goal] pairs, got {e['problems']!r}")
     label = os.path.basename(e["file"]).replace(";", "_").replace(" ", "_")
-    return MapEntry(e["file"], label, m, problems)
+    return MapEntry(e["file"], label, m, problems, zones)

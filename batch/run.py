@@ -143,7 +143,7 @@ def execution_checker(exp: Experiment) -> Callable[[dict, Result], dict] | None:
                 worlds[key] = CollisionWorld(exp.maps[task["map_index"]].map, robot.footprint)
             world = worlds[key]
         got = check_execution(result.path, robot.steering, world, spec.runs, spec.noise, spec.rate,
-                              seed=task["seed"] * spec.runs)
+                              seed=task["seed"] * spec.runs, zones=exp.maps[task["map_index"]].speed_zones)
         return {**row, "execution_free": got.collision_free, "execution_share": got.share,
                 "execution_clearance": got.worst_clearance, "execution_error": got.worst_position_error}
 

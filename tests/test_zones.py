@@ -114,15 +114,28 @@ def test_an_upload_takes_its_keepout_mask_and_reads_no_other_file(server, tmp_pa
         assert r.status_code == 422 and "keep.pgm" in r.json()["detail"] and r.json()["field"] == "file"
 
 
-def test_a_batch_map_entry_takes_a_keepout_mask_beside_the_experiment(tmp_path):
-    from wheelplan.batch import load_experiment
+def test_a_batch_map_entry_takes_keepout_and_speed_masks_beside_the_experiment(tmp_path):
+    from wheelplan.batch import ExperimentError, load_experiment
 
     write_mask(str(tmp_path))
     exp = load_experiment({"name": "keep", "maps": [{"file": LOT, "keepout": str(tmp_path / "keep.yaml"),
                                                      "problems": [[list(START), list(GOAL)]]}],
                            "robots": [{"name": "dd", "model": "diff-drive",
                                        "footprint": {"type": "circle", "radius": 0.25}}], "planners": ["lattice"]})
-    assert exp.maps[0].map.occupied[48:76, 90:100].all()
+    assert exp.maps[0].map.occupied[48:76, 90:100].all() and exp.maps[0].speed_zones is None
+    write_speed_mask(str(tmp_path))
+    doc = {"name": "slow", "maps": [{"file": LOT, "speed_zones": "speed.yaml", "problems": [[list(START), list(GOAL)]]}],
+           "robots": [{"name": "dd", "model": "diff-drive", "footprint": {"type": "circle", "radius": 0.25}}],
+           "planners": [{"planner": "lattice", "max_iterations": 20000}], "execution": {"runs": 1}}
+    (tmp_path / "slow.yaml").write_text(json.dumps(doc))  # JSON is YAML
+    exp = load_experiment(tmp_path / "slow.yaml")
+    assert exp.maps[0].speed_zones.levels == [0.4]
+    from wheelplan.batch import run_experiment
+
+    (row,) = run_experiment(exp).to_dict("records")
+    assert row["solved"] and row["execution_runs"] == 1  # followed (that the zones slow it: the time scaling's test)
+    with pytest.raises(ExperimentError, match="speed_zones: .*mode scale or raw"):
+        load_experiment({**doc, "maps": [{**doc["maps"][0], "speed_zones": LOT}]})
 
 
 @needs_shared
