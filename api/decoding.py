@@ -67,16 +67,21 @@ def map_summary(m) -> dict:
     return out
 
 
-def load_map(path: str, options: dict):
-    """In the process: maps.load(path, **options) and its summary, as ("ok", Map, summary) or ("invalid", too
-    large?, message)."""
+def load_map(path: str, options: dict, speed_zones: str | None = None):
+    """In the process: maps.load(path, **options), its summary and the speed mask ``speed_zones`` (read confined
+    as the map is, or None), as ("ok", Map, summary, SpeedZones or None) or ("invalid", too large?, message)."""
     import shapely
 
     from wheelplan import maps
+    from wheelplan.maps.zones import load_speed_mask
 
     try:
         m = maps.load(path, **options)
-        return ("ok", m, map_summary(m))
+        zones = None if speed_zones is None else load_speed_mask(speed_zones, options.get("confined", False))
+        summary = map_summary(m)
+        if zones is not None:
+            summary["speed_zones"] = zones.levels
+        return ("ok", m, summary, zones)
     except ValueError as e:  # MapFormatError and the readers' others
         return ("invalid", isinstance(e, maps.MapTooLarge), str(e))
     except shapely.errors.GEOSException as e:

@@ -730,7 +730,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
 
     # -- maps ------------------------------------------------------------------------------------
 
-    def _store_map(m: Map, name: str, info: dict | None = None):
+    def _store_map(m: Map, name: str, info: dict | None = None, zones=None):
         """Check and store a map read from an upload (``info`` its summary, when the decoding process made it);
         called off the event loop: encoding a large grid takes a while."""
         b = np.asarray(m.bounds, dtype=np.float64)
@@ -748,7 +748,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             raise Problem9457(422, "Invalid map", "the map's obstacles have no finite area (coordinates out of range)",
                               "file")
         try:
-            mid = store.add_map(m, name, info, limits.max_maps, limits.max_stored_bytes)
+            mid = store.add_map(m, name, info, limits.max_maps, limits.max_stored_bytes, zones)
         except StoreFull as e:
             raise Problem9457(507, "Store full", str(e), limit=e.limit) from None
         return JSONResponse({"id": mid, "name": name, **info}, status_code=201, headers={"Location": f"/v1/maps/{mid}"})
@@ -757,6 +757,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         "multipart/form-data": {"schema": {"type": "object", "required": ["file"], "properties": {
             "file": {"type": "array", "items": {"type": "string", "format": "binary"},
                      "description": "the map file(s): a ROS YAML with its image, or one file maps.load reads"},
+            "speed_zones": {"type": "array", "items": {"type": "string", "format": "binary"},
+                            "description": "a speed mask (a ROS YAML in mode scale or raw with its image, as nav2's "
+                                           "speed filter reads it): the plans' trajectories keep to it"},
             "keepout": {"type": "array", "items": {"type": "string", "format": "binary"},
                         "description": "a keepout mask (a ROS YAML with its image, or a grid file): its occupied "
                                        "cells become obstacles the whole footprint keeps out of"},
@@ -789,13 +792,14 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         form = await request.form()
         files = [v for v in form.getlist("file") if hasattr(v, "filename")]
         masks = [v for v in form.getlist("keepout") if hasattr(v, "filename")]
+        speeds = [v for v in form.getlist("speed_zones") if hasattr(v, "filename")]
         if not files:
             raise Problem9457(422, "Invalid map", "no file: send the map as form field 'file'", "file")
         fields = (("unknown", str), ("cell_size", float), ("scale", float), ("resolution", float), ("threshold", float))
         for k in form.keys():  # refused as unknown JSON fields are, not ignored
-            if k not in ("file", "keepout") and k not in dict(fields):
+            if k not in ("file", "keepout", "speed_zones") and k not in dict(fields):
                 raise Problem9457(422, "Invalid map option", f"unknown form field {k[:64]!r}; the fields are file, "
-                                  "keepout, " + ", ".join(name for name, _ in fields), k[:64])
+                                  "keepout, speed_zones, " + ", ".join(name for name, _ in fields), k[:64])
         options: dict[str, Any] = {}
         for k, typ in fields:
             if form.get(k) not in (None, ""):
@@ -805,19 +809,23 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                     raise Problem9457(422, "Invalid map option", f"{k} must be a {typ.__name__}", k) from None
         names = [upload_name(f.filename) for f in files]
         mask_names = [upload_name(f.filename) for f in masks]
-        every = names + mask_names
+        speed_names = [upload_name(f.filename) for f in speeds]
+        every = names + mask_names + speed_names
         for k, n in enumerate(every):
             if every.index(n) != k:
+                part = "file" if k < len(names) else "keepout" if k < len(names) + len(mask_names) else "speed_zones"
                 raise Problem9457(422, "Invalid upload", f"two parts are named {n!r}: each file of an upload needs "
-                                  "a name of its own", "file" if k < len(names) else "keepout")
+                                  "a name of its own", part)
         main = next((n for n in names if n.lower().endswith((".yaml", ".yml"))), names[0])
         mask = next((n for n in mask_names if n.lower().endswith((".yaml", ".yml"))), mask_names[0]) if masks else None
+        speed = next((n for n in speed_names if n.lower().endswith((".yaml", ".yml"))),
+                     speed_names[0]) if speeds else None
         if "max_cells" in maps.load_options(main):
             options.setdefault("max_cells", limits.map_cells)
         options["confined"] = True  # an upload reads nothing but the files that came with it
         with tempfile.TemporaryDirectory(dir=uploads) as d:  # under the data folder: swept at start-up
             total = 0
-            for f, n in zip(files + masks, every):
+            for f, n in zip(files + masks + speeds, every):
                 data = await f.read()
                 total += len(data)
                 if total > limits.upload_bytes:
@@ -827,13 +835,14 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             if mask is not None:  # a keepout mask, read as the map is (confined to the upload's files)
                 options["keepout"] = os.path.join(d, mask)
             try:  # in the decoding process: a large image or polygon file holds the GIL while it is read
-                got = await decoder.run(load_map, os.path.join(d, main), options)
+                got = await decoder.run(load_map, os.path.join(d, main), options,
+                                        None if speed is None else os.path.join(d, speed))
             except DecodeError as e:
                 got = ("invalid", e.kind in ("time", "memory"), f"{main}: {e}")
             if got[0] != "ok":  # MapFormatError and the readers' others: named by the upload, not our path
                 status, title = (413, "Map too large") if got[1] else (422, "Invalid map")
                 raise Problem9457(status, title, got[2].replace(os.path.join(d, ""), "").replace(d, ""), "file")
-        return await asyncio.to_thread(_store_map, got[1], main, got[2])
+        return await asyncio.to_thread(_store_map, got[1], main, got[2], got[3])
 
     @app.get("/v1/maps", dependencies=[Depends(auth)])
     def list_maps():
@@ -941,7 +950,8 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             raise Problem9457(422, "Invalid request", str(e), field, **extra) from None
         return p, req.map_id
 
-    def _check_execution(problem: Problem, path, check: CheckExecutionIn, scaling: TimeScalingIn | None) -> dict:
+    def _check_execution(problem: Problem, path, check: CheckExecutionIn, scaling: TimeScalingIn | None,
+                         zones=None) -> dict:
         """The plan followed in the simulation on its map: stats.execution, or why it could not be."""
         from wheelplan.execution import ExecutionError, check_execution
         from wheelplan.maps.collision import CollisionWorld
@@ -949,7 +959,7 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
         try:
             got = check_execution(path, problem.robot.steering, CollisionWorld(problem.map, problem.robot.footprint),
                                   check.runs, Noise(check.noise.wheel, check.noise.slip), check.rate, check.seed,
-                                  None if scaling is None else scaling.scaling(), limits.sim_periods)
+                                  None if scaling is None else scaling.scaling(), limits.sim_periods, zones)
         except ExecutionError as e:
             return {"error": str(e), "field": f"check_execution.{e.field}" if e.field else "check_execution"}
         return got.document()
@@ -963,12 +973,14 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                 start_planning()
             store.set_plan(pid, "running")
             r = run_plan(problem, cancels[pid], fault, map_id)
+            zones = store.get_speed_zones(map_id) if map_id is not None else None
             doc = plan_document(problem, r, step, max_poses=limits.poses, max_samples=limits.trajectory_samples,
+                                zones=zones,
                                 trajectory_rate=None if trajectory is None else trajectory.rate,
                                 scaling=None if trajectory is None else trajectory.scaling())
             doc["id"] = pid
             if check is not None and r.path is not None:
-                doc["stats"]["execution"] = _check_execution(problem, r.path, check, trajectory)
+                doc["stats"]["execution"] = _check_execution(problem, r.path, check, trajectory, zones)
             with metrics.lock:
                 metrics.plans[(problem.planner, r.status.value)] += 1
                 metrics.plan_time[(problem.planner, r.status.value)] += r.stats.wall_time
@@ -1090,7 +1102,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
             raise Problem9457(409, "No path", f"plan {pid} has no path to follow ({doc.get('status')})")
         robot, path = robot_of(doc), path_of(doc)
         try:
-            ctrl = tracker(path, robot.steering, req.scaling(), req.controller, req.gains, req.reference_point)
+            zones = await asyncio.to_thread(store.get_speed_zones, p["map_id"]) if p["map_id"] else None
+            ctrl = tracker(path, robot.steering, req.scaling(), req.controller, req.gains, req.reference_point, zones,
+                           robot.footprint)
             check_periods(ctrl.trajectory, req.rate, limits.sim_periods)  # before the map's world is built
         except ExecutionError as e:
             raise Problem9457(422, "Invalid request", str(e), e.field) from None

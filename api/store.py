@@ -16,6 +16,7 @@ import numpy as np
 import shapely
 
 from wheelplan.maps import Map
+from wheelplan.maps.zones import SpeedZones
 from wheelplan.api.documents import failed_document
 
 SCHEMA = """
@@ -26,8 +27,9 @@ CREATE INDEX IF NOT EXISTS plans_created ON plans (created);
 """
 
 
-def encode_map(m: Map) -> tuple[dict, bytes]:
-    """A map as JSON-ready metadata and a compressed blob (grids as arrays, polygons as WKB)."""
+def encode_map(m: Map, zones: SpeedZones | None = None) -> tuple[dict, bytes]:
+    """A map (and its speed zones) as JSON-ready metadata and a compressed blob (grids as arrays, polygons as
+    WKB)."""
     meta = {"bounds": list(m.bounds), "source": m.source}
     buf = io.BytesIO()
     arrays = {}
@@ -39,6 +41,9 @@ def encode_map(m: Map) -> tuple[dict, bytes]:
     if m.polygons:
         arrays["wkb"] = np.frombuffer(b"".join(len(w).to_bytes(4, "little") + w for w in
                                                (shapely.to_wkb(p) for p in m.polygons)), dtype=np.uint8)
+    if zones is not None:
+        arrays["speed"] = zones.percent
+        meta["speed"] = {"resolution": zones.resolution, "origin": list(zones.origin)}
     np.savez_compressed(buf, **arrays)
     return meta, buf.getvalue()
 
@@ -73,6 +78,10 @@ def _finite(doc):
     if isinstance(doc, list):
         return [_finite(v) for v in doc]
     return None if isinstance(doc, float) and not math.isfinite(doc) else doc
+
+
+#: the maps whose speed zones are kept decoded (their geometries take a while to make)
+ZONES_KEPT = 8
 
 
 def dumps(doc) -> str:
@@ -111,6 +120,7 @@ class Store:
             self._db.executescript(SCHEMA)
         self._maps: collections.OrderedDict[str, tuple[Map, int]] = collections.OrderedDict()
         self._cache_bytes = cache_bytes
+        self._zones: dict[str, SpeedZones | None] = {}  # the last ZONES_KEPT maps' speed zones, as read
         self._cached = 0
 
     def _cache(self, mid: str, m: Map) -> None:
@@ -142,11 +152,11 @@ class Store:
 
     # maps
     def add_map(self, m: Map, name: str, info: dict, max_maps: int | None = None,
-                max_bytes: int | None = None) -> str:
-        """Store ``m``; StoreFull when ``max_maps`` are stored already or its data would take the stored bytes
-        past ``max_bytes``."""
+                max_bytes: int | None = None, zones: SpeedZones | None = None) -> str:
+        """Store ``m`` (with its speed ``zones``); StoreFull when ``max_maps`` are stored already or its data
+        would take the stored bytes past ``max_bytes``."""
         mid = uuid.uuid4().hex[:12]
-        meta, blob = encode_map(m)
+        meta, blob = encode_map(m, zones)
         meta["info"] = info
         with self._lock:  # the quota's check and the insert in one step
             n, size = self._db.execute("SELECT COUNT(*), COALESCE(SUM(LENGTH(data)), 0) FROM maps").fetchone()
@@ -167,6 +177,24 @@ class Store:
         name, created, meta = rows[0]
         return {"id": mid, "name": name, "created": iso(created), **_finite(json.loads(meta)["info"])}
 
+    def get_speed_zones(self, mid: str) -> SpeedZones | None:
+        """The speed zones stored with map ``mid``, or None."""
+        with self._lock:
+            if mid in self._zones:
+                return self._zones[mid]
+        rows = self._q("SELECT meta, data FROM maps WHERE id = ?", (mid,))
+        zones = None
+        if rows:
+            meta = json.loads(rows[0][0]).get("speed")
+            if meta is not None:
+                zones = SpeedZones(np.load(io.BytesIO(rows[0][1]))["speed"], meta["resolution"],
+                                   tuple(meta["origin"]))
+        with self._lock:
+            self._zones[mid] = zones
+            while len(self._zones) > ZONES_KEPT:
+                self._zones.pop(next(iter(self._zones)))
+        return zones
+
     def get_map(self, mid: str) -> Map | None:
         with self._lock:
             got = self._maps.get(mid)
@@ -185,6 +213,8 @@ class Store:
 
     def delete_map(self, mid: str) -> bool:
         self._uncache(mid)
+        with self._lock:
+            self._zones.pop(mid, None)
         with self._lock:
             return self._db.execute("DELETE FROM maps WHERE id = ?", (mid,)).rowcount > 0
 

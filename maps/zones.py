@@ -82,6 +82,9 @@ class SpeedZones:
             shapely.prepare(geom)
             self._levels.append((level / 100.0, geom))
 
+    def __reduce__(self):  # pickled as its cells: the prepared geometries are made again where it arrives
+        return SpeedZones, (self.percent, self.resolution, self.origin, self.source)
+
     @property
     def levels(self) -> list[float]:
         """The limits the zones set, as shares of the top speed, slowest first."""
@@ -96,10 +99,11 @@ class SpeedZones:
         return out
 
 
-def load_speed_mask(path: str) -> SpeedZones:
+def load_speed_mask(path: str, confined: bool = False) -> SpeedZones:
     """A map_server YAML speed mask (nav2's speed filter): its cells' occupancy values as map_server gives them
     (``scale``: 99 (p - free) / (occupied - free) between the thresholds, 100 above, 0 below; ``raw``: the pixel
-    values), as percents of the top speed."""
+    values), as percents of the top speed.  ``confined`` (an upload's files): its image must lie beside it, as a
+    map's must (maps.load)."""
     import os
 
     import yaml
@@ -119,7 +123,7 @@ def load_speed_mask(path: str) -> SpeedZones:
                              f"{quoted(mode)}")
     from wheelplan.maps.load import load
 
-    grid = load(path, unknown="free")  # its resolution and origin, checked as every map's are
+    grid = load(path, unknown="free", confined=confined)  # its resolution, origin and image, checked as a map's
     grey = read_image(os.path.join(os.path.dirname(os.path.abspath(path)), doc["image"])).astype(np.float64)
     if mode == "raw":
         percent = grey

@@ -222,3 +222,29 @@ def test_nav2_s_depot_speed_mask_reads_as_map_server_gives_its_values():
     want = np.where(p > 1.0, 100, np.where(p < 0.0, 0, np.rint(99.0 * p)))
     assert (zones.percent == np.flipud(want)).all()
     assert zones.levels == sorted({v / 100.0 for v in np.unique(want) if 0 < v < 100})
+
+
+def test_an_upload_takes_its_speed_mask_and_its_plans_and_simulations_keep_to_it(server, tmp_path):  # noqa: F811
+    mask = write_speed_mask(str(tmp_path))
+    lot = [("file", ("parking_lot.yaml", open(LOT, "rb"))),
+           ("file", ("parking_lot.pgm", open(LOT.replace(".yaml", ".pgm"), "rb")))]
+    with server.client() as c:
+        r = c.post("/v1/maps", files=lot + [("speed_zones", ("speed.yaml", open(mask, "rb"))),
+                                            ("speed_zones", ("speed.pgm", open(mask[:-4] + "pgm", "rb")))])
+        assert r.status_code == 201 and r.json()["speed_zones"] == [0.4], r.text
+        req = {"map_id": r.json()["id"], "robot": {"model": "diff-drive", "footprint": {"type": "circle", "radius": 0.25}},
+               "start": list(START), "goal": list(GOAL), "time_limit": 5, "max_iterations": 20000,
+               "trajectory": {"rate": 50}, "check_execution": {"runs": 1}}
+        doc = c.post("/v1/plans", json=req).json()
+        assert doc["status"] == "exact" and doc["stats"]["execution"]["runs"] == 1
+        tr = doc["trajectory"]
+        poses, speed = np.array(tr["poses"]), np.hypot(*np.array(tr["controls"])[:, :2].T)
+        near = shapely.distance(shapely.box(9.0, 0.0, 12.0, 16.0), shapely.points(poses[:, :2])) <= 0.25
+        assert near.any() and speed[near].max() <= 0.2 + 1e-9 and speed[~near].max() > 0.2
+        sim = c.post(f"/v1/plans/{doc['id']}/simulate", json={}).json()
+        assert sim["trajectory_duration"] == pytest.approx(tr["duration"])  # the same zoned trajectory
+        # a mask naming an image that did not come with it is refused, as a map is
+        r = c.post("/v1/maps", files=lot + [("speed_zones", ("speed.yaml", open(mask, "rb")))])
+        assert r.status_code == 422 and "speed.pgm" in r.json()["detail"], r.text
+        r = c.post("/v1/maps", files=lot + [("speed_zones", ("parking_lot.yaml", open(LOT, "rb")))])
+        assert r.status_code == 422 and r.json()["field"] == "speed_zones"  # two parts of one name
