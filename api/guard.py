@@ -27,6 +27,21 @@ SECURITY_HEADERS = ((b"x-content-type-options", b"nosniff"), (b"referrer-policy"
 CHANGES = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 
 
+def answer_headers(policy: str) -> list[tuple[bytes, bytes]]:
+    """The headers every answer carries, with ``policy`` as its Content-Security-Policy."""
+    return [*SECURITY_HEADERS, (b"content-security-policy", policy.encode())]
+
+
+def problem_body(status: int, title: str, detail: str, field: str | None = None, **extra) -> dict:
+    """An RFC 9457 problem document: type, title, status, detail, and the request field at fault where there is
+    one (every error the service answers is one of these)."""
+    body = {"type": f"https://wheelplan.invalid/problems/{title.lower().replace(' ', '-')}", "title": title,
+            "status": status, "detail": detail, **extra}
+    if field:
+        body["field"] = field
+    return body
+
+
 def host_name(host: str) -> str:
     """The name of a Host header's value, without its port ('[::1]:8000' -> '::1'), lower case."""
     host = host.strip().lower()
@@ -46,11 +61,10 @@ class Guard:
         self.csp = csp or {}
 
     async def _refuse(self, send, status: int, title: str, detail: str, field: str) -> None:
-        body = json.dumps({"type": f"https://wheelplan.invalid/problems/{title.lower().replace(' ', '-')}",
-                           "title": title, "status": status, "detail": detail, "field": field}).encode()
+        body = json.dumps(problem_body(status, title, detail, field)).encode()
         await send({"type": "http.response.start", "status": status, "headers": [
             (b"content-type", b"application/problem+json"), (b"content-length", str(len(body)).encode()),
-            *SECURITY_HEADERS, (b"content-security-policy", CSP.encode())]})
+            *answer_headers(CSP)]})
         await send({"type": "http.response.body", "body": body})
 
     async def __call__(self, scope, receive, send):
@@ -69,12 +83,11 @@ class Guard:
                 return await self._refuse(send, 403, "Origin not allowed", f"a request from a page at "
                                           f"{origin[:100]!r} may not change this service's maps or plans (its "
                                           f"own origin is {own[:100]!r})", "Origin")
-        policy = self.csp.get(scope.get("path", ""), CSP).encode()
+        extra = answer_headers(self.csp.get(scope.get("path", ""), CSP))
 
         async def with_headers(message):
             if message["type"] == "http.response.start":
-                message = {**message, "headers": [*message.get("headers", ()), *SECURITY_HEADERS,
-                                                  (b"content-security-policy", policy)]}
+                message = {**message, "headers": [*message.get("headers", ()), *extra]}
             await send(message)
 
         return await self.app(scope, receive, with_headers)

@@ -39,7 +39,7 @@ from starlette.routing import Match
 
 from wheelplan import maps
 from wheelplan.api.decoding import DecodeError, Decoder, decode_json, load_map, map_summary
-from wheelplan.api.guard import CSP, LOCAL_HOSTS, Guard
+from wheelplan.api.guard import CSP, LOCAL_HOSTS, Guard, problem_body
 from wheelplan.api.documents import failed_document, path_of, plan_document, robot_of, stats_of
 from wheelplan.execution import DEFAULT_MARGIN, DEFAULT_NOISE, Noise, TimeScaling
 from wheelplan.execution.check import MAX_RUNS
@@ -127,11 +127,8 @@ def json_response(doc: dict, status: int = 200) -> Response:
 
 
 def problem_response(status: int, title: str, detail: str, field: str | None = None, headers=None, **extra) -> JSONResponse:
-    body = {"type": f"https://wheelplan.invalid/problems/{title.lower().replace(' ', '-')}", "title": title,
-            "status": status, "detail": detail, **extra}
-    if field:
-        body["field"] = field
-    return JSONResponse(body, status_code=status, media_type="application/problem+json", headers=headers)
+    return JSONResponse(problem_body(status, title, detail, field, **extra), status_code=status,
+                        media_type="application/problem+json", headers=headers)
 
 
 # -- request and response shapes (units SI; poses [x m, y m, theta rad] in the map frame) --------------
@@ -807,25 +804,26 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                     options[k] = typ(form.get(k))
                 except ValueError:
                     raise Problem9457(422, "Invalid map option", f"{k} must be a {typ.__name__}", k) from None
-        names = [upload_name(f.filename) for f in files]
-        mask_names = [upload_name(f.filename) for f in masks]
-        speed_names = [upload_name(f.filename) for f in speeds]
-        every = names + mask_names + speed_names
-        for k, n in enumerate(every):
-            if every.index(n) != k:
-                part = "file" if k < len(names) else "keepout" if k < len(names) + len(mask_names) else "speed_zones"
-                raise Problem9457(422, "Invalid upload", f"two parts are named {n!r}: each file of an upload needs "
-                                  "a name of its own", part)
-        main = next((n for n in names if n.lower().endswith((".yaml", ".yml"))), names[0])
-        mask = next((n for n in mask_names if n.lower().endswith((".yaml", ".yml"))), mask_names[0]) if masks else None
-        speed = next((n for n in speed_names if n.lower().endswith((".yaml", ".yml"))),
-                     speed_names[0]) if speeds else None
+        groups = {"file": files, "keepout": masks, "speed_zones": speeds}
+        named: dict[str, list[str]] = {part: [] for part in groups}
+        seen: set[str] = set()
+        for part, given in groups.items():
+            for f in given:
+                n = upload_name(f.filename)
+                if n in seen:
+                    raise Problem9457(422, "Invalid upload", f"two parts are named {n!r}: each file of an upload "
+                                      "needs a name of its own", part)
+                seen.add(n)
+                named[part].append(n)
+        # the file a part's files are read by: its YAML (which names its image), else its one file
+        main, mask, speed = (next((n for n in ns if n.lower().endswith((".yaml", ".yml"))), ns[0]) if ns else None
+                             for ns in named.values())
         if "max_cells" in maps.load_options(main):
             options.setdefault("max_cells", limits.map_cells)
         options["confined"] = True  # an upload reads nothing but the files that came with it
         with tempfile.TemporaryDirectory(dir=uploads) as d:  # under the data folder: swept at start-up
             total = 0
-            for f, n in zip(files + masks + speeds, every):
+            for f, n in zip(files + masks + speeds, [n for ns in named.values() for n in ns]):
                 data = await f.read()
                 total += len(data)
                 if total > limits.upload_bytes:
@@ -973,7 +971,9 @@ def create_app(db: str = "wheelplan.db", workers: int = 2, token: str | None = N
                 start_planning()
             store.set_plan(pid, "running")
             r = run_plan(problem, cancels[pid], fault, map_id)
-            zones = store.get_speed_zones(map_id) if map_id is not None else None
+            # the map's speed zones, for what follows the path in time
+            timed = trajectory is not None or check is not None
+            zones = store.get_speed_zones(map_id) if map_id is not None and timed else None
             doc = plan_document(problem, r, step, max_poses=limits.poses, max_samples=limits.trajectory_samples,
                                 zones=zones,
                                 trajectory_rate=None if trajectory is None else trajectory.rate,

@@ -145,7 +145,6 @@ class Store:
         """What the decoded maps kept in memory hold (bytes, as map_bytes counts)."""
         return self._cached
 
-
     def _q(self, sql, args=()):
         with self._lock:
             return self._db.execute(sql, args).fetchall()
@@ -182,13 +181,14 @@ class Store:
         with self._lock:
             if mid in self._zones:
                 return self._zones[mid]
-        rows = self._q("SELECT meta, data FROM maps WHERE id = ?", (mid,))
+        # the metadata first: most maps have no zones, and their data need not be read for it
+        rows = self._q("SELECT meta FROM maps WHERE id = ?", (mid,))
+        meta = json.loads(rows[0][0]).get("speed") if rows else None
         zones = None
-        if rows:
-            meta = json.loads(rows[0][0]).get("speed")
-            if meta is not None:
-                zones = SpeedZones(np.load(io.BytesIO(rows[0][1]))["speed"], meta["resolution"],
-                                   tuple(meta["origin"]))
+        if meta is not None:
+            data = self._q("SELECT data FROM maps WHERE id = ?", (mid,))
+            if data:  # not deleted meanwhile
+                zones = SpeedZones(np.load(io.BytesIO(data[0][0]))["speed"], meta["resolution"], tuple(meta["origin"]))
         with self._lock:
             self._zones[mid] = zones
             while len(self._zones) > ZONES_KEPT:
@@ -215,7 +215,6 @@ class Store:
         self._uncache(mid)
         with self._lock:
             self._zones.pop(mid, None)
-        with self._lock:
             return self._db.execute("DELETE FROM maps WHERE id = ?", (mid,)).rowcount > 0
 
     # plans

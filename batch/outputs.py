@@ -146,11 +146,11 @@ def summary(rows: list[dict]) -> list[dict]:
                     "time_median": statistics.median(times), "time_p95": times[min(len(times) - 1, math.ceil(0.95 * len(times)) - 1)],
                     "cost_median": statistics.median([r["cost"] for r in solved]) if solved else None,
                     "cost_ratio_median": statistics.median(ratios) if ratios else None,
-                    **_executions(rs)})
+                    **executions(rs)})
     return out
 
 
-def _executions(rs: list[dict]) -> dict:
+def executions(rs: list[dict]) -> dict:
     """Over a group's followed plans (the experiment's ``execution``): the share of runs that touched nothing,
     and the worst clearance (m); None where no plan was followed."""
     followed = [r for r in rs if r.get("execution_free") is not None]

@@ -11,6 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from wheelplan.batch.experiment import Experiment  # noqa: E402
+from wheelplan.batch.outputs import executions  # noqa: E402
 
 
 def _save(fig, folder: str, name: str) -> None:
@@ -39,13 +40,9 @@ def save_plots(exp: Experiment, rows: list[dict], folder: str) -> None:
                 rate.append(sum(r["solved"] for r in runs) / len(runs) if runs else 0.0)
             axes[0].bar(xs, rate, width=width, label=robot)
             if panels == 4:  # the share of the followed plans' runs that touched nothing
-                share = []
-                for c in configs:
-                    runs = [r for r in mine if r["robot"] == robot and r["planner"] == c
-                            and r.get("execution_free") is not None]
-                    share.append(sum(r["execution_free"] for r in runs) / sum(r["execution_runs"] for r in runs)
-                                 if runs else 0.0)
-                axes[3].bar(xs, share, width=width, label=robot)
+                share = [executions([r for r in mine if r["robot"] == robot and r["planner"] == c])["execution_share"]
+                         for c in configs]
+                axes[3].bar(xs, [0.0 if v is None else v for v in share], width=width, label=robot)
             for ax, field in ((axes[1], "time"), (axes[2], "cost")):
                 data = [[r[field] for r in mine if r["robot"] == robot and r["planner"] == c
                          and r[field] is not None and (field == "time" or r["solved"])] or [float("nan")]

@@ -4,8 +4,8 @@
 controls leave a margin of the control set free (13.3.4); ``controller``
 builds one of the tracking laws (13.11, 13.29 with 13.21, 13.31); ``simulate``
 drives a robot model along a trajectory with wheel noise and slip and its
-odometry (13.4); ``check_execution`` follows a plan several times so, on its
-map, and says how often it touched nothing.  Depends on ``wheelplan.steering`` and ``wheelplan.maps``
+odometry (13.4); ``check_execution`` follows a plan several times, with noise, on
+its map, and says how often the robot touched nothing.  Depends on ``wheelplan.steering`` and ``wheelplan.maps``
 (the swept footprint of the simulated motion is checked on the map).
 """
 

@@ -197,8 +197,8 @@ def _zoned(segs: list[Segment], zones, footprint) -> tuple[list[Segment], list[f
         cuts = [0] + [k for k in range(1, n) if limit[k] != limit[k - 1]] + [n]
         for a, b in zip(cuts[:-1], cuts[1:]):
             t0, t1 = float(ts[a]), float(ts[b])
-            start = tuple(float(v) for v in twist_pose(*seg.start, vx, vy, w, t0))
-            end = tuple(float(v) for v in twist_pose(*seg.start, vx, vy, w, t1))
+            start = tuple(float(v) for v in poses[a])
+            end = seg.end if b == n else tuple(float(v) for v in poses[b])
             share = (t1 - t0) / seg.duration
             out.append(Segment(seg.kind, seg.direction, seg.length * share, seg.angle * share, t1 - t0, start, end,
                                seg.twist))

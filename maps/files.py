@@ -25,13 +25,12 @@ def read_text(path: str) -> str:
 def quoted(value: object, limit: int = QUOTE_CHARS) -> str:
     """``repr(value)`` cut to ``limit`` characters, for an error message: a value from a file or a request may be
     as large as the file, and an error must not grow with it.  A container is described, not expanded."""
-    if isinstance(value, (list, tuple, dict, set)):
-        kind = {list: "a list", tuple: "a list", dict: "a mapping", set: "a set"}.get(type(value), "a container")
-        text = f"{kind} of {len(value)}"
-        if len(value) <= 8 and all(isinstance(v, (int, float, str, bool, type(None))) for v in value):
-            text = repr(value)
-        return text if len(text) <= limit else text[: limit - 3] + "..."
-    text = repr(value)
+    if isinstance(value, (list, tuple, dict, set)) and not (
+            len(value) <= 8 and all(isinstance(v, (int, float, str, bool, type(None))) for v in value)):
+        kind = "a mapping" if isinstance(value, dict) else "a set" if isinstance(value, set) else "a list"
+        text = f"{kind} of {len(value)}"  # never its repr, which may be as large as the file
+    else:
+        text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 

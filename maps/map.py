@@ -26,6 +26,14 @@ def check_resolution(value, name: str, source: str) -> float:
     return float(value)
 
 
+def check_origin(x0: float, y0: float, source: str) -> tuple[float, float]:
+    """(x0, y0) as a grid's origin in metres, or MapFormatError: finite and within MAX_ORIGIN of (0, 0)."""
+    x0, y0 = float(x0), float(y0)
+    if not (abs(x0) <= MAX_ORIGIN and abs(y0) <= MAX_ORIGIN):
+        raise MapFormatError(f"{source}: the origin must be within {MAX_ORIGIN:g} m of (0, 0), got ({x0:g}, {y0:g})")
+    return x0, y0
+
+
 @dataclass(frozen=True, eq=False)
 class Map:
     """A planar world in metres: an occupancy grid, obstacle polygons, or both.
@@ -62,10 +70,7 @@ class Map:
         """A grid map whose bounds are the grid's extent."""
         h, w = occupied.shape
         resolution = check_resolution(resolution, "resolution", source or "map")
-        x0, y0 = float(origin[0]), float(origin[1])
-        if not (abs(x0) <= MAX_ORIGIN and abs(y0) <= MAX_ORIGIN):
-            raise MapFormatError(f"{source or 'map'}: the origin must be within {MAX_ORIGIN:g} m of (0, 0), got "
-                                 f"({x0:g}, {y0:g})")
+        x0, y0 = check_origin(origin[0], origin[1], source or "map")
         return cls((x0, y0, x0 + w * resolution, y0 + h * resolution), np.ascontiguousarray(occupied),
                    float(resolution), (x0, y0), unknown, (), source)
 

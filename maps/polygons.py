@@ -75,8 +75,7 @@ def _coordinates(geom, where: str, max_vertices: int) -> int:
         elif isinstance(g, list):
             if g and all(isinstance(v, (int, float)) for v in g):
                 n += 1
-                if n > max_vertices:
-                    _check_vertices(n, where, max_vertices)
+                _check_vertices(n, where, max_vertices)
             else:
                 stack.extend(g)
     return n

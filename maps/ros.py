@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 
 import numpy as np
 import yaml
@@ -53,8 +54,22 @@ def read_image(path: str, max_cells: int = MAX_CELLS) -> np.ndarray:
     return a
 
 
-def load_ros(path: str, unknown: str = "blocked", max_cells: int = MAX_CELLS, confined: bool = False) -> Map:
-    """A map_server YAML map.  ``unknown``: 'blocked' (default) or 'free' for cells between the thresholds.
+@dataclass(frozen=True)
+class RosHeader:
+    """What a map_server YAML says of its image: ``image`` (its path), ``resolution`` (m), ``origin`` (x, y) m,
+    ``mode``, ``negate``, ``occupied_thresh``, ``free_thresh``."""
+
+    image: str
+    resolution: float
+    origin: tuple[float, float]
+    mode: str
+    negate: bool
+    occupied_thresh: float
+    free_thresh: float
+
+
+def ros_header(path: str, confined: bool = False) -> RosHeader:
+    """A map_server YAML read and checked (MapFormatError naming the file and the field); its image is not read.
 
     ``confined`` (for files that came with an upload): the image must be named by a bare file name and be a
     regular file beside the YAML, not a link; no other path is read, whatever the YAML says.  Otherwise the
@@ -92,8 +107,6 @@ def load_ros(path: str, unknown: str = "blocked", max_cells: int = MAX_CELLS, co
     mode = doc.get("mode", "trinary")
     if mode not in ("trinary", "scale", "raw"):
         raise MapFormatError(f"{path}: 'mode' must be trinary, scale or raw, got {quoted(mode)}")
-    if unknown not in ("blocked", "free"):
-        raise MapFormatError(f"unknown= must be 'blocked' or 'free', got {unknown!r}")
     negate = bool(int(_number(doc, "negate", path, 0)))
     name = doc["image"]
     if not isinstance(name, str):
@@ -106,14 +119,23 @@ def load_ros(path: str, unknown: str = "blocked", max_cells: int = MAX_CELLS, co
         if os.path.islink(image) or not os.path.isfile(image):
             raise MapFormatError(f"{os.path.basename(path)}: image {name!r} was not uploaded with it: send both "
                                  "files as form field 'file'")
-    grey = read_image(image, max_cells).astype(np.float64)
-    if mode == "raw":
-        occ, unk = grey >= 100 * occ_t, grey > 100
+    return RosHeader(image, res, (ox, oy), mode, negate, occ_t, free_t)
+
+
+def load_ros(path: str, unknown: str = "blocked", max_cells: int = MAX_CELLS, confined: bool = False) -> Map:
+    """A map_server YAML map (ros_header, and ``confined`` as it takes it).  ``unknown``: 'blocked' (default) or
+    'free' for cells between the thresholds."""
+    h = ros_header(path, confined)
+    if unknown not in ("blocked", "free"):
+        raise MapFormatError(f"unknown= must be 'blocked' or 'free', got {unknown!r}")
+    grey = read_image(h.image, max_cells).astype(np.float64)
+    if h.mode == "raw":
+        occ, unk = grey >= 100 * h.occupied_thresh, grey > 100
         occ &= ~unk
     else:
-        p = grey / 255.0 if negate else (255.0 - grey) / 255.0
+        p = grey / 255.0 if h.negate else (255.0 - grey) / 255.0
         # the thresholds as ../shared/data/README states them (p >= occupied, p <= free)
-        occ = p >= occ_t
-        unk = ~occ & ~(p <= free_t)
+        occ = p >= h.occupied_thresh
+        unk = ~occ & ~(p <= h.free_thresh)
     occupied = np.flipud(occ | unk) if unknown == "blocked" else np.flipud(occ)
-    return Map.from_grid(occupied, res, (ox, oy), np.ascontiguousarray(np.flipud(unk)), path)
+    return Map.from_grid(occupied, h.resolution, h.origin, np.ascontiguousarray(np.flipud(unk)), path)

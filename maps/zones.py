@@ -25,7 +25,7 @@ import shapely
 
 from wheelplan.maps.convert import rectangles
 from wheelplan.maps.errors import MapFormatError
-from wheelplan.maps.map import Map
+from wheelplan.maps.map import Map, check_origin, check_resolution
 
 
 #: how far into a cell (a share of its side) a keepout rectangle must reach to make it an obstacle
@@ -55,16 +55,6 @@ def with_keepout(m: Map, mask: Map) -> Map:
     return Map(m.bounds, occupied, m.resolution, m.origin, m.unknown, m.polygons, m.source)
 
 
-def keepout_area(m: Map, mask: Map) -> float:
-    """The area (m^2) of the mask's keepout cells inside the map's bounds."""
-    boxes = rectangles(mask)
-    if not len(boxes):
-        return 0.0
-    return float(shapely.union_all(shapely.box(*boxes.T)).intersection(shapely.box(*m.bounds)).area)
-
-
-
-
 class SpeedZones:
     """Speed limits over the map, as nav2's speed filter reads its mask (percent type, base 0, multiplier 1): a
     cell's value 1 - 99 limits the robot to that percent of its top speed while any part of its footprint is on
@@ -72,7 +62,9 @@ class SpeedZones:
     ``resolution`` m from ``origin`` (m)."""
 
     def __init__(self, percent: np.ndarray, resolution: float, origin: tuple[float, float], source: str = ""):
-        self.percent, self.resolution, self.origin, self.source = percent, float(resolution), origin, source
+        self.percent, self.source = percent, source
+        self.resolution = check_resolution(resolution, "resolution", source or "speed mask")
+        self.origin = check_origin(origin[0], origin[1], source or "speed mask")
         self._levels = []  # (share of the top speed, the cells that limit to it as one geometry), slowest first
         for level in sorted(set(np.unique(percent).tolist()) - {0}):
             if level >= 100:
@@ -104,34 +96,21 @@ def load_speed_mask(path: str, confined: bool = False) -> SpeedZones:
     (``scale``: 99 (p - free) / (occupied - free) between the thresholds, 100 above, 0 below; ``raw``: the pixel
     values), as percents of the top speed.  ``confined`` (an upload's files): its image must lie beside it, as a
     map's must (maps.load)."""
-    import os
+    from wheelplan.maps.files import quoted
+    from wheelplan.maps.ros import read_image, ros_header
 
-    import yaml
-
-    from wheelplan.maps.files import load_yaml, quoted, read_text
-    from wheelplan.maps.ros import read_image
-
-    try:
-        doc = load_yaml(read_text(path))
-    except yaml.YAMLError as e:
-        raise MapFormatError(f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
-    if not isinstance(doc, dict) or not isinstance(doc.get("image"), str):
-        raise MapFormatError(f"{path}: a speed mask is a map_server YAML naming its image")
-    mode = doc.get("mode", "trinary")
-    if mode not in ("scale", "raw"):
+    h = ros_header(path, confined)  # checked as a map's YAML is
+    if h.mode not in ("scale", "raw"):
         raise MapFormatError(f"{path}: a speed mask is read in mode scale or raw (its values are percents), got "
-                             f"{quoted(mode)}")
-    from wheelplan.maps.load import load
-
-    grid = load(path, unknown="free", confined=confined)  # its resolution, origin and image, checked as a map's
-    grey = read_image(os.path.join(os.path.dirname(os.path.abspath(path)), doc["image"])).astype(np.float64)
-    if mode == "raw":
+                             f"{quoted(h.mode)}")
+    grey = read_image(h.image).astype(np.float64)
+    if h.mode == "raw":
         percent = grey
     else:
-        p = grey / 255.0 if int(doc.get("negate", 0)) else (255.0 - grey) / 255.0
-        occ, free = float(doc.get("occupied_thresh", 0.65)), float(doc.get("free_thresh", 0.196))
-        percent = np.where(p > occ, 100.0, np.where(p < free, 0.0, np.rint(99.0 * (p - free) / max(occ - free, 1e-12))))
-    return SpeedZones(np.ascontiguousarray(np.flipud(percent)).astype(np.int16), grid.resolution, grid.origin, path)
+        p = grey / 255.0 if h.negate else (255.0 - grey) / 255.0
+        occ, free = h.occupied_thresh, h.free_thresh  # ros_header has checked free < occupied
+        percent = np.where(p > occ, 100.0, np.where(p < free, 0.0, np.rint(99.0 * (p - free) / (occ - free))))
+    return SpeedZones(np.ascontiguousarray(np.flipud(percent)).astype(np.int16), h.resolution, h.origin, path)
 
 
-__all__ = ["SpeedZones", "keepout_area", "load_speed_mask", "with_keepout"]
+__all__ = ["SpeedZones", "load_speed_mask", "with_keepout"]

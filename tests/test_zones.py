@@ -29,19 +29,20 @@ DD = Robot("diff-drive", {}, Footprint.circle(0.25))
 START, GOAL = (2.0, 8.0, 0.0), (21.0, 6.5, 0.0)
 
 
-def write_mask(folder, zone=ZONE, res=0.05, origin=(0.0, 0.0), size=(24.0, 16.0), name="keep") -> str:
-    """A map_server keepout mask (trinary: 0 kept out, 254 allowed) covering ``size`` m from ``origin``."""
+def write_mask(folder, zone=ZONE, res=0.05, origin=(0.0, 0.0), size=(24.0, 16.0), name="keep", grey=0,
+               header="occupied_thresh: 0.65\nfree_thresh: 0.25\n") -> str:
+    """A map_server mask covering ``size`` m from ``origin``: ``grey`` over ``zone``, 254 elsewhere; by default a
+    keepout mask (trinary: 0 kept out, 254 allowed)."""
     h, w = round(size[1] / res), round(size[0] / res)
     img = np.full((h, w), 254, np.uint8)
     x0, y0, x1, y1 = zone
     c0, c1 = round((x0 - origin[0]) / res), round((x1 - origin[0]) / res)
     r0, r1 = round((y0 - origin[1]) / res), round((y1 - origin[1]) / res)
-    img[h - r1:h - r0, c0:c1] = 0  # the image's first row is the top
+    img[h - r1:h - r0, c0:c1] = grey  # the image's first row is the top
     Image.fromarray(img).save(os.path.join(folder, f"{name}.pgm"))
     path = os.path.join(folder, f"{name}.yaml")
     with open(path, "w") as f:
-        f.write(f"image: {name}.pgm\nresolution: {res}\norigin: [{origin[0]}, {origin[1]}, 0]\nnegate: 0\n"
-                "occupied_thresh: 0.65\nfree_thresh: 0.25\n")
+        f.write(f"image: {name}.pgm\nresolution: {res}\norigin: [{origin[0]}, {origin[1]}, 0]\nnegate: 0\n{header}")
     return path
 
 
@@ -148,19 +149,11 @@ def test_nav2_s_depot_keepout_mask_is_kept_out_of():
     assert (m.occupied == (base.occupied | mask.occupied)).all()  # the same grid: the union of the cells
 
 
-def write_speed_mask(folder, zone=(9.0, 0.0, 12.0, 16.0), grey=153, res=0.05, size=(24.0, 16.0)) -> str:
-    """A map_server speed mask in mode scale (free 0, occupied 1): ``grey`` over ``zone``, 254 (no limit) elsewhere;
-    grey 153 reads as 99 * (255 - 153) / 255 = 39.6, so 40 %."""
-    h, w = round(size[1] / res), round(size[0] / res)
-    img = np.full((h, w), 254, np.uint8)
-    x0, y0, x1, y1 = zone
-    img[h - round(y1 / res):h - round(y0 / res), round(x0 / res):round(x1 / res)] = grey
-    Image.fromarray(img).save(os.path.join(folder, "speed.pgm"))
-    path = os.path.join(folder, "speed.yaml")
-    with open(path, "w") as f:
-        f.write(f"image: speed.pgm\nmode: scale\nresolution: {res}\norigin: [0, 0, 0]\nnegate: 0\n"
-                "occupied_thresh: 1.0\nfree_thresh: 0.0\n")
-    return path
+def write_speed_mask(folder) -> str:
+    """A map_server speed mask in mode scale (free 0, occupied 1): grey 153 over x 9 - 12 m, 254 (no limit)
+    elsewhere; 153 reads as 99 * (255 - 153) / 255 = 39.6, so 40 %."""
+    return write_mask(folder, zone=(9.0, 0.0, 12.0, 16.0), name="speed", grey=153,
+                      header="mode: scale\noccupied_thresh: 1.0\nfree_thresh: 0.0\n")
 
 
 @pytest.mark.parametrize("footprint", [Footprint.circle(0.25), Footprint.box(0.6, 0.4)], ids=["disc", "box"])
