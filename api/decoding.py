@@ -108,8 +108,8 @@ def _die_with_the_service(parent: int) -> None:
 
 def _serve(conn, parent: int, memory: int) -> None:
     """The decoding process: imports the service once, caps its own address space at what it has then plus
-    ``memory`` bytes, then answers one call at a time: (function name, args) in, ("ok", value) or ("error",
-    message) out."""
+    ``memory`` bytes, then answers one call at a time: (function name, args, which args follow as bytes) and
+    those bytes in, ("ok", value) or ("error", message) out."""
     import resource
 
     _die_with_the_service(parent)
@@ -122,7 +122,8 @@ def _serve(conn, parent: int, memory: int) -> None:
     conn.send(("ready", None))
     while True:
         try:
-            name, args = conn.recv()
+            name, args, raw = conn.recv()
+            args = [conn.recv_bytes() if k in raw else a for k, a in enumerate(args)]
         except EOFError:
             return
         try:
@@ -195,7 +196,11 @@ class Decoder:
         with self._lock:
             conn = self._started()
             try:
-                conn.send((fn.__name__, args))
+                # bytes (a request's body) go as they are, after the call: pickling would copy them holding the GIL
+                raw = [k for k, a in enumerate(args) if isinstance(a, bytes)]
+                conn.send((fn.__name__, [None if k in raw else a for k, a in enumerate(args)], raw))
+                for k in raw:
+                    conn.send_bytes(args[k])
                 if not conn.poll(self.seconds):
                     self._kill()
                     raise DecodeError("time", f"reading it took more than the limit of {self.seconds:g} s")
